@@ -1,0 +1,12 @@
+"""Flow fields for Khalasi: cylinder wakes (lattice Boltzmann), gyres, NetCDF currents.
+
+Every flow implements the interface in :mod:`khalasi_flow_sim.field`; build the
+shipped ones with :func:`make_flow`.
+"""
+from .field import FlowError, FlowField, check_flow, inside, peak_speed, phase_period
+from .flows import FLOW_NAMES, make_flow
+from .gridded import GriddedFlow
+from .lbm import CylinderFlow, CylinderFlowConfig
+
+__all__ = ["FLOW_NAMES", "CylinderFlow", "CylinderFlowConfig", "FlowError", "FlowField", "GriddedFlow",
+           "check_flow", "inside", "make_flow", "peak_speed", "phase_period"]
