@@ -1,0 +1,1 @@
+"""khalasi_gpr."""

@@ -1,0 +1,1 @@
+"""khalasi_msgs_py."""
