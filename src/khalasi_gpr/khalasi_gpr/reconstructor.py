@@ -1,0 +1,237 @@
+"""Sliding-window Gaussian-process reconstruction of the local flow (paper, Sec. IV-A).
+
+One GP per velocity component with an RBF kernel over position,
+
+    k(p, q) = s^2 exp(-|p - q|^2 / (2 l^2)),   observations y = f(p) + N(0, n^2),
+
+and a constant prior mean equal to the window's mean, so far from the samples
+the map reverts to the window's mean flow with the prior std ``s``.  The
+returned std is the latent function's (it excludes the observation noise),
+which is what scikit-learn's ``GaussianProcessRegressor(kernel=C(s^2) * RBF(l),
+alpha=n^2, optimizer=None)`` returns for the same inputs.
+
+Grid layout: an N x N grid of cell centres centred on the agent, ``extent``
+metres on a side; ``mean[c, j, i]`` is component c (0 = vx east, 1 = vy north)
+at ``x = xs[i]``, ``y = ys[j]``: rows go with y ascending (south to north),
+columns with x ascending (west to east).  See :meth:`grid_coordinates`.
+
+Speed: the RBF factorises over x and y on a regular grid, so the posterior mean
+is ``Ky diag(alpha) Kx^T`` and the cross-covariance to all N^2 cells is an
+outer product of two (N, n) factors; the variance is then one batched
+(N^2, n) x (n, n) product (``benchmarks/gpr.py`` measures it against sklearn).
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+# Length scale and signal std: medians of marginal-likelihood fits on 64 m
+# windows around drifters in the single and double cylinder wakes
+# (scripts/gpr_fit.py: vx l=9.62 s=0.094, vy l=9.13 s=0.088).  The fitted noise
+# is ~1e-4 (the simulated sensor is exact); 0.01 m/s is a floor standing for a
+# real sensor's accuracy that also keeps K well conditioned when consecutive
+# samples lie 0.25 m apart.
+DEFAULT_LENGTH_SCALE = (9.6, 9.1)
+DEFAULT_SIGNAL_STD = (0.094, 0.088)
+DEFAULT_NOISE_STD = (0.01, 0.01)
+
+
+@dataclass(frozen=True)
+class GPRConfig:
+    """Everything that defines a reconstruction (SI)."""
+
+    t_limit: int = 55                 # samples in the sliding window
+    grid_size: int = 64               # N (cells per side)
+    extent: float = 64.0              # m, side of the agent-centred grid
+    length_scale: tuple = DEFAULT_LENGTH_SCALE   # m, (vx, vy)
+    signal_std: tuple = DEFAULT_SIGNAL_STD       # m/s, (vx, vy)
+    noise_std: tuple = DEFAULT_NOISE_STD         # m/s, (vx, vy)
+
+    def __post_init__(self):
+        if self.t_limit < 1 or self.grid_size < 2 or not self.extent > 0:
+            raise ValueError(f"invalid GPRConfig: t_limit={self.t_limit}, grid_size={self.grid_size}, extent={self.extent}")
+        for name in ("length_scale", "signal_std", "noise_std"):
+            v = np.broadcast_to(np.asarray(getattr(self, name), dtype=float), (2,))
+            if not np.all(v > 0) or not np.all(np.isfinite(v)):
+                raise ValueError(f"GPRConfig.{name} must be positive and finite, got {getattr(self, name)}")
+            object.__setattr__(self, name, tuple(float(a) for a in v))
+
+    @property
+    def resolution(self) -> float:
+        return self.extent / self.grid_size
+
+    def offsets(self) -> np.ndarray:
+        """Cell-centre offsets from the grid centre along one axis (N,)."""
+        return (np.arange(self.grid_size) + 0.5) * self.resolution - 0.5 * self.extent
+
+    def as_dict(self) -> dict:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+
+
+class BatchedFlowReconstructor:
+    """B independent sliding windows reconstructed together (one per env).
+
+    Windows are padded to ``t_limit``; padded slots get an identity kernel row
+    and zero cross-covariance, which leaves the valid part's posterior exact.
+    """
+
+    def __init__(self, n: int, config: GPRConfig = GPRConfig()):
+        self.n = int(n)
+        self.config = config
+        L = config.t_limit
+        self._pos = np.zeros((self.n, L, 2))
+        self._val = np.zeros((self.n, L, 2))
+        self._time = np.zeros((self.n, L))
+        self.count = np.zeros(self.n, dtype=np.int64)   # samples held (<= t_limit)
+        self._head = np.zeros(self.n, dtype=np.int64)   # next slot to overwrite
+        self.length_scale = np.asarray(config.length_scale)
+        self.signal_std = np.asarray(config.signal_std)
+        self.noise_std = np.asarray(config.noise_std)
+        self._offsets = config.offsets()
+
+    # ---- window -----------------------------------------------------------------
+    def reset(self, index=None) -> None:
+        """Empty the windows at ``index`` (all when None)."""
+        idx = slice(None) if index is None else index
+        self.count[idx] = 0
+        self._head[idx] = 0
+
+    def add(self, x, y, t, vx, vy, mask=None) -> None:
+        """Append one sample to every window (or to those where ``mask``)."""
+        b = np.arange(self.n) if mask is None else np.flatnonzero(mask)
+        if b.size == 0:
+            return
+        sel = lambda a: np.broadcast_to(np.asarray(a, dtype=np.float64), (self.n,))[b]  # noqa: E731
+        x, y, t, vx, vy = sel(x), sel(y), sel(t), sel(vx), sel(vy)
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y)) and np.all(np.isfinite(vx))
+                and np.all(np.isfinite(vy)) and np.all(np.isfinite(t))):
+            raise ValueError("GPR samples must be finite (drop NaN/inf before add)")
+        h = self._head[b]
+        self._pos[b, h, 0] = x
+        self._pos[b, h, 1] = y
+        self._val[b, h, 0] = vx
+        self._val[b, h, 1] = vy
+        self._time[b, h] = t
+        self._head[b] = (h + 1) % self.config.t_limit
+        self.count[b] = np.minimum(self.count[b] + 1, self.config.t_limit)
+
+    def window(self, b: int):
+        """The valid samples of window b, oldest first: (pos (n,2), val (n,2), time (n,))."""
+        L = self.config.t_limit
+        c = int(self.count[b])
+        order = (np.arange(self._head[b] - c, self._head[b]) % L)
+        return self._pos[b, order], self._val[b, order], self._time[b, order]
+
+    # ---- posterior ----------------------------------------------------------------
+    def _valid_mask(self) -> np.ndarray:
+        L = self.config.t_limit
+        # slots 0..count-1 are filled while the window grows; all once full
+        return np.arange(L)[None, :] < self.count[:, None]
+
+    def _solve(self):
+        """Per component: prior mean (B,2), alpha (B,2,L), K^-1 (B,2,L,L), valid (B,L)."""
+        valid = self._valid_mask()
+        vf = valid.astype(np.float64)
+        n_valid = np.maximum(self.count, 1)
+        prior = (self._val * vf[:, :, None]).sum(axis=1) / n_valid[:, None]          # (B,2)
+        d2 = ((self._pos[:, :, None, :] - self._pos[:, None, :, :]) ** 2).sum(-1)    # (B,L,L)
+        pair = vf[:, :, None] * vf[:, None, :]
+        eye = np.eye(self.config.t_limit)
+        l2 = self.length_scale ** 2
+        K = (self.signal_std[None, :, None, None] ** 2 * np.exp(-0.5 * d2[:, None] / l2[None, :, None, None]))
+        K = K * pair[:, None] + (self.noise_std[None, :, None, None] ** 2) * eye * vf[:, None, :, None]
+        K = K + eye * (1.0 - vf)[:, None, :, None]                                   # padded slots: identity
+        Kinv = np.linalg.inv(K)                                                       # (B,2,L,L)
+        resid = (self._val - prior[:, None, :]) * vf[:, :, None]                      # (B,L,2)
+        alpha = (Kinv @ resid.transpose(0, 2, 1)[..., None])[..., 0]                 # (B,2,L)
+        return prior, alpha, Kinv, vf
+
+    def _axis_kernels(self, cx, cy, vf):
+        """kx (B,2,N,L), ky (B,2,N,L): per-axis RBF factors (each carries one s)."""
+        xs = np.asarray(cx, dtype=np.float64)[:, None] + self._offsets[None, :]      # (B,N)
+        ys = np.asarray(cy, dtype=np.float64)[:, None] + self._offsets[None, :]
+        l2 = self.length_scale ** 2
+        dx = xs[:, None, :, None] - self._pos[:, None, None, :, 0]                   # (B,1,N,L)
+        dy = ys[:, None, :, None] - self._pos[:, None, None, :, 1]
+        s = self.signal_std[None, :, None, None]
+        kx = s * np.exp(-0.5 * dx * dx / l2[None, :, None, None]) * vf[:, None, None, :]
+        ky = s * np.exp(-0.5 * dy * dy / l2[None, :, None, None]) * vf[:, None, None, :]
+        return kx, ky
+
+    def predict(self, cx, cy, return_std: bool = True):
+        """Mean and std grids (B, 2, N, N) centred on (cx, cy) (arrays of shape (B,))."""
+        cx = np.broadcast_to(np.asarray(cx, dtype=np.float64), (self.n,))
+        cy = np.broadcast_to(np.asarray(cy, dtype=np.float64), (self.n,))
+        prior, alpha, Kinv, vf = self._solve()
+        kx, ky = self._axis_kernels(cx, cy, vf)
+        mean = prior[:, :, None, None] + (ky * alpha[:, :, None, :]) @ kx.transpose(0, 1, 3, 2)
+        if not return_std:
+            return mean, None
+        B, N, L = self.n, self.config.grid_size, self.config.t_limit
+        # cross-covariance to every cell from the per-axis factors, then one
+        # batched (N^2, L) x (L, L) product: var = s^2 - diag(Ks K^-1 Ks^T)
+        Ks = (ky[:, :, :, None, :] * kx[:, :, None, :, :]).reshape(B, 2, N * N, L)
+        red = np.einsum("bcgs,bcgs->bcg", Ks @ Kinv, Ks).reshape(B, 2, N, N)
+        var = self.signal_std[None, :, None, None] ** 2 - red
+        std = np.sqrt(np.maximum(var, 0.0))
+        return mean, std
+
+    def local_gradients(self, cx, cy):
+        """Spatial derivatives of the posterior mean at (cx, cy): (B, 2, 2) as d[c, axis].
+
+        ``g[:, c, 0] = d v_c / dx``, ``g[:, c, 1] = d v_c / dy``.
+        """
+        cx = np.broadcast_to(np.asarray(cx, dtype=np.float64), (self.n,))
+        cy = np.broadcast_to(np.asarray(cy, dtype=np.float64), (self.n,))
+        prior, alpha, _, vf = self._solve()
+        d = np.stack([cx, cy], -1)[:, None, :] - self._pos                          # (B,L,2)
+        l2 = self.length_scale ** 2                                                  # (2,)
+        k = (self.signal_std[None, :, None] ** 2 * np.exp(-0.5 * (d ** 2).sum(-1)[:, None, :] / l2[None, :, None])
+             * vf[:, None, :])                                                       # (B,2,L)
+        dk = -k[..., None] * d[:, None, :, :] / l2[None, :, None, None]              # (B,2,L,2)
+        return (dk * alpha[..., None]).sum(axis=2)
+
+    def grid_coordinates(self, cx, cy):
+        """Cell-centre coordinates (xs (N,), ys (N,)) of the grid centred on (cx, cy)."""
+        return float(cx) + self._offsets, float(cy) + self._offsets
+
+
+class FlowReconstructor:
+    """One sliding window: the form the GPR node and tests use (see module docstring)."""
+
+    def __init__(self, config: GPRConfig = GPRConfig(), **overrides):
+        if overrides:
+            config = GPRConfig(**{**asdict(config), **overrides})
+        self._batch = BatchedFlowReconstructor(1, config)
+        self.config = config
+
+    length_scale = property(lambda self: self._batch.length_scale)
+    signal_std = property(lambda self: self._batch.signal_std)
+    noise_std = property(lambda self: self._batch.noise_std)
+    t_limit = property(lambda self: self.config.t_limit)
+
+    def __len__(self) -> int:
+        return int(self._batch.count[0])
+
+    def reset(self) -> None:
+        self._batch.reset()
+
+    def add(self, x: float, y: float, t: float, vx: float, vy: float) -> None:
+        self._batch.add(x, y, t, vx, vy)
+
+    def window(self):
+        return self._batch.window(0)
+
+    def predict(self, cx: float, cy: float, return_std: bool = True):
+        """(mean, std) arrays of shape (2, N, N); rows = y ascending, columns = x ascending."""
+        mean, std = self._batch.predict([cx], [cy], return_std)
+        return mean[0], (std[0] if std is not None else None)
+
+    __call__ = predict
+
+    def local_gradients(self, cx: float, cy: float) -> np.ndarray:
+        return self._batch.local_gradients([cx], [cy])[0]
+
+    def grid_coordinates(self, cx: float, cy: float):
+        return self._batch.grid_coordinates(cx, cy)
