@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .field import FlowError
 from .gridded import GriddedFlow
 
 # D2Q9 velocities, weights and opposite directions
@@ -48,6 +49,8 @@ OPP = np.array([0, 3, 4, 1, 2, 7, 8, 5, 6])
 EAST = np.array([1, 5, 8])   # cx = +1
 REST = np.array([0, 2, 4])   # cx = 0
 WEST = np.array([3, 6, 7])   # cx = -1
+# opposite pairs as contiguous blocks: (1, 2) <-> (3, 4) and (5, 6) <-> (7, 8)
+_PAIRS = ((slice(1, 3), slice(3, 5)), (slice(5, 7), slice(7, 9)))
 
 LAYOUTS = ("single", "double", "oscillating")
 CACHE_VERSION = 1
@@ -182,7 +185,54 @@ class LatticeBoltzmann:
         uy = (f[2] + f[5] + f[6] - f[4] - f[7] - f[8]) / rho
         return rho, ux, uy
 
+    def probe_velocity(self, j: int, i: int) -> tuple[np.float32, np.float32]:
+        """Lattice (ux, uy) at node (j, i), bit-identical to :meth:`macroscopic` there.
+
+        The density is summed in index order like the axis-0 reduction (numpy's
+        pairwise sum of a 1D vector would round differently).
+        """
+        f = [np.float32(v) for v in self.f[:, j, i]]
+        rho = f[0]
+        for k in range(1, 9):
+            rho = rho + f[k]
+        ux = (f[1] + f[5] + f[8] - f[3] - f[6] - f[7]) / rho
+        uy = (f[2] + f[5] + f[6] - f[4] - f[7] - f[8]) / rho
+        return ux, uy
+
+    def _buffers(self):
+        """Work arrays reused by :meth:`step`."""
+        if getattr(self, "_buf", None) is None:
+            ny, nx = self.cfg.ny, self.cfg.nx
+            z = lambda *lead: np.empty((*lead, ny, nx), dtype=np.float32)  # noqa: E731
+            self._buf = {"rho": z(), "ux": z(), "uy": z(), "usq": z(), "t2": z(), "feq": z(9), "post": z(9),
+                         "cu": z(2), "q": z(2), "a": z(2), "b": z(2), "c": z(2)}
+            self._c_p = np.float32(self.om_p * 0.5)
+            self._c_m = np.float32(self.om_m * 0.5)
+        return self._buf
+
+    def _stream(self, post: np.ndarray, out: np.ndarray) -> None:
+        """``out[i] = np.roll(post[i], (CY[i], CX[i]), axis=(0, 1))`` by slice copies."""
+        out[0] = post[0]
+        fwd = [(slice(0, -1), slice(1, None)), (slice(-1, None), slice(0, 1))]   # shift +1
+        bwd = [(slice(1, None), slice(0, -1)), (slice(0, 1), slice(-1, None))]   # shift -1
+        still = [(slice(None), slice(None))]
+        for i in range(1, 9):
+            src, dst = post[i], out[i]
+            ys = still if CY[i] == 0 else (fwd if CY[i] == 1 else bwd)
+            xs = still if CX[i] == 0 else (fwd if CX[i] == 1 else bwd)
+            for sy, ty in ys:
+                for sx, tx in xs:
+                    dst[ty, tx] = src[sy, sx]
+
     def step(self):
+        """One collide-and-stream step.
+
+        Bit-identical to the straightforward formulation (kept in
+        ``tests/test_flows.py`` as the reference and compared there), but about
+        1.5x faster: buffers are reused, and the TRT parts and the equilibrium
+        are computed once per opposite pair (i, opp(i)) using the exact float
+        identities ``c_opp . u = -(c_i . u)``, ``A_opp = A_i``, ``B_opp = -B_i``.
+        """
         cfg = self.cfg
         t_control = self.step_count / cfg.lattice_steps_per_control
         moving = cfg.layout == "oscillating"
@@ -191,38 +241,76 @@ class LatticeBoltzmann:
             uw = cfg.cylinder_velocity(t_control)[1] / cfg.velocity_scale
             uncovered = self.solid & ~new_solid
             if uncovered.any():
-                feq = _equilibrium(np.ones(1), np.zeros(1), np.full(1, uw)).reshape(9).astype(np.float32)
-                self.f[:, uncovered] = feq[:, None]
+                feq0 = _equilibrium(np.ones(1), np.zeros(1), np.full(1, uw)).reshape(9).astype(np.float32)
+                self.f[:, uncovered] = feq0[:, None]
             self.solid = new_solid
         else:
             uw = 0.0
+        b = self._buffers()
         f = self.f
         # outflow: the unknown (west-moving) populations copy the neighbour column
         f[WEST, :, -1] = f[WEST, :, -2]
-        rho, ux, uy = self.macroscopic()
+        rho, ux, uy, usq, t2 = b["rho"], b["ux"], b["uy"], b["usq"], b["t2"]
+        f.sum(axis=0, out=rho)
+        np.add(f[1], f[5], out=ux); ux += f[8]; ux -= f[3]; ux -= f[6]; ux -= f[7]; ux /= rho
+        np.add(f[2], f[5], out=uy); uy += f[6]; uy -= f[4]; uy -= f[7]; uy -= f[8]; uy /= rho
         # velocity inlet (Zou-He style): density from the known populations,
         # the unknown east-moving ones by non-equilibrium bounce-back
         u0 = np.float32(cfg.u_lattice)
         ux[:, 0] = u0
         uy[:, 0] = 0.0
         rho[:, 0] = (f[REST, :, 0].sum(axis=0) + 2.0 * f[WEST, :, 0].sum(axis=0)) / (1.0 - u0)
-        cu = self.cx32 * ux + self.cy32 * uy
-        usq = ux * ux + uy * uy
-        feq = (self.w32 * rho) * (1.0 + 3.0 * cu + 4.5 * cu * cu - 1.5 * usq)
+        np.multiply(ux, ux, out=usq)
+        np.multiply(uy, uy, out=t2)
+        usq += t2
+        np.multiply(1.5, usq, out=usq)          # 1.5 |u|^2
+        feq, cu, q, tmp = b["feq"], b["cu"], b["q"], b["a"]
+        # equilibrium feq_i = (w_i rho) (((1 + 3 cu) + 4.5 cu cu) - 1.5 usq), left to right
+        np.subtract(1.0, usq, out=feq[0])       # (1 + 3*0) + 4.5*0*0 == 1 exactly
+        feq[0] *= self.w32[0] * rho
+        for p, n in _PAIRS:
+            np.multiply(self.cx32[p], ux, out=cu)
+            np.multiply(self.cy32[p], uy, out=tmp)
+            cu += tmp
+            np.multiply(4.5, cu, out=q)
+            q *= cu
+            np.multiply(3.0, cu, out=tmp)
+            np.add(1.0, tmp, out=feq[p])
+            np.subtract(1.0, tmp, out=feq[n])   # 1 + 3 (-cu) == 1 - 3 cu exactly
+            for k in (p, n):
+                feq[k] += q
+                feq[k] -= usq
+                np.multiply(self.w32[k], rho, out=tmp)
+                feq[k] *= tmp
         f[EAST, :, 0] = feq[EAST, :, 0] + f[OPP[EAST], :, 0] - feq[OPP[EAST], :, 0]
-        f_opp = f[OPP]
-        feq_opp = feq[OPP]
-        # TRT: relax symmetric and antisymmetric parts at their own rates
-        post = f - self.om_p * 0.5 * ((f + f_opp) - (feq + feq_opp)) - self.om_m * 0.5 * ((f - f_opp) - (feq - feq_opp))
+        post, a, bb, c = b["post"], b["a"], b["b"], b["c"]
+        # TRT: post_i = (f_i - c_p A_i) - c_m B_i with A_i = (f_i + f_opp) - (feq_i + feq_opp),
+        # B_i = (f_i - f_opp) - (feq_i - feq_opp); A_opp = A_i and B_opp = -B_i exactly, B_0 = 0.
+        np.add(f[0], f[0], out=post[0])
+        np.add(feq[0], feq[0], out=t2)
+        post[0] -= t2
+        post[0] *= self._c_p
+        np.subtract(f[0], post[0], out=post[0])
+        for p, n in _PAIRS:
+            np.add(f[p], f[n], out=a)
+            np.add(feq[p], feq[n], out=c)
+            a -= c
+            a *= self._c_p
+            np.subtract(f[p], f[n], out=bb)
+            np.subtract(feq[p], feq[n], out=c)
+            bb -= c
+            bb *= self._c_m
+            np.subtract(f[p], a, out=post[p])
+            post[p] -= bb
+            np.subtract(f[n], a, out=post[n])
+            post[n] += bb
         # full-way bounce-back on the cylinder nodes (Ladd's term for a moving wall)
         s = self.solid
-        bounced = f_opp[:, s]
+        bounced = f[:, s][OPP]
         if moving and uw != 0.0:
             bounced = bounced + (6.0 * W * CY * uw).astype(np.float32)[:, None]
         post[:, s] = bounced
-        for i in range(1, 9):
-            post[i] = np.roll(post[i], (CY[i], CX[i]), axis=(0, 1))
-        self.f = post
+        self._stream(post, f)
         self.step_count += 1
 
     def velocity_si(self):
@@ -245,7 +333,9 @@ def simulate(cfg: CylinderFlowConfig, progress: bool = True, probe=None):
 
     Returns ``(u, v, info)`` with u, v float16 arrays (n_frames, ny, nx) in m/s
     and ``info`` holding the probe signal (transverse velocity 2 D behind the
-    first cylinder at every lattice step of the record) and the total mass.
+    first cylinder at every lattice step of the record), the mass on the fluid
+    nodes and the count of non-finite fluid values at every stored frame.
+    Raises FlowError if the solver blows up.
     """
     from tqdm import tqdm
 
@@ -264,6 +354,7 @@ def simulate(cfg: CylinderFlowConfig, progress: bool = True, probe=None):
     pj = int(probe[1] / cfg.dx)
     probe_sig = np.empty(n_rec + 1, dtype=np.float64)
     mass = []
+    nan_fluid = []
     bar = tqdm(total=n_spin + n_rec, desc=f"LBM {cfg.layout} wake", unit="step", disable=not progress,
                mininterval=0.5)
     # Spin-up uses the same clock as the record so the oscillating cylinder's
@@ -278,17 +369,20 @@ def simulate(cfg: CylinderFlowConfig, progress: bool = True, probe=None):
             u[k] = ux
             v[k] = uy
             k += 1
-            mass.append(float(lbm.f[:, ~lbm.solid].sum(dtype=np.float64)))
-        _, ux_l, uy_l = lbm.macroscopic()
-        probe_sig[n] = uy_l[pj, pi] * cfg.velocity_scale
+            fluid = ~lbm.solid
+            mass.append(float(lbm.f[:, fluid].sum(dtype=np.float64)))
+            nan_fluid.append(int(np.count_nonzero(~(np.isfinite(ux[fluid]) & np.isfinite(uy[fluid])))))
+            if nan_fluid[-1]:
+                bar.close()
+                raise FlowError(f"lattice Boltzmann {cfg.layout} wake blew up: {nan_fluid[-1]} fluid nodes are "
+                                f"not finite at record step {n} (tau={cfg.tau:.4f}, u_lattice={cfg.u_lattice:.4f})")
+        probe_sig[n] = lbm.probe_velocity(pj, pi)[1] * cfg.velocity_scale
         if n < n_rec:
             lbm.step()
             bar.update()
     bar.close()
-    if not np.all(np.isfinite(u[:, ~lbm.solid])):
-        pass  # NaN on the moving cylinder's nodes is expected; the check below is on fluid
     info = {"probe": probe_sig, "probe_dt": cfg.dt_lattice, "mass": np.array(mass),
-            "spinup_steps": n_spin, "phase_offset_steps": n_spin // lps}
+            "nan_fluid": np.array(nan_fluid), "spinup_steps": n_spin, "phase_offset_steps": n_spin // lps}
     return u, v, info
 
 
@@ -304,21 +398,24 @@ class CylinderFlow(GriddedFlow):
                  episode_steps: int = 1500):
         self.cfg = cfg
         path = cache_dir() / f"cylinder_{cfg.layout}_{cfg.key()}.npz"
-        data = None
+        u = v = info = None
         if use_cache and path.exists():
             try:
-                data = np.load(path)
-                u, v = data["u"], data["v"]
-                info = {"probe": data["probe"], "probe_dt": float(data["probe_dt"]), "mass": data["mass"]}
-            except Exception:  # a truncated cache file is rebuilt, not trusted
-                data = None
-        if data is None:
+                with np.load(path) as data:
+                    u, v = data["u"], data["v"]
+                    info = {k: (data[k].item() if data[k].ndim == 0 else data[k])
+                            for k in data.files if k not in ("u", "v", "config")}
+                if u.shape != (cfg.record_control_steps // cfg.record_every + 1, cfg.ny, cfg.nx):
+                    raise ValueError("cache shape does not match its config")
+            except Exception:  # a truncated or foreign cache file is rebuilt, not trusted
+                u = v = info = None
+        self.from_cache = u is not None
+        if u is None:
             u, v, info = simulate(cfg, progress=progress)
             if use_cache:
                 path.parent.mkdir(parents=True, exist_ok=True)
                 tmp = path.with_suffix(f".tmp{os.getpid()}.npz")
-                np.savez(tmp, u=u, v=v, probe=info["probe"], probe_dt=info["probe_dt"], mass=info["mass"],
-                         config=json.dumps(asdict(cfg)))
+                np.savez(tmp, u=u, v=v, config=json.dumps(asdict(cfg)), **info)
                 os.replace(tmp, path)
         self.info = info
         self.cache_path = path
