@@ -1,0 +1,90 @@
+"""The policy's observation, built the same way by the env and the policy node.
+
+``grid`` (4, N, N) float32: the GPR reconstruction as published on
+``flow/reconstruction`` (rows = y ascending, columns = x ascending, world
+frame), normalised: mean vx, vy divided by ``flow_scale`` (m/s); std vx, vy
+divided by the GP's prior std per component, so they lie in [0, 1] (0 at a
+sample, 1 far from all samples).  Raw std values are 0.005-0.05 m/s and a
+network would ignore them.
+
+``state`` (10,) float32: the paper's state vector, with vectors expressed in
+the body frame (x forward, y left) so that the same manoeuvre looks the same
+at any heading, and the heading as (cos, sin) so it does not jump at +-pi:
+
+    0-1  goal offset (body frame) / distance_scale, clipped to [-3, 3]
+    2    surge speed / flow_scale          (the propulsion velocity u is surge along the heading)
+    3    yaw rate / yaw_rate_scale
+    4-5  measured flow at the vessel (body frame) / flow_scale
+    6    vorticity  dv/dx - du/dy at the vessel * gradient_scale / flow_scale
+    7    divergence du/dx + dv/dy at the vessel * gradient_scale / flow_scale
+    8-9  cos(yaw), sin(yaw)
+
+The paper lists "two local flow-gradient terms"; we take vorticity and
+divergence of the reconstructed mean (the GP mean is not divergence-free, and
+real surface currents are not either), by central differences of the mean
+grid's four centre cells (:func:`grid_gradients`), so the policy node computes
+them from the published grid alone.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+STATE_DIM = 10
+GRID_CHANNELS = 4
+
+
+@dataclass(frozen=True)
+class ObservationConfig:
+    flow_scale: float = 0.8          # m/s, the design peak current
+    distance_scale: float = 100.0    # m
+    yaw_rate_scale: float = 0.5      # rad/s
+    gradient_scale: float = 10.0     # m (a cylinder diameter)
+
+    def as_dict(self):
+        return asdict(self)
+
+
+def grid_gradients(mean, resolution: float):
+    """Velocity gradients at the grid centre from the 2 x 2 centre cells (N even).
+
+    ``mean`` (B, 2, N, N), rows y, columns x; returns (B, 2, 2) with
+    ``g[:, c, 0] = d v_c / dx`` and ``g[:, c, 1] = d v_c / dy``.
+    """
+    m = np.asarray(mean)
+    n = m.shape[-1] // 2
+    blk = m[..., n - 1:n + 1, n - 1:n + 1]
+    ddx = (blk[..., :, 1] - blk[..., :, 0]).mean(-1) / resolution
+    ddy = (blk[..., 1, :] - blk[..., 0, :]).mean(-1) / resolution
+    return np.stack([ddx, ddy], axis=-1)
+
+
+def build_observation(cfg: ObservationConfig, *, mean, std, prior_std, gradients, x, y, yaw, surge, yaw_rate,
+                      goal_x, goal_y, flow_u, flow_v):
+    """Batched observation dict: grid (B, 4, N, N), state (B, 10), float32.
+
+    ``mean``, ``std`` (B, 2, N, N) in m/s; ``prior_std`` (2,); ``gradients``
+    (B, 2, 2) with ``g[:, c, axis] = d v_c / d axis``; the rest (B,) arrays.
+    """
+    mean = np.asarray(mean)
+    std = np.asarray(std)
+    B = mean.shape[0]
+    grid = np.empty((B, GRID_CHANNELS) + mean.shape[2:], dtype=np.float32)
+    grid[:, 0:2] = mean / cfg.flow_scale
+    grid[:, 2:4] = std / np.asarray(prior_std, dtype=np.float64)[None, :, None, None]
+    c, s = np.cos(yaw), np.sin(yaw)
+    dx, dy = np.asarray(goal_x) - x, np.asarray(goal_y) - y
+    g = np.asarray(gradients)
+    state = np.stack([
+        np.clip((c * dx + s * dy) / cfg.distance_scale, -3, 3),
+        np.clip((-s * dx + c * dy) / cfg.distance_scale, -3, 3),
+        np.asarray(surge) / cfg.flow_scale,
+        np.asarray(yaw_rate) / cfg.yaw_rate_scale,
+        (c * flow_u + s * flow_v) / cfg.flow_scale,
+        (-s * flow_u + c * flow_v) / cfg.flow_scale,
+        (g[:, 1, 0] - g[:, 0, 1]) * cfg.gradient_scale / cfg.flow_scale,
+        (g[:, 0, 0] + g[:, 1, 1]) * cfg.gradient_scale / cfg.flow_scale,
+        c, s,
+    ], axis=-1).astype(np.float32)
+    return {"grid": grid, "state": np.nan_to_num(state, nan=0.0, posinf=3.0, neginf=-3.0)}

@@ -1,0 +1,109 @@
+"""Trained policies: save, load (weights only) and act on batched observations.
+
+A policy file is a ``torch.save`` of a dict holding only tensors, numbers and
+strings: ``{"format": "khalasi-policy-1", "state_dict": {...},
+"sac": json, "env": json, "meta": json, "extra": json}``; it loads with
+``torch.load(..., weights_only=True)``.  ``load_policy("khalasi")`` and
+``load_policy("naive")`` return the shipped ones from ``khalasi_policy/policies``.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from khalasi_gpr import GPRConfig
+from khalasi_thrusters import VesselParams
+
+from .env import EnvConfig
+from .observation import ObservationConfig
+from .sac import SAC, SACConfig
+
+FORMAT = "khalasi-policy-1"
+SHIPPED_DIR = Path(__file__).parent / "policies"
+
+
+class PolicyLoadError(ValueError):
+    """A policy file is missing, not a Khalasi policy, or does not fit the networks."""
+
+
+def env_config_to_dict(cfg: EnvConfig) -> dict:
+    d = asdict(cfg)
+    d["gpr"] = cfg.gpr.as_dict()
+    return d
+
+
+def env_config_from_dict(d: dict) -> EnvConfig:
+    d = dict(d)
+    gpr = GPRConfig(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.pop("gpr").items()})
+    vessel = VesselParams(**d.pop("vessel"))
+    obs = ObservationConfig(**d.pop("observation"))
+    return replace(EnvConfig(), gpr=gpr, vessel=vessel, observation=obs, **d)
+
+
+class Policy:
+    """A SAC actor + encoder with the env configuration it was trained under."""
+
+    def __init__(self, agent: SAC, sac_cfg: SACConfig, env_cfg: EnvConfig, meta: dict | None = None):
+        self.agent = agent
+        self.sac_config = sac_cfg
+        self.env_config = env_cfg
+        self.meta = dict(meta or {})
+        self.name = self.meta.get("name", "policy")
+
+    @torch.no_grad()
+    def act(self, obs, deterministic: bool = True) -> np.ndarray:
+        """Actions (B, 2) in [-1, 1] for a batch {"grid": (B,4,N,N), "state": (B,10)}."""
+        grid = torch.as_tensor(np.asarray(obs["grid"], dtype=np.float32))
+        state = torch.as_tensor(np.asarray(obs["state"], dtype=np.float32))
+        if grid.ndim == 3:
+            grid, state = grid[None], state[None]
+        return self.agent.act(grid, state, deterministic=deterministic).numpy()
+
+
+def save_policy(policy: Policy, path, extra: dict | None = None) -> None:
+    keep = ("encoder.", "actor.")   # what acting needs; critics stay in the training checkpoint
+    sd = {k: v.detach().clone() for k, v in policy.agent.state_dict().items() if k.startswith(keep)}
+    blob = {"format": FORMAT, "state_dict": sd, "sac": json.dumps(policy.sac_config.as_dict()),
+            "env": json.dumps(env_config_to_dict(policy.env_config)), "meta": json.dumps(policy.meta),
+            "extra": json.dumps(extra or {})}
+    path = Path(path)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    torch.save(blob, tmp)
+    tmp.replace(path)
+
+
+def load_policy(name_or_path="khalasi") -> Policy:
+    """Load a shipped policy by name or any policy file by path (weights only)."""
+    p = Path(name_or_path)
+    if not p.exists() and (SHIPPED_DIR / f"{name_or_path}.pt").exists():
+        p = SHIPPED_DIR / f"{name_or_path}.pt"
+    if not p.exists():
+        shipped = sorted(q.stem for q in SHIPPED_DIR.glob("*.pt"))
+        raise PolicyLoadError(f"no policy file {name_or_path!r} (shipped: {shipped})")
+    try:
+        blob = torch.load(p, weights_only=True, map_location="cpu")
+    except Exception as e:  # noqa: BLE001 - anything unreadable is reported the same way
+        raise PolicyLoadError(f"{p}: not a weights-only torch file ({type(e).__name__}: {e})") from e
+    if not isinstance(blob, dict) or blob.get("format") != FORMAT:
+        raise PolicyLoadError(f"{p}: not a Khalasi policy file (expected format {FORMAT!r})")
+    try:
+        sac_cfg = SACConfig.from_dict(json.loads(blob["sac"]))
+        env_cfg = env_config_from_dict(json.loads(blob["env"]))
+        agent = SAC(sac_cfg)
+        missing, unexpected = agent.load_state_dict(blob["state_dict"], strict=False)
+        need = [k for k in missing if k.startswith(("encoder.", "actor."))]
+        if need or unexpected:
+            raise PolicyLoadError(f"{p}: weights do not fit the network (missing {need[:3]}, unexpected {unexpected[:3]})")
+    except PolicyLoadError:
+        raise
+    except Exception as e:  # noqa: BLE001
+        raise PolicyLoadError(f"{p}: incompatible policy file ({type(e).__name__}: {e})") from e
+    agent.eval()
+    pol = Policy(agent, sac_cfg, env_cfg, json.loads(blob["meta"]))
+    pol.extra = json.loads(blob.get("extra", "{}"))
+    pol.path = p
+    return pol

@@ -1,0 +1,102 @@
+"""The reward: the paper's five terms, and the variants we measure against it.
+
+Per step (batched arrays), with d the distance to the target, a the action,
+T_l, T_r the thrust in N and T the max thrust:
+
+* ``target``   +target_bonus when the target is reached;
+* ``progress`` paper (``progress_mode="sign"``): +progress_weight if d fell, else
+  -progress_weight; ours (``"continuous"``): progress_weight * (d_prev - d) per metre;
+* ``thrust``   paper (``thrust_on="action"``): -thrust_weight * ||a||_1; ours
+  (``"thrust"``): -thrust_weight * (|T_l| + |T_r|) / (2 T), i.e. charged on
+  the thrust actually spent (the paper's affine map spends T/4 at a = 0);
+* ``surf``     R_max - u (R_max - R_min) / U_max when u <= U_max and the vessel
+  moves over ground faster than the current carries it (paper), with u the
+  thrust measure above; ours pays it whenever thrust is low and d fell (riding
+  the current toward the target, zero thrust included, which the paper's speed
+  condition excludes), never for lingering, and scales it down (surf_weight);
+* ``jitter``   -jitter_weight * ||a - a_prev||_1;
+* ``failure``  -failure_penalty on leaving the domain or hitting a cylinder / land
+  (the paper has none: leaving was free).
+
+Presets: ``paper`` (the literal paper reward, unit weights, constants of the
+training probe), ``khalasi`` (shipped), ``naive`` (the RL baseline: khalasi's
+without the thrust penalty and the surfing reward).  Each term is returned
+separately so it can be summed per episode and logged.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+
+TERMS = ("target", "progress", "thrust", "surf", "jitter", "failure")
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    target_bonus: float = 100.0
+    progress_mode: str = "continuous"    # "sign" (paper) | "continuous"
+    progress_weight: float = 1.0         # per step (sign) or per metre (continuous)
+    thrust_on: str = "thrust"            # "action" (paper) | "thrust"
+    thrust_weight: float = 1.0
+    surf_weight: float = 0.05
+    surf_r_max: float = 1.0
+    surf_r_min: float = 0.0
+    surf_u_max: float = 0.5              # thrust measure below which surfing pays
+    surf_needs_progress: bool = True
+    surf_needs_speed: bool = False       # paper: ground speed must exceed the flow speed
+    jitter_weight: float = 0.05
+    failure_penalty: float = 50.0
+
+    def as_dict(self):
+        return asdict(self)
+
+
+PRESETS = {
+    # The paper's reward as written: +-1 progress sign, unit weights; the constants
+    # C_3 = 0.2, R_max = 0.5, C_4 = 0.1 are those of the training probe.
+    "paper": RewardConfig(progress_mode="sign", progress_weight=1.0, thrust_on="action", thrust_weight=0.2,
+                          surf_weight=1.0, surf_r_max=0.5, surf_r_min=0.0, surf_u_max=1.0,
+                          surf_needs_progress=False, surf_needs_speed=True, jitter_weight=0.1, failure_penalty=0.0),
+    "khalasi": RewardConfig(),
+}
+PRESETS["naive"] = replace(PRESETS["khalasi"], thrust_weight=0.0, surf_weight=0.0)
+
+
+def make_reward(name_or_config) -> RewardConfig:
+    if isinstance(name_or_config, RewardConfig):
+        return name_or_config
+    if isinstance(name_or_config, dict):
+        return RewardConfig(**name_or_config)
+    if name_or_config not in PRESETS:
+        raise ValueError(f"unknown reward preset {name_or_config!r}; expected one of {sorted(PRESETS)}")
+    return PRESETS[name_or_config]
+
+
+def reward_terms(cfg: RewardConfig, *, d_prev, d_now, reached, failed, action, prev_action,
+                 thrust_left, thrust_right, max_thrust, ground_speed, flow_speed) -> dict:
+    """Each reward term as an array of shape (B,) (see module docstring)."""
+    d_prev = np.asarray(d_prev)
+    d_now = np.asarray(d_now)
+    a = np.asarray(action)
+    closer = d_now < d_prev
+    out = {"target": np.where(reached, cfg.target_bonus, 0.0)}
+    if cfg.progress_mode == "sign":
+        out["progress"] = np.where(closer, cfg.progress_weight, -cfg.progress_weight)
+    else:
+        out["progress"] = cfg.progress_weight * (d_prev - d_now)
+    if cfg.thrust_on == "action":
+        u = np.abs(a).sum(-1)
+    else:
+        u = (np.abs(thrust_left) + np.abs(thrust_right)) / (2.0 * max_thrust)
+    out["thrust"] = -cfg.thrust_weight * u
+    surfing = u <= cfg.surf_u_max
+    if cfg.surf_needs_speed:
+        surfing &= np.asarray(ground_speed) > np.asarray(flow_speed) + 1e-9
+    if cfg.surf_needs_progress:
+        surfing &= closer
+    out["surf"] = np.where(surfing, cfg.surf_weight * (cfg.surf_r_max - u * (cfg.surf_r_max - cfg.surf_r_min)
+                                                        / cfg.surf_u_max), 0.0)
+    out["jitter"] = -cfg.jitter_weight * np.abs(a - np.asarray(prev_action)).sum(-1)
+    out["failure"] = np.where(failed, -cfg.failure_penalty, 0.0)
+    return out

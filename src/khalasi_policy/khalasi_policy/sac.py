@@ -1,0 +1,198 @@
+"""CNN + Soft Actor-Critic, compact and CleanRL-readable.
+
+Policy (networks), buffer and algorithm are separate, as in Stable-Baselines3:
+
+* :class:`GridEncoder` - CNN on the (4, N, N) reconstruction -> ``feature_dim``;
+  adaptive pooling lets one architecture take the 16 x 16 shipped grid or the
+  paper's 64 x 64.  One encoder is shared by actor and critics and trained by the
+  critic loss only (the actor sees detached features), which is what makes an
+  update cheap enough for a CPU.
+* :class:`Actor` - tanh-squashed Gaussian over [-1, 1]^2.
+* :class:`Critic` - twin Q networks.
+* :class:`ReplayBuffer` - float16 grids, float32 the rest.
+* :class:`SAC` - twin-Q targets, Polyak-averaged target encoder + critics,
+  automatic entropy tuning (target entropy -|A|).
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
+
+
+@dataclass(frozen=True)
+class SACConfig:
+    grid_size: int = 16
+    grid_channels: int = 4
+    state_dim: int = 10
+    action_dim: int = 2
+    channels: tuple = (16, 32)
+    feature_dim: int = 64
+    hidden: int = 256
+    gamma: float = 0.99
+    tau: float = 0.005
+    lr: float = 3e-4
+    batch_size: int = 256
+    buffer_size: int = 300_000
+    init_alpha: float = 0.2
+
+    def as_dict(self):
+        d = asdict(self)
+        d["channels"] = list(self.channels)
+        return d
+
+    @classmethod
+    def from_dict(cls, d):
+        d = dict(d)
+        d["channels"] = tuple(d.get("channels", (16, 32)))
+        return cls(**d)
+
+
+class GridEncoder(nn.Module):
+    def __init__(self, cfg: SACConfig):
+        super().__init__()
+        layers, c_in = [], cfg.grid_channels
+        for c in cfg.channels:
+            layers += [nn.Conv2d(c_in, c, 3, stride=2, padding=1), nn.ReLU()]
+            c_in = c
+        self.conv = nn.Sequential(*layers, nn.AdaptiveAvgPool2d(4), nn.Flatten())
+        self.fc = nn.Sequential(nn.Linear(c_in * 16, cfg.feature_dim), nn.LayerNorm(cfg.feature_dim), nn.Tanh())
+
+    def forward(self, grid):
+        return self.fc(self.conv(grid))
+
+
+def mlp(n_in, n_out, hidden):
+    return nn.Sequential(nn.Linear(n_in, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(),
+                         nn.Linear(hidden, n_out))
+
+
+class Actor(nn.Module):
+    def __init__(self, cfg: SACConfig):
+        super().__init__()
+        self.net = mlp(cfg.feature_dim + cfg.state_dim, 2 * cfg.action_dim, cfg.hidden)
+
+    def forward(self, feat, state):
+        mu, log_std = self.net(torch.cat([feat, state], -1)).chunk(2, -1)
+        log_std = LOG_STD_MIN + 0.5 * (LOG_STD_MAX - LOG_STD_MIN) * (torch.tanh(log_std) + 1)
+        return mu, log_std
+
+    def sample(self, feat, state):
+        mu, log_std = self(feat, state)
+        std = log_std.exp()
+        u = mu + std * torch.randn_like(mu)
+        a = torch.tanh(u)
+        logp = (-0.5 * ((u - mu) / std) ** 2 - log_std - 0.5 * np.log(2 * np.pi)).sum(-1)
+        logp = logp - torch.log(1 - a * a + 1e-6).sum(-1)
+        return a, logp, torch.tanh(mu)
+
+
+class Critic(nn.Module):
+    def __init__(self, cfg: SACConfig):
+        super().__init__()
+        n = cfg.feature_dim + cfg.state_dim + cfg.action_dim
+        self.q1 = mlp(n, 1, cfg.hidden)
+        self.q2 = mlp(n, 1, cfg.hidden)
+
+    def forward(self, feat, state, action):
+        x = torch.cat([feat, state, action], -1)
+        return self.q1(x).squeeze(-1), self.q2(x).squeeze(-1)
+
+
+class ReplayBuffer:
+    def __init__(self, cfg: SACConfig, seed: int = 0):
+        n, N = cfg.buffer_size, cfg.grid_size
+        self.grid = np.zeros((n, cfg.grid_channels, N, N), np.float16)
+        self.next_grid = np.zeros_like(self.grid)
+        self.state = np.zeros((n, cfg.state_dim), np.float32)
+        self.next_state = np.zeros_like(self.state)
+        self.action = np.zeros((n, cfg.action_dim), np.float32)
+        self.reward = np.zeros(n, np.float32)
+        self.done = np.zeros(n, np.float32)
+        self.size, self.ptr, self.capacity = 0, 0, n
+        self.rng = np.random.default_rng(seed)
+
+    def add(self, obs, action, reward, next_obs, terminated):
+        k = len(reward)
+        idx = (self.ptr + np.arange(k)) % self.capacity
+        self.grid[idx] = obs["grid"]
+        self.state[idx] = obs["state"]
+        self.next_grid[idx] = next_obs["grid"]
+        self.next_state[idx] = next_obs["state"]
+        self.action[idx] = action
+        self.reward[idx] = reward
+        self.done[idx] = terminated
+        self.ptr = (self.ptr + k) % self.capacity
+        self.size = min(self.size + k, self.capacity)
+
+    def sample(self, batch_size):
+        i = self.rng.integers(0, self.size, batch_size)
+        t = lambda a: torch.from_numpy(np.asarray(a, dtype=np.float32))  # noqa: E731
+        return (t(self.grid[i]), t(self.state[i]), t(self.action[i]), t(self.reward[i]),
+                t(self.next_grid[i]), t(self.next_state[i]), t(self.done[i]))
+
+
+class SAC(nn.Module):
+    """The algorithm: owns the networks, optimisers and the update rule."""
+
+    def __init__(self, cfg: SACConfig):
+        super().__init__()
+        self.cfg = cfg
+        self.encoder = GridEncoder(cfg)
+        self.actor = Actor(cfg)
+        self.critic = Critic(cfg)
+        self.encoder_target = copy.deepcopy(self.encoder).requires_grad_(False)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.log_alpha = nn.Parameter(torch.tensor(float(np.log(cfg.init_alpha))))
+        self.target_entropy = -float(cfg.action_dim)
+        self.q_opt = torch.optim.Adam(list(self.encoder.parameters()) + list(self.critic.parameters()), lr=cfg.lr)
+        self.pi_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr)
+        self.a_opt = torch.optim.Adam([self.log_alpha], lr=cfg.lr)
+
+    @torch.no_grad()
+    def act(self, grid, state, deterministic=False):
+        feat = self.encoder(grid)
+        a, _, a_det = self.actor.sample(feat, state)
+        return a_det if deterministic else a
+
+    def update(self, batch):
+        g, s, a, r, g2, s2, d = batch
+        alpha = self.log_alpha.exp().detach()
+        with torch.no_grad():
+            f2_online = self.encoder(g2)
+            a2, logp2, _ = self.actor.sample(f2_online, s2)
+            f2 = self.encoder_target(g2)
+            q1t, q2t = self.critic_target(f2, s2, a2)
+            y = r + self.cfg.gamma * (1 - d) * (torch.min(q1t, q2t) - alpha * logp2)
+        feat = self.encoder(g)
+        q1, q2 = self.critic(feat, s, a)
+        q_loss = F.mse_loss(q1, y) + F.mse_loss(q2, y)
+        self.q_opt.zero_grad(set_to_none=True)
+        q_loss.backward()
+        self.q_opt.step()
+
+        feat_d = feat.detach()
+        a_pi, logp, _ = self.actor.sample(feat_d, s)
+        q1p, q2p = self.critic(feat_d, s, a_pi)
+        pi_loss = (alpha * logp - torch.min(q1p, q2p)).mean()
+        self.pi_opt.zero_grad(set_to_none=True)
+        pi_loss.backward()
+        self.pi_opt.step()
+
+        a_loss = -(self.log_alpha * (logp.detach() + self.target_entropy)).mean()
+        self.a_opt.zero_grad(set_to_none=True)
+        a_loss.backward()
+        self.a_opt.step()
+
+        with torch.no_grad():
+            for net, tgt in ((self.encoder, self.encoder_target), (self.critic, self.critic_target)):
+                for p, pt in zip(net.parameters(), tgt.parameters()):
+                    pt.lerp_(p, self.cfg.tau)
+        return {"q_loss": q_loss.item(), "pi_loss": pi_loss.item(), "alpha": alpha.item(),
+                "q_mean": q1.mean().item(), "entropy": -logp.mean().item()}

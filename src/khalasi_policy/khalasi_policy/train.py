@@ -1,0 +1,224 @@
+"""Train the CNN + SAC navigation policy on the cylinder wakes in parallel.
+
+    python -m khalasi_policy.train --config src/khalasi_policy/khalasi_policy/configs/khalasi.yaml \
+        --out runs/khalasi [--resume]
+
+The three flows are stepped together in one :class:`VectorNavigationEnv`
+(slot i in flow i % 3), the paper's parallel training.  The first
+``warmup_steps`` env steps act with the go-to-goal controller plus noise on
+half the slots and uniformly at random on the rest (a cheap demonstration
+prefill: arriving is rare under random actions).  After that the stochastic
+policy acts and ``updates_per_vector_step`` SAC updates follow each vector
+step.  Every ``eval_every`` env steps the deterministic policy runs the fixed
+evaluation episodes (seeds 10_000 + i per flow, vertical layout); the snapshot
+with the best (success, -energy) is kept as ``best.pt``.  Scalars go to
+``progress.csv`` and ``eval.csv``; ``checkpoint.pt`` (networks, optimisers,
+counters; not the replay buffer) is written every ``checkpoint_every`` steps
+and ``--resume`` continues from it (the buffer refills with the current policy).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import shlex
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import torch
+import yaml
+from tqdm import tqdm
+
+from khalasi_flow_sim import make_flow
+from khalasi_gpr import GPRConfig
+
+from .controllers import GoToGoalController
+from .env import EnvConfig, VectorNavigationEnv
+from .evaluation import evaluate, summarize
+from .policy import Policy, save_policy
+from .sac import SAC, ReplayBuffer, SACConfig
+
+DEFAULT_TRAIN = dict(total_env_steps=600_000, num_envs=12, warmup_steps=12_000, updates_per_vector_step=2,
+                     eval_every=40_000, eval_episodes_per_flow=8, checkpoint_every=20_000, max_wall_minutes=0,
+                     threads=1, log_every=2_000)
+
+
+def load_config(path) -> dict:
+    with open(path) as f:
+        cfg = yaml.safe_load(f)
+    for key in ("name", "flows", "env", "sac", "train"):
+        if key not in cfg:
+            raise ValueError(f"{path}: missing top-level key {key!r}")
+    cfg["train"] = {**DEFAULT_TRAIN, **cfg["train"]}
+    return cfg
+
+
+def env_config_from(cfg: dict) -> EnvConfig:
+    e = dict(cfg["env"])
+    gpr = GPRConfig(grid_size=int(e.pop("grid_size", 16)), extent=float(e.pop("extent", 64.0)),
+                    t_limit=int(e.pop("t_limit", 55)))
+    return replace(EnvConfig(), gpr=gpr, **e)
+
+
+def sac_config_from(cfg: dict, env_cfg: EnvConfig) -> SACConfig:
+    s = dict(cfg["sac"])
+    if "channels" in s:
+        s["channels"] = tuple(s["channels"])
+    return SACConfig(grid_size=env_cfg.gpr.grid_size, **s)
+
+
+def run_eval(agent_policy, flows, env_cfg, episodes, seed=10_000):
+    out = {}
+    for name, flow in flows.items():
+        out[name] = summarize(evaluate(agent_policy, flow, "vertical", episodes, seed, env_cfg))
+    return out
+
+
+def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
+    tc = cfg["train"]
+    torch.set_num_threads(int(tc["threads"]))
+    seed = int(cfg.get("seed", 0))
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    out.mkdir(parents=True, exist_ok=True)
+    env_cfg = env_config_from(cfg)
+    sac_cfg = sac_config_from(cfg, env_cfg)
+    flows = {name: make_flow(name) for name in cfg["flows"]}
+    venv = VectorNavigationEnv(list(flows.values()), int(tc["num_envs"]), env_cfg, seed=seed)
+    agent = SAC(sac_cfg)
+    buffer = ReplayBuffer(sac_cfg, seed=seed)
+    env_steps, updates, best_key = 0, 0, None
+    ckpt = out / "checkpoint.pt"
+    if resume and ckpt.exists():
+        state = torch.load(ckpt, weights_only=True)
+        agent.load_state_dict(state["agent"])
+        for k in ("q_opt", "pi_opt", "a_opt"):
+            getattr(agent, k).load_state_dict(state[k])
+        env_steps, updates = int(state["env_steps"]), int(state["updates"])
+        best_key = tuple(state["best_key"]) if state.get("best_key") else None
+        print(f"resumed from {ckpt} at {env_steps} env steps", flush=True)
+    (out / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
+    (out / "command.txt").write_text(command + "\n")
+    meta = {"name": cfg["name"], "env": cfg["env"], "flows": cfg["flows"], "command": command}
+
+    def make_policy():
+        return Policy(agent, sac_cfg, env_cfg, meta)
+
+    prog_f = open(out / "progress.csv", "a", newline="")
+    prog = csv.writer(prog_f)
+    if prog_f.tell() == 0:
+        prog.writerow(["env_steps", "updates", "wall_s", "episodes", "success", "return", "thrust_impulse",
+                       "q_loss", "alpha", "entropy"] + [f"term_{k}" for k in
+                                                         ("target", "progress", "thrust", "surf", "jitter", "failure")])
+    eval_f = open(out / "eval.csv", "a", newline="")
+    evw = csv.writer(eval_f)
+    if eval_f.tell() == 0:
+        evw.writerow(["env_steps", "updates", "flow", "success", "thrust_impulse_mean", "electrical_mean", "steps_mean"])
+
+    guide = GoToGoalController(cruise=0.3)
+    obs = venv.reset()
+    n = venv.num_envs
+    recent, stats = [], {}
+    t_start = time.time()
+    next_eval = (env_steps // tc["eval_every"] + 1) * tc["eval_every"]
+    next_ckpt = (env_steps // tc["checkpoint_every"] + 1) * tc["checkpoint_every"]
+    next_log = env_steps + tc["log_every"]
+    bar = tqdm(total=tc["total_env_steps"], initial=env_steps, desc=cfg["name"], unit="step", mininterval=5,
+               file=sys.stdout)
+    while env_steps < tc["total_env_steps"]:
+        if tc["max_wall_minutes"] and time.time() - t_start > 60 * tc["max_wall_minutes"]:
+            print("wall-clock budget reached", flush=True)
+            break
+        if env_steps < tc["warmup_steps"] and not resume:
+            action = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+            half = n // 2
+            g = guide.act({"state": obs["state"][:half]})
+            action[:half] = np.clip(g + rng.normal(0, 0.3, g.shape), -1, 1)
+        else:
+            with torch.no_grad():
+                action = agent.act(torch.from_numpy(obs["grid"]), torch.from_numpy(obs["state"])).numpy()
+        next_obs, reward, terminated, truncated, infos = venv.step(action)
+        real_next = {k: v.copy() for k, v in next_obs.items()}
+        if "done_idx" in infos:
+            for k in real_next:
+                real_next[k][infos["done_idx"]] = infos["final_obs"][k]
+            recent.extend(infos["episodes"])
+        buffer.add(obs, action, reward, real_next, terminated.astype(np.float32))
+        obs = next_obs
+        env_steps += n
+        bar.update(n)
+        if env_steps >= tc["warmup_steps"] and buffer.size >= sac_cfg.batch_size:
+            for _ in range(int(tc["updates_per_vector_step"])):
+                stats = agent.update(buffer.sample(sac_cfg.batch_size))
+                updates += 1
+        if env_steps >= next_log and recent:
+            last = recent[-50:]
+            row = [env_steps, updates, round(time.time() - t_start, 1), len(recent),
+                   np.mean([e["status"] == "reached" for e in last]), np.mean([e["return"] for e in last]),
+                   np.mean([e["thrust_impulse"] for e in last]), stats.get("q_loss", np.nan),
+                   stats.get("alpha", np.nan), stats.get("entropy", np.nan)]
+            row += [np.mean([e["reward_terms"][k] for e in last]) for k in
+                    ("target", "progress", "thrust", "surf", "jitter", "failure")]
+            prog.writerow([round(float(v), 4) if isinstance(v, (float, np.floating)) else v for v in row])
+            prog_f.flush()
+            bar.set_postfix(success=f"{row[4]:.2f}", ret=f"{row[5]:.0f}", alpha=f"{row[8]:.3f}")
+            next_log = env_steps + tc["log_every"]
+        if env_steps >= next_eval:
+            agent.eval()
+            res = run_eval(make_policy(), flows, env_cfg, int(tc["eval_episodes_per_flow"]))
+            agent.train()
+            for name, r in res.items():
+                evw.writerow([env_steps, updates, name, r["success"], r["thrust_impulse_mean"],
+                              r["electrical_mean"], r["steps_mean"]])
+            eval_f.flush()
+            succ = float(np.mean([r["success"] for r in res.values()]))
+            energy = float(np.nanmean([r["thrust_impulse_mean"] for r in res.values()]))
+            key = (round(succ, 3), -energy if np.isfinite(energy) else -1e9)
+            print(f"\n[eval @ {env_steps}] success {succ:.2f} energy {energy:.0f} "
+                  + " ".join(f"{k}:{v['success']:.2f}" for k, v in res.items()), flush=True)
+            if best_key is None or key > best_key:
+                best_key = key
+                save_policy(make_policy(), out / "best.pt", extra={"env_steps": env_steps, "eval_success": succ,
+                                                                   "eval_thrust_impulse": energy})
+            next_eval += tc["eval_every"]
+        if env_steps >= next_ckpt:
+            _checkpoint(agent, ckpt, env_steps, updates, best_key)
+            save_policy(make_policy(), out / "last.pt", extra={"env_steps": env_steps})
+            next_ckpt += tc["checkpoint_every"]
+    bar.close()
+    _checkpoint(agent, ckpt, env_steps, updates, best_key)
+    save_policy(make_policy(), out / "last.pt", extra={"env_steps": env_steps})
+    prog_f.close()
+    eval_f.close()
+    return out
+
+
+def _checkpoint(agent, path, env_steps, updates, best_key):
+    tmp = Path(str(path) + ".tmp")
+    torch.save({"agent": agent.state_dict(), "q_opt": agent.q_opt.state_dict(), "pi_opt": agent.pi_opt.state_dict(),
+                "a_opt": agent.a_opt.state_dict(), "env_steps": env_steps, "updates": updates,
+                "best_key": list(best_key) if best_key else None}, tmp)
+    os.replace(tmp, path)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--config", required=True)
+    ap.add_argument("--out", default=None, help="run folder (default runs/<name>)")
+    ap.add_argument("--resume", action="store_true")
+    ap.add_argument("--total-env-steps", type=int, default=None)
+    args = ap.parse_args(argv)
+    cfg = load_config(args.config)
+    if args.total_env_steps:
+        cfg["train"]["total_env_steps"] = args.total_env_steps
+    out = Path(args.out or f"runs/{cfg['name']}")
+    command = "python -m khalasi_policy.train " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
+    train(cfg, out, args.resume, command)
+
+
+if __name__ == "__main__":
+    main()
