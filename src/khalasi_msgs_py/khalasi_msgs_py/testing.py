@@ -1,0 +1,373 @@
+"""Harness for running Khalasi ROS graphs in tests, benchmarks and the mission runner.
+
+Isolation (``isolated_ros_env``): every run gets its own ``ROS_DOMAIN_ID``
+(from the pid and a random draw), ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``
+(the loopback has no multicast; the default would go out on eth0) and a
+temporary ``ROS_LOG_DIR``, so concurrent runs cannot hear each other and
+nothing is written to ``~/.ros``.
+
+``RosSession`` is an in-process participant (own ``rclpy.Context`` on that
+domain, a node and an executor) with ``spin_until(predicate)``.
+``wait_for_subscribers`` / ``wait_for_publishers`` poll the matching counts
+instead of sleeping.  ``spawn_node`` starts ``python -m pkg.node --ros-args
+...`` as a child with the environment passed through (the ROS wheels re-exec
+Python with ``LD_LIBRARY_PATH`` from it) in its own process group, logs to a
+file, and ``stop()`` tears it down: SIGINT, then SIGTERM, then SIGKILL of the
+whole group, so no orphans survive; an ``atexit`` hook stops any left over.
+
+Example::
+
+    with isolated_ros_env() as env, RosSession("probe") as ros:
+        sub = ros.node.create_subscription(...)
+        with spawn_node("khalasi_flow_sim.node", params={"flow": "double_gyre"}) as proc:
+            assert wait_for_publishers(sub, 1, timeout=10)
+            assert ros.spin_until(lambda: got, timeout=10), proc.log_text()
+
+pytest fixtures ``ros_env`` and ``ros_session`` are defined here too; a
+``conftest.py`` makes them available with
+``from khalasi_msgs_py.testing import ros_env, ros_session``.
+"""
+from __future__ import annotations
+
+import atexit
+import contextlib
+import os
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import weakref
+from pathlib import Path
+from typing import Callable, Iterator, Mapping, Sequence
+
+# Domain ids 1..101 map to UDP ports that do not collide with the ephemeral range on Linux.
+DOMAIN_ID_RANGE = (1, 101)
+ISOLATION_VARS = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOG_DIR", "ROS_STATIC_PEERS")
+
+
+def unique_domain_id(seed: int | None = None) -> int:
+    """A domain id in 1..101 from the pid and a random draw (``seed`` makes the draw repeatable).
+
+    Concurrent runs on one machine draw independently; two runs collide with
+    probability 1/101, and then only if they also overlap in time.
+    """
+    lo, hi = DOMAIN_ID_RANGE
+    n = hi - lo + 1
+    draw = random.SystemRandom().randrange(n) if seed is None else random.Random(seed).randrange(n)
+    return lo + (os.getpid() + draw) % n
+
+
+@contextlib.contextmanager
+def isolated_ros_env(domain_id: int | None = None, log_dir: str | os.PathLike | None = None
+                     ) -> Iterator[dict[str, str]]:
+    """Set the isolation variables in ``os.environ`` for the block, then restore them.
+
+    Yields the variables it set.  Children spawned inside inherit them;
+    ``rclpy.init`` / ``Context.init`` inside the block read them.
+    """
+    saved = {k: os.environ.get(k) for k in ISOLATION_VARS}
+    tmp = None
+    if log_dir is None:
+        tmp = tempfile.TemporaryDirectory(prefix="khalasi-roslog-")
+        log_dir = tmp.name
+    env = {
+        "ROS_DOMAIN_ID": str(unique_domain_id() if domain_id is None else int(domain_id)),
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+        "ROS_LOG_DIR": str(log_dir),
+    }
+    os.environ.update(env)
+    os.environ.pop("ROS_STATIC_PEERS", None)
+    try:
+        yield dict(env)
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+        if tmp is not None:
+            tmp.cleanup()
+
+
+def _domain_from_env() -> int | None:
+    v = os.environ.get("ROS_DOMAIN_ID")
+    return int(v) if v not in (None, "") else None
+
+
+class RosSession:
+    """An in-process ROS participant: own Context, one node, a single-threaded executor.
+
+    Use inside :func:`isolated_ros_env` (it takes the domain id from the
+    environment).  ``spin_until(pred, timeout)`` spins until ``pred()`` holds.
+    """
+
+    def __init__(self, node_name: str = "khalasi_test", domain_id: int | None = None,
+                 parameter_overrides=None):
+        self.node_name = node_name
+        self.domain_id = domain_id
+        self.parameter_overrides = parameter_overrides
+        self.context = None
+        self.node = None
+        self.executor = None
+
+    def __enter__(self) -> "RosSession":
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.context = rclpy.Context()
+        dom = self.domain_id if self.domain_id is not None else _domain_from_env()
+        self.context.init(args=[], domain_id=dom)
+        self.node = rclpy.create_node(self.node_name, context=self.context,
+                                      parameter_overrides=self.parameter_overrides)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self.executor is not None:
+            self.executor.shutdown()
+            self.executor = None
+        if self.node is not None:
+            self.node.destroy_node()
+            self.node = None
+        if self.context is not None:
+            self.context.try_shutdown()
+            self.context = None
+
+    def add_node(self, node) -> None:
+        self.executor.add_node(node)
+
+    def spin_once(self, timeout: float = 0.05) -> None:
+        self.executor.spin_once(timeout_sec=timeout)
+
+    def spin_until(self, predicate: Callable[[], bool], timeout: float = 10.0) -> bool:
+        """Spin until ``predicate()`` is true (returns True) or ``timeout`` s pass (False)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            if predicate():
+                return True
+            if time.monotonic() >= deadline:
+                return False
+            self.executor.spin_once(timeout_sec=min(0.05, max(0.0, deadline - time.monotonic())))
+
+    def spin_for(self, seconds: float) -> None:
+        """Spin for a wall-clock duration (to check that nothing arrives)."""
+        self.spin_until(lambda: False, timeout=seconds)
+
+
+def _wait_count(count: Callable[[], int], n: int, timeout: float, spin: Callable[[], None] | None) -> bool:
+    deadline = time.monotonic() + timeout
+    while count() < n:
+        if time.monotonic() >= deadline:
+            return False
+        if spin is not None:
+            spin()
+        else:
+            time.sleep(0.01)
+    return True
+
+
+def wait_for_subscribers(publisher, n: int = 1, timeout: float = 10.0,
+                         spin: Callable[[], None] | None = None) -> bool:
+    """True once ``publisher`` has matched at least ``n`` subscriptions (False on timeout).
+
+    Matching is done by the middleware's own threads, so no spinning is
+    needed; pass ``spin`` (e.g. ``session.spin_once``) to keep callbacks running.
+    """
+    return _wait_count(publisher.get_subscription_count, n, timeout, spin)
+
+
+def wait_for_publishers(subscription, n: int = 1, timeout: float = 10.0,
+                        spin: Callable[[], None] | None = None) -> bool:
+    """True once ``subscription`` has matched at least ``n`` publishers (False on timeout)."""
+    return _wait_count(subscription.get_publisher_count, n, timeout, spin)
+
+
+# --------------------------------------------------------------------------- child processes
+
+def format_param(value) -> str:
+    """A Python value as the YAML text ``-p name:=value`` expects.
+
+    Floats always carry a decimal point (``2.0``; ``2`` would be an int and be
+    refused by a double parameter); strings that YAML would read as another
+    type are quoted.
+    """
+    import yaml
+
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value) if value == value and value not in (float("inf"), float("-inf")) else (
+            ".nan" if value != value else (".inf" if value > 0 else "-.inf"))
+    if isinstance(value, str):
+        if value == "" or yaml.safe_load(value) != value:
+            return "'" + value.replace("'", "''") + "'"
+        return value
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(format_param(v) for v in value) + "]"
+    raise TypeError(f"cannot pass {type(value).__name__} as a ROS parameter")
+
+
+def ros_args(params: Mapping[str, object] | None = None, namespace: str | None = None,
+             node_name: str | None = None, remaps: Mapping[str, str] | None = None,
+             params_file: str | os.PathLike | None = None, log_level: str | None = None) -> list[str]:
+    """The ``--ros-args ...`` list for a node."""
+    out = ["--ros-args"]
+    if namespace:
+        out += ["-r", f"__ns:={namespace}"]
+    if node_name:
+        out += ["-r", f"__node:={node_name}"]
+    for src, dst in (remaps or {}).items():
+        out += ["-r", f"{src}:={dst}"]
+    if params_file:
+        out += ["--params-file", str(params_file)]
+    for k, v in (params or {}).items():
+        out += ["-p", f"{k}:={format_param(v)}"]
+    if log_level:
+        out += ["--log-level", log_level]
+    return out
+
+
+_LIVE: "weakref.WeakSet[NodeProcess]" = weakref.WeakSet()
+
+
+class NodeProcess:
+    """A node running as ``python -m module`` in its own process group."""
+
+    def __init__(self, argv: Sequence[str], env: Mapping[str, str], log_path: Path):
+        self.argv = list(argv)
+        self.log_path = Path(log_path)
+        self._log = open(self.log_path, "wb")
+        self.proc = subprocess.Popen(self.argv, env=dict(env), stdout=self._log, stderr=subprocess.STDOUT,
+                                     stdin=subprocess.DEVNULL, start_new_session=True)
+        _LIVE.add(self)
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    @property
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    @property
+    def returncode(self) -> int | None:
+        return self.proc.poll()
+
+    def log_text(self) -> str:
+        self._log.flush()
+        try:
+            return self.log_path.read_text(errors="replace")
+        except OSError:
+            return ""
+
+    def _signal_group(self, sig) -> None:
+        try:
+            os.killpg(self.proc.pid, sig)
+        except (ProcessLookupError, PermissionError):
+            pass
+
+    def stop(self, timeout: float = 5.0) -> int | None:
+        """SIGINT the group, wait; then SIGTERM; then SIGKILL. Returns the exit code."""
+        if self.proc.poll() is None:
+            for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
+                self._signal_group(sig)
+                try:
+                    self.proc.wait(wait)
+                    break
+                except subprocess.TimeoutExpired:
+                    continue
+        # Grandchildren (if any) share the group: make sure none outlive us.
+        self._signal_group(signal.SIGKILL)
+        if not self._log.closed:
+            self._log.close()
+        _LIVE.discard(self)
+        return self.proc.poll()
+
+    def wait(self, timeout: float | None = None) -> int:
+        return self.proc.wait(timeout)
+
+    def __enter__(self) -> "NodeProcess":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+def spawn_node(module: str, params: Mapping[str, object] | None = None, *, namespace: str | None = None,
+               node_name: str | None = None, remaps: Mapping[str, str] | None = None,
+               params_file: str | os.PathLike | None = None, extra_args: Sequence[str] = (),
+               env: Mapping[str, str] | None = None, log_path: str | os.PathLike | None = None,
+               python: str | None = None) -> NodeProcess:
+    """Start ``python -m module [extra_args] --ros-args ...`` with ``os.environ`` passed through.
+
+    ``env`` entries override/extend the inherited environment.  Output goes to
+    ``log_path`` (default: a file under ``$ROS_LOG_DIR`` or the temp dir).
+    """
+    full_env = dict(os.environ)
+    full_env.update(env or {})
+    full_env.setdefault("PYTHONUNBUFFERED", "1")
+    if log_path is None:
+        base = Path(full_env.get("ROS_LOG_DIR") or tempfile.gettempdir())
+        base.mkdir(parents=True, exist_ok=True)
+        fd, name = tempfile.mkstemp(prefix=module.replace(".", "_") + "-", suffix=".log", dir=base)
+        os.close(fd)
+        log_path = name
+    argv = [python or sys.executable, "-m", module, *extra_args,
+            *ros_args(params, namespace, node_name, remaps, params_file)]
+    return NodeProcess(argv, full_env, Path(log_path))
+
+
+def spawn_script(code_or_path: str, args: Sequence[str] = (), *, env: Mapping[str, str] | None = None,
+                 log_path: str | os.PathLike | None = None) -> NodeProcess:
+    """Start a ``python -c CODE`` (or ``python PATH``) child like :func:`spawn_node`."""
+    full_env = dict(os.environ)
+    full_env.update(env or {})
+    full_env.setdefault("PYTHONUNBUFFERED", "1")
+    if log_path is None:
+        base = Path(full_env.get("ROS_LOG_DIR") or tempfile.gettempdir())
+        base.mkdir(parents=True, exist_ok=True)
+        fd, log_path = tempfile.mkstemp(prefix="script-", suffix=".log", dir=base)
+        os.close(fd)
+    p = Path(code_or_path)
+    argv = [sys.executable, str(p)] if p.suffix == ".py" and p.exists() else [sys.executable, "-c", code_or_path]
+    return NodeProcess([*argv, *args], full_env, Path(log_path))
+
+
+@atexit.register
+def _stop_all() -> None:
+    for p in list(_LIVE):
+        p.stop(timeout=2.0)
+
+
+# --------------------------------------------------------------------------- pytest fixtures
+
+try:
+    import pytest
+except ImportError:  # pragma: no cover - the harness also works without pytest
+    pytest = None
+
+if pytest is not None:
+    @pytest.fixture
+    def ros_env(tmp_path):
+        """Per-test isolation: unique domain id, LOCALHOST discovery, ROS_LOG_DIR in tmp_path."""
+        (tmp_path / "ros_log").mkdir(exist_ok=True)
+        with isolated_ros_env(log_dir=tmp_path / "ros_log") as env:
+            yield env
+
+    @pytest.fixture
+    def ros_session(ros_env):
+        """An in-process :class:`RosSession` on the test's isolated domain."""
+        with RosSession("khalasi_test") as session:
+            yield session
+
+
+__all__ = ["DOMAIN_ID_RANGE", "NodeProcess", "RosSession", "format_param", "isolated_ros_env", "ros_args",
+           "spawn_node", "spawn_script", "unique_domain_id", "wait_for_publishers", "wait_for_subscribers"]
