@@ -6,7 +6,8 @@ shipped ones with :func:`make_flow`.
 from .field import FlowError, FlowField, check_flow, inside, peak_speed, phase_period
 from .flows import FLOW_NAMES, make_flow
 from .gridded import GriddedFlow
+from .gyre import GyreFlow
 from .lbm import CylinderFlow, CylinderFlowConfig
 
-__all__ = ["FLOW_NAMES", "CylinderFlow", "CylinderFlowConfig", "FlowError", "FlowField", "GriddedFlow",
+__all__ = ["FLOW_NAMES", "CylinderFlow", "CylinderFlowConfig", "FlowError", "FlowField", "GriddedFlow", "GyreFlow",
            "check_flow", "inside", "make_flow", "peak_speed", "phase_period"]

@@ -24,6 +24,12 @@ SI scaling (chosen to match the training cylinder wakes):
   the cylinder wakes peak at 0.70-0.82 m/s).  For the shipped gyres the peak
   is ``(pi A / L) * Nx (1 + 2 eps)``, at the x = 0 wall when sin(w tau) = -1.
 
+Note on the cell count: taken literally (as here), ``Nx = 2`` on x in [0, 2]
+gives ``sin(2 pi f)`` over two units, i.e. four counter-rotating cells of
+75 m x 150 m in the "double" gyre; the textbook double gyre (Shadden et al.
+2005, two square cells) is ``Nx = 1`` on [0, 2]:
+``make_flow("double_gyre", nx_modes=1)``.  The quad gyre has 2 x 2 cells.
+
 Note on the quad gyre: with the paper's ``f``, ``f(1, tau) = 1 - eps sin(w tau)``,
 so the east edge x = L is not a streamline when eps != 0 and water crosses
 it; that is the paper's flow as written and it is kept.
