@@ -16,12 +16,12 @@ sac:
   batch_size: 256
   buffer_size: 300000
 train:
-  total_env_steps: 600000
+  total_env_steps: 1500000
   num_envs: 12
   warmup_steps: 12000
   updates_per_vector_step: 2
   eval_every: 50000
-  eval_episodes_per_flow: 8
+  eval_episodes_per_flow: 10
   checkpoint_every: 20000
-  max_wall_minutes: 75
+  max_wall_minutes: 120
   threads: 1
