@@ -1,0 +1,112 @@
+"""SAC, the policy file format and loader, and the training loop."""
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from flows_for_tests import VortexStreet
+from khalasi_policy import NavigationEnv, PolicyLoadError, load_policy, save_policy
+from khalasi_policy.env import EnvConfig
+from khalasi_policy.policy import Policy
+from khalasi_policy.sac import SAC, ReplayBuffer, SACConfig
+
+
+def small_policy(seed=0, grid=16):
+    torch.manual_seed(seed)
+    cfg = SACConfig(grid_size=grid, buffer_size=512, batch_size=32, hidden=32)
+    return Policy(SAC(cfg), cfg, EnvConfig(), {"name": "test"})
+
+
+def obs_batch(n=3, grid=16, seed=0):
+    rng = np.random.default_rng(seed)
+    return {"grid": rng.normal(size=(n, 4, grid, grid)).astype(np.float32),
+            "state": rng.normal(size=(n, 10)).astype(np.float32)}
+
+
+def test_save_load_roundtrip_acts_identically(tmp_path):
+    pol = small_policy()
+    save_policy(pol, tmp_path / "p.pt")
+    raw = torch.load(tmp_path / "p.pt", weights_only=True)   # loadable without pickle
+    assert raw["format"] == "khalasi-policy-1" and not any(k.startswith("critic") for k in raw["state_dict"])
+    back = load_policy(tmp_path / "p.pt")
+    o = obs_batch()
+    np.testing.assert_array_equal(pol.act(o), back.act(o))
+    assert back.env_config == pol.env_config
+    a = back.act(o)
+    assert a.shape == (3, 2) and np.all(np.abs(a) <= 1)
+
+
+def test_loader_rejects_bad_files(tmp_path):
+    (tmp_path / "junk.pt").write_bytes(b"not a torch file")
+    with pytest.raises(PolicyLoadError, match="junk.pt"):
+        load_policy(tmp_path / "junk.pt")
+    torch.save({"format": "other"}, tmp_path / "other.pt")
+    with pytest.raises(PolicyLoadError, match="not a Khalasi policy"):
+        load_policy(tmp_path / "other.pt")
+    pol = small_policy()
+    save_policy(pol, tmp_path / "p.pt")
+    blob = torch.load(tmp_path / "p.pt", weights_only=True)
+    sac = json.loads(blob["sac"])
+    sac["hidden"] = 64                       # weights no longer fit
+    blob["sac"] = json.dumps(sac)
+    torch.save(blob, tmp_path / "bad.pt")
+    with pytest.raises(PolicyLoadError, match="bad.pt"):
+        load_policy(tmp_path / "bad.pt")
+    with pytest.raises(PolicyLoadError, match="no policy file"):
+        load_policy("does-not-exist")
+
+
+def test_sac_update_changes_networks_and_stays_finite():
+    cfg = SACConfig(buffer_size=256, batch_size=32, hidden=32)
+    agent = SAC(cfg)
+    buf = ReplayBuffer(cfg)
+    o = obs_batch(64)
+    buf.add(o, np.zeros((64, 2), np.float32), np.ones(64, np.float32), o, np.zeros(64, np.float32))
+    before = [p.detach().clone() for p in agent.actor.parameters()]
+    for _ in range(5):
+        stats = agent.update(buf.sample(32))
+    assert all(np.isfinite(v) for v in stats.values())
+    assert any(not torch.equal(a, b) for a, b in zip(before, agent.actor.parameters()))
+    # target networks move towards the online ones, slowly
+    d = [float((p - q).abs().max()) for p, q in zip(agent.critic.parameters(), agent.critic_target.parameters())]
+    assert max(d) > 0
+
+
+def test_policy_drives_the_env():
+    pol = small_policy()
+    env = NavigationEnv(VortexStreet())
+    obs, _ = env.reset(seed=0)
+    for _ in range(5):
+        obs, r, te, tr, info = env.step(pol.act(obs)[0])
+    assert np.isfinite(r)
+
+
+def test_shipped_policies_load():
+    for name in ("khalasi", "naive"):
+        pol = load_policy(name)
+        assert pol.env_config.gpr.grid_size == pol.sac_config.grid_size
+        a = pol.act(obs_batch(2, pol.sac_config.grid_size))
+        assert a.shape == (2, 2)
+
+
+def test_train_smoke_and_resume(tmp_path, monkeypatch):
+    import yaml
+    from khalasi_policy import train as train_mod
+
+    cfg = {"name": "smoke", "seed": 0, "flows": ["double_gyre"],
+           "env": {"layout": "vertical", "reward": "khalasi", "grid_size": 8, "extent": 32.0, "max_steps": 60},
+           "sac": {"buffer_size": 2000, "batch_size": 32, "hidden": 32},
+           "train": {"total_env_steps": 240, "num_envs": 4, "warmup_steps": 80, "eval_every": 160,
+                     "eval_episodes_per_flow": 2, "checkpoint_every": 80, "log_every": 40}}
+    path = tmp_path / "c.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    out = tmp_path / "run"
+    train_mod.main(["--config", str(path), "--out", str(out)])
+    for f in ("checkpoint.pt", "best.pt", "last.pt", "progress.csv", "eval.csv", "config.yaml", "command.txt"):
+        assert (out / f).exists(), f
+    state = torch.load(out / "checkpoint.pt", weights_only=True)
+    assert state["env_steps"] >= 240
+    train_mod.main(["--config", str(path), "--out", str(out), "--resume", "--total-env-steps", "320"])
+    assert torch.load(out / "checkpoint.pt", weights_only=True)["env_steps"] >= 320
+    load_policy(out / "best.pt")
