@@ -51,6 +51,7 @@ class GriddedFlow:
     def _frame_weights(self, t):
         n_t = self.u.shape[0]
         s = np.asarray(t, dtype=np.float64) / self.dt_record
+        s = np.where(np.isfinite(s), s, 0.0)  # NaN/inf times: any frame; velocity() masks them
         if self.loop:
             s = np.mod(s, n_t)
             k0 = np.floor(s).astype(np.int64)
@@ -73,10 +74,10 @@ class GriddedFlow:
         tt = np.broadcast_to(np.asarray(t, dtype=np.float64), shape).ravel()
         x0, x1, y0, y1 = self._bounds
         n_t, n_y, n_x = self.u.shape
-        outside = ~((x >= x0) & (x <= x1) & (y >= y0) & (y <= y1))
-        # fractional cell index relative to cell centres
-        fi = np.clip((x - x0) / self.dx - 0.5, 0.0, n_x - 1.0)
-        fj = np.clip((y - y0) / self.dy - 0.5, 0.0, n_y - 1.0)
+        outside = ~((x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)) | ~np.isfinite(tt)
+        # fractional cell index relative to cell centres (NaN positions are outside: any cell will do)
+        fi = np.clip(np.where(outside, 0.0, (x - x0) / self.dx - 0.5), 0.0, n_x - 1.0)
+        fj = np.clip(np.where(outside, 0.0, (y - y0) / self.dy - 0.5), 0.0, n_y - 1.0)
         i0 = np.minimum(np.floor(fi).astype(np.int64), max(n_x - 2, 0))
         j0 = np.minimum(np.floor(fj).astype(np.int64), max(n_y - 2, 0))
         wx = fi - i0
