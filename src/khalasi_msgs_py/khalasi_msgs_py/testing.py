@@ -262,7 +262,9 @@ class NodeProcess:
         return self.proc.poll()
 
     def log_text(self) -> str:
-        self._log.flush()
+        """Everything the child wrote so far (stdout and stderr)."""
+        if not self._log.closed:
+            self._log.flush()
         try:
             return self.log_path.read_text(errors="replace")
         except OSError:

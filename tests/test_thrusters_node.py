@@ -1,0 +1,221 @@
+"""The thrusters node: lockstep determinism, sanitised commands, timeouts and episode ends.
+
+The test process plays the rest of the graph: it answers every odometry
+message with a scripted true flow and a scripted thrust command stamped like
+it.  Each run is compared with the pure MissionStepper driven by the same
+scripts, so the node must reproduce the core bit for bit.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from khalasi_msgs_py import contract as c
+from khalasi_msgs_py.testing import spawn_node, wait_for_subscribers
+from khalasi_thrusters import VesselParams
+from khalasi_thrusters.mission import MissionConfig, MissionStepper
+
+pytestmark = pytest.mark.ros
+DT = 0.5
+T = VesselParams().max_thrust
+
+
+def swirl(x, y, t):
+    """A smooth, pose- and time-dependent current (any divergence amplifies)."""
+    return 0.3 * math.sin(y / 20.0) + 0.1 * math.cos(t / 7.0), 0.2 * math.cos(x / 30.0)
+
+
+def with_disc(flow, cx, cy, r):
+    def f(x, y, t):
+        return (math.nan, math.nan) if math.hypot(x - cx, y - cy) < r else flow(x, y, t)
+    return f
+
+
+def script_thrust(k):
+    if k == 5:
+        return math.nan, 4.0           # NaN: zeroed and counted
+    if k == 7:
+        return 25.0, -30.0             # out of range: clipped and counted
+    return 4.0 + 3.0 * math.sin(0.3 * k), 5.0 + 2.0 * math.cos(0.2 * k)
+
+
+class Graph:
+    """The rest of the graph, in the test process."""
+
+    def __init__(self, session, flow, thrust, skip_flow=(), skip_thrust=(), dt=DT):
+        n = session.node
+        self.dt = dt
+        self.wall = []
+        self.session = session
+        self.flow, self.thrust = flow, thrust
+        self.skip_flow, self.skip_thrust = set(skip_flow), set(skip_thrust)
+        self.pub_flow = c.make_publisher(n, c.FLOW_TRUE)
+        self.pub_thrust = c.make_publisher(n, c.THRUST_COMMAND)
+        self.odom, self.status, self.energy, self.goal, self.clock = [], [], [], [], []
+        self.subs = [c.make_subscription(n, c.ODOM, self._on_odom),
+                     c.make_subscription(n, c.MISSION_STATUS, lambda m: self.status.append(
+                         (c.stamp_ns(m), c.msg_to_status(m)))),
+                     c.make_subscription(n, c.ENERGY, lambda m: self.energy.append(
+                         (c.stamp_ns(m), c.msg_to_energy(m)))),
+                     c.make_subscription(n, c.GOAL, lambda m: self.goal.append(c.msg_to_goal(m))),
+                     c.make_subscription(n, c.CLOCK, lambda m: self.clock.append(c.msg_to_clock(m)))]
+
+    def _on_odom(self, msg):
+        o = c.msg_to_odom(msg)
+        self.odom.append(o)
+        self.wall.append(time.monotonic())
+        k = round(o.t / self.dt)
+        if k not in self.skip_flow:
+            self.pub_flow.publish(c.flow_to_msg(msg.header.stamp, *self.flow(o.x, o.y, o.t), allow_nan=True))
+        if k not in self.skip_thrust:
+            self.pub_thrust.publish(c.thrust_to_msg(msg.header.stamp, *self.thrust(k)))
+
+    def finals(self):
+        return [s for _, s in self.status if s.done]
+
+    def run(self, params, episodes=1, timeout=30.0):
+        base = {"mode": "lockstep", "command_timeout_s": 5.0, "wait_odom_subscribers": 1,
+                "markers_every": 0}
+        with spawn_node("khalasi_thrusters.node", {**base, **params}) as proc:
+            ok = self.session.spin_until(lambda: len(self.finals()) >= episodes or not proc.alive, timeout)
+            assert ok and proc.alive, proc.log_text()
+            self.session.spin_for(0.1)
+            log = proc.log_text()
+        assert proc.returncode == 0, log
+        return log
+
+
+def reference(params, flow, thrust):
+    """The same mission through the pure core: (odometry tuples, final stepper)."""
+    cfg = MissionConfig(dt=DT, max_steps=params.get("max_steps", 1500),
+                        goal_radius=params.get("goal_radius", 5.0),
+                        bounds=(params.get("x_min", 0.0), params.get("x_max", 300.0),
+                                params.get("y_min", 0.0), params.get("y_max", 100.0)))
+    m = MissionStepper(cfg)
+    m.reset((params["start_x"], params["start_y"]), (params["goal_x"], params["goal_y"]),
+            params.get("start_yaw", 0.0))
+    poses = []
+    for k in range(cfg.max_steps + 1):
+        s = m.state
+        poses.append((k * DT, float(s.x[0]), float(s.y[0]), float(s.yaw[0]), float(s.surge[0]),
+                      float(s.yaw_rate[0])))
+        if m.observe(*flow(s.x[0], s.y[0], k * DT))[0] != 0:
+            break
+        m.step(*thrust(k))
+    return poses, m
+
+
+def odom_tuples(odom):
+    return [(o.t, o.x, o.y, o.yaw, o.surge, o.yaw_rate) for o in odom]
+
+
+BASE = {"start_x": 40.0, "start_y": 45.0, "start_yaw": 0.2, "goal_x": 290.0, "goal_y": 50.0, "max_steps": 60}
+
+
+def test_lockstep_is_deterministic_and_equals_the_core(ros_session):
+    runs = []
+    for _ in range(2):
+        g = Graph(ros_session, swirl, script_thrust)
+        g.run(BASE)
+        runs.append(g)
+        for s in g.subs:
+            ros_session.node.destroy_subscription(s)
+    ref_poses, ref = reference(BASE, swirl, script_thrust)
+    a, b = (odom_tuples(g.odom) for g in runs)
+    assert a == b, "two lockstep runs differ"
+    assert a == ref_poses, "the node differs from MissionStepper"
+    assert len(a) == 61
+    final = runs[0].finals()[0]
+    assert (final.state, final.step, final.episode) == ("timed_out", 60, 0)
+    assert final.bad_commands == 2 and final.missed_commands == 0 and final.missing_flow == 0
+    assert final.distance_to_goal == float(ref.distance_to_goal[0])
+    t_final, energy = runs[0].energy[-1]
+    assert t_final == 60 * 500_000_000
+    assert energy == c.EnergyReport(float(ref.thrust_impulse[0]), float(ref.electrical[0]),
+                                    float(ref.step_thrust_impulse[0]), float(ref.step_electrical[0]))
+    assert [t for t, _ in runs[0].status] == [k * 500_000_000 for k in range(61)]
+    assert runs[0].goal == [(290.0, 50.0)]
+    assert runs[0].clock and runs[0].clock[-1] == 30.0
+
+
+@pytest.mark.parametrize("case", ["collided", "reached", "left_domain"])
+def test_episode_end_statuses(ros_session, case):
+    if case == "collided":
+        params = {**BASE, "start_x": 40.0, "start_y": 50.0, "start_yaw": 0.0}
+        flow, thrust = with_disc(lambda x, y, t: (0.1, 0.0), 60.0, 50.0, 8.0), (lambda k: (5.0, 5.0))
+    elif case == "reached":
+        params = {**BASE, "start_x": 270.0, "start_y": 50.0, "start_yaw": 0.0}
+        flow, thrust = swirl, (lambda k: (T, T))
+    else:
+        params = {**BASE, "start_x": 292.0, "start_y": 50.0, "start_yaw": 0.0, "goal_x": 10.0}
+        flow, thrust = (lambda x, y, t: (0.5, 0.0) if x <= 300 else (math.nan, math.nan)), (lambda k: (T, T))
+    g = Graph(ros_session, flow, thrust)
+    g.run(params)
+    ref_poses, ref = reference(params, flow, thrust)
+    final = g.finals()[0]
+    assert final.state == case == ref.status_name(0)
+    assert 0 < final.step < params["max_steps"] and final.step == int(ref.steps[0])
+    assert odom_tuples(g.odom) == ref_poses
+
+
+def test_timeouts_hold_the_command_and_the_flow_and_reset_continues_time(ros_session):
+    params = {**BASE, "max_steps": 8, "command_timeout_s": 0.3, "on_end": "reset", "max_episodes": 2}
+    g = Graph(ros_session, swirl, script_thrust, skip_flow={3}, skip_thrust={4})
+    log = g.run(params, episodes=2)
+    first, second = g.finals()
+    assert (first.state, first.step, first.episode) == ("timed_out", 8, 0)
+    assert first.missed_commands == 1 and first.missing_flow == 1 and first.bad_commands == 2
+    # the second episode starts one step after the first ended: stamps never repeat
+    assert (second.episode, second.step) == (1, 8) and second.missed_commands == 0
+    stamps = [o.t for o in g.odom]
+    assert stamps == sorted(set(stamps)) and stamps[9] == 9 * DT
+    assert (g.odom[9].x, g.odom[9].y) == (BASE["start_x"], BASE["start_y"])
+    # the held command is the previous step's applied thrust: step 4 repeats step 3's
+    m = MissionStepper(MissionConfig(dt=DT, max_steps=8))
+    m.reset((BASE["start_x"], BASE["start_y"]), (BASE["goal_x"], BASE["goal_y"]), BASE["start_yaw"])
+    last_flow = (0.0, 0.0)
+    for k in range(8):
+        o = m.state
+        f = last_flow if k == 3 else swirl(o.x[0], o.y[0], k * DT)
+        last_flow = f
+        m.observe(*f)
+        m.step(*(tuple(m.last_thrust[0]) if k == 4 else script_thrust(k)))
+    assert (g.odom[8].x, g.odom[8].y, g.odom[8].yaw) == (m.state.x[0], m.state.y[0], m.state.yaw[0])
+    assert "holding the last command" in log and "using the last known value" in log
+
+
+def test_realtime_mode_paces_steps_by_the_wall_clock(ros_session):
+    dt = 0.05
+    g = Graph(ros_session, swirl, script_thrust, dt=dt)
+    g.run({**BASE, "mode": "realtime", "control_dt": dt, "max_steps": 20, "command_timeout_s": 1.0})
+    final = g.finals()[0]
+    assert (final.state, final.step) == ("timed_out", 20)
+    assert [round(o.t / dt) for o in g.odom] == list(range(21))
+    assert g.wall[-1] - g.wall[0] >= 20 * dt * 0.9        # not faster than the wall clock
+    assert final.bad_commands == 2                       # sanitising works the same in realtime
+
+
+def test_bad_messages_are_logged_not_fatal(ros_session):
+    """Malformed inputs (wrong frame, z != 0) are rejected and logged; the run goes on."""
+    n = ros_session.node
+    bad_pub = c.make_publisher(n, c.THRUST_COMMAND)
+
+    def thrust(k):
+        msg = c.thrust_to_msg(k * DT, 1.0, 1.0)
+        msg.vector.z = 3.0
+        bad_pub.publish(msg)          # malformed twin of every command
+        return 1.0, 1.0
+
+    g = Graph(ros_session, swirl, thrust)
+    log = g.run({**BASE, "max_steps": 5})
+    assert g.finals()[0].state == "timed_out" and g.finals()[0].missed_commands == 0
+    assert "rejected thrust/command" in log
+
+
+def test_bad_parameters_exit_with_a_clear_error(ros_env):
+    with spawn_node("khalasi_thrusters.node", {"mode": "warp"}) as proc:
+        assert proc.wait(20) == 2
+    assert "mode must be one of" in proc.log_text()
