@@ -15,10 +15,21 @@ metres on a side; ``mean[c, j, i]`` is component c (0 = vx east, 1 = vy north)
 at ``x = xs[i]``, ``y = ys[j]``: rows go with y ascending (south to north),
 columns with x ascending (west to east).  See :meth:`grid_coordinates`.
 
-Speed: the RBF factorises over x and y on a regular grid, so the posterior mean
-is ``Ky diag(alpha) Kx^T`` and the cross-covariance to all N^2 cells is an
-outer product of two (N, n) factors; the variance is then one batched
-(N^2, n) x (n, n) product (``benchmarks/gpr.py`` measures it against sklearn).
+Speed: the RBF factorises over x and y on a regular grid, ``k(cell (j, i), s) =
+ky[j, s] kx[i, s]`` with (N, n) factors, so the posterior mean is
+``Ky diag(alpha) Kx^T``.  The variance reduction
+
+    red[j, i] = sum_{s,t} K^-1[s, t] ky[j, s] ky[j, t] kx[i, s] kx[i, t]
+
+is a single (N, P) x (P, N) product over the P = n (n + 1) / 2 sample pairs
+s <= t (``Y[j, p] = c_p K^-1[s, t] ky[j, s] ky[j, t]``, ``X[i, p] = kx[i, s]
+kx[i, t]``, c = 1 on the diagonal and 2 off it): N^2 n^2 / 2 multiply-adds
+instead of the N^2 n^2 of forming the (N^2, n) cross-covariance and
+multiplying it by K^-1, and no (N^2, n) array at all.  The pair factors are
+built one pair offset (t - s) at a time from contiguous slices, per block of
+windows that fits in cache.  Same numbers as the direct formula to ~1e-15
+(tests/test_gpr.py); ``benchmarks/gpr.py`` measures it against scikit-learn.
+Count 0 (empty window): mean 0 and std = ``signal_std`` everywhere (the prior).
 """
 from __future__ import annotations
 
@@ -168,14 +179,52 @@ class BatchedFlowReconstructor:
         mean = prior[:, :, None, None] + (ky * alpha[:, :, None, :]) @ kx.transpose(0, 1, 3, 2)
         if not return_std:
             return mean, None
-        B, N, L = self.n, self.config.grid_size, self.config.t_limit
-        # cross-covariance to every cell from the per-axis factors, then one
-        # batched (N^2, L) x (L, L) product: var = s^2 - diag(Ks K^-1 Ks^T)
-        Ks = (ky[:, :, :, None, :] * kx[:, :, None, :, :]).reshape(B, 2, N * N, L)
-        red = np.einsum("bcgs,bcgs->bcg", Ks @ Kinv, Ks).reshape(B, 2, N, N)
+        red = self._variance_reduction(kx, ky, Kinv)
         var = self.signal_std[None, :, None, None] ** 2 - red
         std = np.sqrt(np.maximum(var, 0.0))
         return mean, std
+
+    # bytes of pair factors (X and Y, both components) per block of windows
+    _BLOCK_BYTES = 2 << 20
+
+    def _variance_reduction(self, kx, ky, Kinv):
+        """``diag(Ks K^-1 Ks^T)`` on the grid, (B, 2, N, N), from the pair factors (module docstring)."""
+        B, _, N, L = kx.shape
+        P = L * (L + 1) // 2
+        starts, kc_index, kc_weight = self._pair_layout(L)
+        # c_p K^-1[s, t] for the pairs in offset-major order (B, 2, P)
+        kc = Kinv.reshape(B, 2, L * L)[..., kc_index] * kc_weight
+        red = np.empty((B, 2, N, N))
+        per_window = 2 * 2 * N * P * 8
+        step = max(1, min(B, self._BLOCK_BYTES // per_window))
+        # slots on the second-last axis so that each pair offset is one contiguous block
+        kxT = np.ascontiguousarray(kx.swapaxes(-1, -2))                             # (B,2,L,N)
+        kyT = np.ascontiguousarray(ky.swapaxes(-1, -2))
+        xbuf = np.empty((step, 2, P, N))
+        ybuf = np.empty((step, 2, P, N))
+        for b0 in range(0, B, step):
+            b1 = min(B, b0 + step)
+            X, Y = xbuf[: b1 - b0], ybuf[: b1 - b0]
+            ax, ay = kxT[b0:b1], kyT[b0:b1]
+            for d in range(L):                       # pairs (s, s + d), s = 0 .. L-1-d
+                blk = slice(starts[d], starts[d + 1])
+                np.multiply(ax[:, :, : L - d], ax[:, :, d:], out=X[:, :, blk])
+                np.multiply(ay[:, :, : L - d], ay[:, :, d:], out=Y[:, :, blk])
+            np.multiply(Y, kc[b0:b1, :, :, None], out=Y)
+            np.matmul(Y.swapaxes(-1, -2), X, out=red[b0:b1])
+        return red
+
+    def _pair_layout(self, L: int):
+        """Offset-major pair ordering for L slots: (starts (L+1,), flat K index (P,), weight (P,))."""
+        cache = self.__dict__.setdefault("_pair_cache", {})
+        if L not in cache:
+            lens = L - np.arange(L)
+            starts = np.concatenate([[0], np.cumsum(lens)])
+            s = np.concatenate([np.arange(L - d) for d in range(L)])
+            d = np.repeat(np.arange(L), lens)
+            weight = np.where(d == 0, 1.0, 2.0)
+            cache[L] = (starts, s * L + s + d, weight)
+        return cache[L]
 
     def local_gradients(self, cx, cy):
         """Spatial derivatives of the posterior mean at (cx, cy): (B, 2, 2) as d[c, axis].
