@@ -1,0 +1,189 @@
+"""The flow sensor simulation node.
+
+``python -m khalasi_flow_sim.node --ros-args -p flow:=double_gyre -p noise_std:=0.02 -p seed:=1``
+
+For every ``odom`` message it samples the flow at the odometry pose and time
+``t = stamp + time_offset`` (``time_offset`` is the episode's start phase, so
+the graph and the env see the same flow) and publishes, stamped with the
+odometry stamp:
+
+* ``flow/true``: the flow the vessel physics uses; ``(NaN, NaN, 0)`` where
+  there is no water (land, a cylinder, outside the flow's data), which the
+  contract allows on this topic only, so the thrusters node ends the episode
+  (collided / left the domain) instead of waiting for a sample that never
+  comes;
+* ``flow/measured``: the sensor's reading, true flow plus seeded Gaussian
+  noise (``noise_std``), dropped with probability ``dropout`` (see
+  :class:`khalasi_flow_sim.sensor.FlowSensor`: reproducible per stamp); never
+  published where there is no water.
+
+The ``flow`` parameter is a shipped flow name (``make_flow``), a NetCDF path,
+or ``module:attribute`` naming a user's flow object (or a zero-argument
+callable returning one) with ``bounds`` and ``velocity(x, y, t)``.
+
+Malformed odometry or a failing flow evaluation is logged (rate-limited) and
+skipped; the node never dies of bad input.  With ``field_markers_period_s`` >
+0 it also publishes the whole field as arrows on ``markers`` (namespace
+``flow``) every that many seconds of node time (sim time under
+``use_sim_time``).
+"""
+from __future__ import annotations
+
+import importlib
+import math
+import sys
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from khalasi_msgs_py import contract as c
+
+from .field import FlowError, check_flow, peak_speed
+from .flows import make_flow
+from .sensor import FlowSensor
+
+
+def load_flow(spec: str):
+    """A flow from a shipped name, a NetCDF path, or ``module:attribute``.
+
+    ``attribute`` may be a flow object, a flow class or a zero-argument factory.
+    """
+    spec = str(spec)
+    if ":" in spec and not spec.lower().endswith((".nc", ".nc4", ".netcdf", ".cdf")):
+        mod_name, _, attr = spec.partition(":")
+        try:
+            obj = getattr(importlib.import_module(mod_name), attr)
+        except (ImportError, AttributeError) as err:
+            raise FlowError(f"flow {spec!r}: cannot import {attr!r} from {mod_name!r}: {err}") from None
+        # a class or a factory is called; an object with ``velocity`` is the flow itself
+        flow = obj() if isinstance(obj, type) or not hasattr(obj, "velocity") else obj
+    else:
+        flow = make_flow(spec)
+    check_flow(flow)
+    return flow
+
+
+def _frange(lo, hi):
+    return [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+
+
+PARAMETERS = {
+    "flow": ("single_cylinder", "flow name (make_flow), NetCDF path, or module:attribute of a user flow", None),
+    "time_offset": (0.0, "s added to the odometry stamp to get the flow time (episode start phase)", None),
+    "seed": (0, "seed of the sensor noise and dropout", [IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]),
+    "noise_std": (0.0, "std of Gaussian noise on each measured component, m/s", _frange(0.0, 100.0)),
+    "dropout": (0.0, "probability that a measurement is not published", _frange(0.0, 1.0)),
+    "field_markers_period_s": (0.0, "publish the whole field as arrows every this many s (0 = never)",
+                               _frange(0.0, 1e6)),
+    "field_markers_spacing": (10.0, "arrow spacing of the field markers, m", _frange(1e-3, 1e6)),
+}
+
+
+class FlowSimNode(Node):
+    """See the module docstring."""
+
+    def __init__(self, **kwargs):
+        super().__init__("flow_sim", **kwargs)
+        for name, (default, desc, rng) in PARAMETERS.items():
+            d = ParameterDescriptor(description=desc, read_only=True)
+            if rng is not None:
+                if isinstance(rng[0], FloatingPointRange):
+                    d.floating_point_range = rng
+                else:
+                    d.integer_range = rng
+            self.declare_parameter(name, default, d)
+        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        if not math.isfinite(p["time_offset"]):
+            raise ValueError(f"time_offset must be finite, got {p['time_offset']}")
+        self.p = p
+        self.get_logger().info(f"building flow {p['flow']!r} ...")
+        self.flow = load_flow(p["flow"])
+        self.sensor = FlowSensor(p["noise_std"], p["dropout"], p["seed"])
+        self.time_offset = float(p["time_offset"])
+        self.last_t = 0.0
+        self.last_stamp = c.time_from_ns(0)
+        self.n_dry = 0
+        self.n_rejected = 0
+        self.pub_true = c.make_publisher(self, c.FLOW_TRUE)
+        self.pub_measured = c.make_publisher(self, c.FLOW_MEASURED)
+        self.pub_markers = c.make_publisher(self, c.MARKERS)
+        self.sub_odom = c.make_subscription(self, c.ODOM, self._on_odom)
+        if p["field_markers_period_s"] > 0:
+            self.create_timer(p["field_markers_period_s"], self._publish_field)
+        self.get_logger().info(
+            f"flow {p['flow']!r} ready: bounds {tuple(float(b) for b in self.flow.bounds)}, time offset "
+            f"{self.time_offset} s, noise {self.sensor.noise_std} m/s, dropout {self.sensor.dropout}, "
+            f"seed {self.sensor.seed}")
+
+    def _sample(self, x: float, y: float, t: float) -> tuple[float, float]:
+        u, v = self.flow.velocity(np.array([x]), np.array([y]), t)
+        return float(np.asarray(u).reshape(-1)[0]), float(np.asarray(v).reshape(-1)[0])
+
+    def _on_odom(self, msg) -> None:
+        try:
+            o = c.msg_to_odom(msg)
+        except c.ContractError as err:
+            self.n_rejected += 1
+            self.get_logger().warn(f"rejected odom ({self.n_rejected} so far): {err}", throttle_duration_sec=10.0)
+            return
+        t = o.t + self.time_offset
+        self.last_t = t
+        self.last_stamp = msg.header.stamp
+        try:
+            u, v = self._sample(o.x, o.y, t)
+        except Exception as err:  # a user's flow may raise anything; the sensor must not die
+            self.get_logger().error(f"flow evaluation failed at ({o.x}, {o.y}, t={t}): {err!r}",
+                                    throttle_duration_sec=10.0)
+            return
+        stamp = msg.header.stamp
+        if not (math.isfinite(u) and math.isfinite(v)):
+            self.n_dry += 1
+            self.get_logger().warn(f"no water at ({o.x:.2f}, {o.y:.2f}) m, t = {t} s: flow/true NaN, no measurement "
+                                   f"({self.n_dry} such poses)", throttle_duration_sec=10.0)
+            self.pub_true.publish(c.flow_to_msg(stamp, math.nan, math.nan, allow_nan=True))
+            return
+        self.pub_true.publish(c.flow_to_msg(stamp, u, v))
+        meas = self.sensor.measure(u, v, o.stamp_ns)
+        if meas is not None:
+            self.pub_measured.publish(c.flow_to_msg(stamp, *meas))
+
+    def _publish_field(self) -> None:
+        x0, x1, y0, y1 = (float(b) for b in self.flow.bounds)
+        s = self.p["field_markers_spacing"]
+        xs = np.arange(x0 + 0.5 * s, x1, s)
+        ys = np.arange(y0 + 0.5 * s, y1, s)
+        xx, yy = np.meshgrid(xs, ys)
+        try:
+            u, v = self.flow.velocity(xx, yy, self.last_t)
+            peak = peak_speed(self.flow)
+        except Exception as err:
+            self.get_logger().error(f"field markers: flow evaluation failed: {err!r}", throttle_duration_sec=30.0)
+            return
+        self.pub_markers.publish(c.markers_msg([c.flow_arrows_marker(self.last_stamp, xx, yy, u, v,
+                                                                     peak_speed=peak)]))
+
+
+def main(args=None) -> int:
+    rclpy.init(args=sys.argv if args is None else args)
+    node = None
+    code = 0
+    try:
+        node = FlowSimNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, FlowError) as err:   # bad parameters or flow: say so, exit, no traceback
+        rclpy.logging.get_logger("flow_sim").fatal(str(err))
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
