@@ -219,3 +219,65 @@ def test_bad_parameters_exit_with_a_clear_error(ros_env):
     with spawn_node("khalasi_thrusters.node", {"mode": "warp"}) as proc:
         assert proc.wait(20) == 2
     assert "mode must be one of" in proc.log_text()
+
+
+def test_with_the_real_flow_node_a_dry_pose_ends_as_collided(ros_session):
+    """thrusters + flow_sim as two processes, the test as the policy: the disc's NaN
+    flow/true ends the episode (no deadlock) exactly where the pure core says."""
+    import importlib.util
+    from pathlib import Path
+
+    from khalasi_msgs_py.testing import wait_for_publishers
+
+    here = Path(__file__).parent
+    spec = importlib.util.spec_from_file_location("flow_fixtures", here / "flow_fixtures.py")
+    fixtures = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fixtures)
+    disc = fixtures.DiscFlow()
+
+    def flow(x, y, t):
+        u, v = disc.velocity(np.array([x]), np.array([y]), t)
+        return float(u[0]), float(v[0])
+
+    n = ros_session.node
+    pub = c.make_publisher(n, c.THRUST_COMMAND)
+    odom, finals = [], []
+    thrust = lambda k: (3.0, 3.2)  # noqa: E731  (a slight left turn)
+
+    def on_odom(msg):
+        odom.append(c.msg_to_odom(msg))
+        pub.publish(c.thrust_to_msg(msg.header.stamp, *thrust(round(odom[-1].t / DT))))
+
+    subs = [c.make_subscription(n, c.ODOM, on_odom),
+            c.make_subscription(n, c.MISSION_STATUS, lambda m: finals.append(c.msg_to_status(m))
+                                if c.msg_to_status(m).done else None)]
+    params = {"start_x": 20.0, "start_y": 45.0, "start_yaw": 0.0, "goal_x": 90.0, "goal_y": 50.0,
+              "x_max": 100.0, "max_steps": 400, "wait_odom_subscribers": 2, "markers_every": 0}
+    env = {"PYTHONPATH": str(here)}
+    with spawn_node("khalasi_flow_sim.node", {"flow": "flow_fixtures:DiscFlow", "use_sim_time": True},
+                    env=env) as fproc:
+        fsub = c.make_subscription(n, c.FLOW_TRUE, lambda m: None)
+        assert wait_for_publishers(fsub, 1, 30.0), fproc.log_text()
+        with spawn_node("khalasi_thrusters.node", params) as tproc:
+            ok = ros_session.spin_until(lambda: finals or not tproc.alive, 30.0)
+            assert ok and finals, tproc.log_text() + fproc.log_text()
+    ref_poses, ref = reference(params, flow, thrust)
+    assert finals[0].state == "collided" == ref.status_name(0)
+    assert finals[0].step == int(ref.steps[0]) and finals[0].missing_flow == 0
+    assert odom_tuples(odom) == ref_poses
+    for s in subs:
+        n.destroy_subscription(s)
+
+
+def test_lockstep_waits_for_its_peers_before_step_zero(ros_session):
+    """No odometry goes out until odom has wait_odom_subscribers subscribers."""
+    g = Graph(ros_session, swirl, script_thrust)
+    params = {**BASE, "mode": "lockstep", "max_steps": 3, "wait_odom_subscribers": 2, "markers_every": 0}
+    with spawn_node("khalasi_thrusters.node", params) as proc:
+        assert wait_for_subscribers(g.pub_flow, 1, 30.0), proc.log_text()
+        ros_session.spin_for(1.5)
+        assert g.odom == [], "stepped before its peers were there"
+        second = c.make_subscription(ros_session.node, c.ODOM, lambda m: None)   # the second peer
+        assert ros_session.spin_until(lambda: len(g.finals()) == 1, 20.0), proc.log_text()
+    assert [o.t for o in g.odom] == [0.0, 0.5, 1.0, 1.5]
+    ros_session.node.destroy_subscription(second)

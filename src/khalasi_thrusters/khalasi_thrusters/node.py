@@ -89,10 +89,11 @@ PARAMETERS = {
                           _frange(1e-3, 3600.0)),
     "on_end": ("idle", "after an episode: idle (stop stepping) or reset (start again)", None),
     "max_episodes": (0, "with on_end reset: episodes to run, 0 = unlimited", _irange(0, 1_000_000_000)),
-    "wait_odom_subscribers": (1, "subscribers odom must have before step 0", _irange(0, 1000)),
+    "wait_odom_subscribers": (2, "subscribers odom must have before step 0 (flow sim + policy)", _irange(0, 1000)),
     "wait_flow_publishers": (1, "publishers flow/true must have before step 0", _irange(0, 1000)),
     "wait_thrust_publishers": (1, "publishers thrust/command must have before step 0", _irange(0, 1000)),
-    "startup_timeout_s": (30.0, "wall s to wait for those before starting anyway", _frange(0.0, 3600.0)),
+    "startup_timeout_s": (120.0, "wall s to wait for those before starting anyway (a cold cylinder cache "
+                          "takes ~30 s to build)", _frange(0.0, 3600.0)),
     "markers_every": (10, "publish goal + trajectory markers every N steps (0 = only at episode end)",
                       _irange(0, 1_000_000)),
     "max_thrust": (VesselParams.max_thrust, "T, N: forward limit per thruster (reverse T/2)", _frange(1e-6, 1e6)),
