@@ -276,11 +276,16 @@ def _lerp_axis(a: np.ndarray, s: np.ndarray, axis: int) -> np.ndarray:
 
 
 def _uniform_axis(coord: np.ndarray, arrays, axis: int, what: str, path):
-    """Make ``coord`` (increasing) uniform, resampling ``arrays`` along ``axis`` if needed."""
+    """Make ``coord`` (increasing) uniform, resampling ``arrays`` along ``axis`` if needed.
+
+    Steps within 1 % of each other (float32 coordinates jitter) count as
+    uniform, with the end-to-end mean step.
+    """
     d = np.diff(coord)
     step = float(np.median(d))
     if np.all(np.abs(d - step) <= 0.01 * abs(step)):
-        return coord, arrays, step
+        step = float((coord[-1] - coord[0]) / (len(coord) - 1))
+        return coord[0] + step * np.arange(len(coord)), arrays, step
     n = int(round((coord[-1] - coord[0]) / step)) + 1
     new = coord[0] + step * np.arange(n)
     s = np.interp(new, coord, np.arange(len(coord), dtype=np.float64))
@@ -331,8 +336,12 @@ def _delaunay_regrid(px, py, fields, spacing):
     """Resample scattered cell values onto a regular grid (linear on the Delaunay mesh).
 
     ``fields``: list of arrays (n_t, n_points).  Returns (xc, yc, resampled
-    fields (n_t, n_y, n_x)).  Triangles with an edge longer than
-    ``2 * spacing`` and points outside the mesh give NaN.
+    fields (n_t, n_y, n_x)).  A grid node is water when the vertex of its
+    triangle nearest to it (largest barycentric weight) is water, and takes the
+    linear interpolation renormalised over the triangle's water vertices, so
+    the coastline stays where the source puts it instead of growing by a cell.
+    Nodes outside the mesh, or in triangles with an edge longer than
+    ``2 * spacing`` (across the hull's concave edges), are NaN.
     """
     from scipy.spatial import Delaunay
 
@@ -344,17 +353,25 @@ def _delaunay_regrid(px, py, fields, spacing):
     gx, gy = np.meshgrid(xc, yc)
     q = np.column_stack([gx.ravel(), gy.ravel()])
     simplex = tri.find_simplex(q)
-    verts = tri.simplices[np.maximum(simplex, 0)]                      # (n_q, 3)
+    s0 = np.maximum(simplex, 0)
+    verts = tri.simplices[s0]                                          # (n_q, 3)
     corners = pts[tri.simplices]                                      # (n_tri, 3, 2)
     edge = np.max(np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2), axis=1)
-    bad = (simplex < 0) | (edge[np.maximum(simplex, 0)] > 2.0 * spacing)
-    T = tri.transform[np.maximum(simplex, 0)]                          # (n_q, 3, 2)
+    bad = (simplex < 0) | (edge[s0] > 2.0 * spacing)
+    T = tri.transform[s0]                                              # (n_q, 3, 2)
     b = np.einsum("qij,qj->qi", T[:, :2], q - T[:, 2])
     w = np.column_stack([b, 1.0 - b.sum(axis=1)])                      # (n_q, 3)
+    w = np.clip(w, 0.0, 1.0)
+    nearest = np.argmax(w, axis=1)
     out = []
     for f in fields:
-        f = f[:, ok]
-        r = np.einsum("tqk,qk->tq", f[:, verts], w)
+        fv = f[:, ok][:, verts]                                        # (n_t, n_q, 3)
+        wet = np.isfinite(fv)
+        num = (np.where(wet, fv, 0.0) * w).sum(axis=2)
+        den = (wet * w).sum(axis=2)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            r = num / den
+        r[~np.take_along_axis(wet, nearest[None, :, None], axis=2)[:, :, 0]] = np.nan
         r[:, bad] = np.nan
         out.append(r.reshape(f.shape[0], len(yc), len(xc)).astype(np.float32))
     return xc, yc, out

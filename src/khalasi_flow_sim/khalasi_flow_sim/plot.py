@@ -53,7 +53,7 @@ def render(flow, out, t: float = 0.0, field: str = "speed", title: str | None = 
     x0, x1, y0, y1 = (float(b) for b in flow.bounds)
     if field == "speed":
         data = np.hypot(u, v)
-        cmap = mpl.colormaps["viridis"].copy()
+        cmap = mpl.colormaps["viridis"].with_extremes(bad="0.6")
         norm = None
         label = "speed (m/s)"
         arrow_colour = "white"
@@ -62,11 +62,10 @@ def render(flow, out, t: float = 0.0, field: str = "speed", title: str | None = 
         dy = yy[1, 0] - yy[0, 0]
         data = np.gradient(v, dx, axis=1) - np.gradient(u, dy, axis=0)
         lim = float(np.nanpercentile(np.abs(data), 99)) or 1e-12
-        cmap = mpl.colormaps["RdBu_r"].copy()
+        cmap = mpl.colormaps["RdBu_r"].with_extremes(bad="0.6")
         norm = TwoSlopeNorm(vcenter=0.0, vmin=-lim, vmax=lim)
         label = "vorticity (1/s)"
         arrow_colour = "black"
-    cmap.set_bad("0.6")
     aspect = (y1 - y0) / (x1 - x0)
     fig = Figure(figsize=(9.0, max(2.5, min(9.0, 9.0 * aspect)) + 0.8))
     FigureCanvasAgg(fig)
