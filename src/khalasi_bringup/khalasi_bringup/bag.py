@@ -222,6 +222,29 @@ def _need_finalised(path) -> None:
                        f"`python -m khalasi_bringup reindex {path}` first")
 
 
+def deserialize_cdr(store, raw: bytes | memoryview, typename: str):
+    """rosbags' CDR deserialisation, tolerating the alignment padding Fast CDR leaves at the end.
+
+    rosbags accepts at most 3 trailing bytes, but Fast CDR (rclpy, the nodes)
+    aligns an empty trailing float64 sequence to 8 bytes - e.g. ``energy``'s
+    empty ``effort`` - and leaves 4.  Up to 7 zero-or-padding bytes after the
+    last field are accepted here; anything longer is still an error.
+    """
+    from rosbags.serde import SerdeError
+
+    try:
+        return store.deserialize_cdr(raw, typename)
+    except SerdeError as e:
+        if "size mismatch" not in str(e) or bytes(raw[:2]) not in (b"\x00\x00", b"\x00\x01"):
+            raise
+        msgdef = store.get_msgdef(typename)
+        func = msgdef.deserialize_cdr_le if raw[1] else msgdef.deserialize_cdr_be
+        message, pos = func(raw[4:], 0, msgdef.cls, store)
+        if len(raw) - (pos + 4) >= 8:
+            raise
+        return message
+
+
 def read_messages(path, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
     """Decoded messages in log-time order, via rosbags' AnyReader."""
     from rosbags.highlevel import AnyReader
@@ -231,7 +254,7 @@ def read_messages(path, topics: Iterable[str] | None = None) -> Iterator[BagMess
     with AnyReader([Path(path)], default_typestore=typestore()) as reader:
         conns = [c for c in reader.connections if want is None or c.topic in want]
         for conn, t, raw in reader.messages(connections=conns):
-            yield BagMessage(conn.topic, conn.msgtype, t, reader.deserialize(raw, conn.msgtype))
+            yield BagMessage(conn.topic, conn.msgtype, t, deserialize_cdr(reader.typestore, raw, conn.msgtype))
 
 
 def read_messages_mcap(path, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
