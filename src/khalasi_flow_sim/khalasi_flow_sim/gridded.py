@@ -1,13 +1,19 @@
 """A flow stored as a record of velocity snapshots on a regular grid.
 
 Shared by the lattice-Boltzmann wakes and the NetCDF currents: bilinear in
-space, linear in time, NaN where a snapshot has no water.  Sampling is a
-vectorised gather of four corners in two frames (>= 1e6 points/s, see
-``benchmarks/flow.py``).
+space, linear in time, NaN where a snapshot has no water (a point is NaN when
+any corner of its interpolation stencil is).  Sampling is a vectorised gather
+of four corners in two frames; u and v are stored interleaved so one gather
+of a 2-value word fetches both (>= 1e6 points/s, see ``benchmarks/flow.py``).
 """
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
+
+
+_PAIR_WORD = {2: np.uint32, 4: np.uint64, 8: np.complex128}
 
 
 class GriddedFlow:
@@ -27,8 +33,17 @@ class GriddedFlow:
         v = np.asarray(v)
         if u.ndim != 3 or u.shape != v.shape:
             raise ValueError(f"u and v must be (n_t, n_y, n_x) of one shape, got {u.shape} and {v.shape}")
-        self.u = u
-        self.v = v
+        dtype = np.result_type(u, v)
+        if dtype not in (np.float16, np.float32, np.float64):
+            dtype = np.dtype(np.float64)
+        uv = np.empty(u.shape + (2,), dtype=dtype)
+        uv[..., 0] = u
+        uv[..., 1] = v
+        # (u, v) of a cell as one machine word, so a single gather fetches both
+        self._uv_word = uv.reshape(-1, 2).view(_PAIR_WORD[uv.dtype.itemsize]).reshape(-1)
+        self._uv_dtype = uv.dtype
+        self.u = uv[..., 0]   # views into the interleaved record
+        self.v = uv[..., 1]
         self._bounds = tuple(float(b) for b in bounds)
         self.dt_record = float(dt_record)
         self.loop = bool(loop)
@@ -38,8 +53,13 @@ class GriddedFlow:
         self.dy = (y1 - y0) / n_y
         self.duration = (n_t - 1) * self.dt_record if not loop else n_t * self.dt_record
         if peak_speed is None:
-            with np.errstate(invalid="ignore"):
-                peak_speed = float(np.nanmax(np.hypot(u.astype(np.float32), v.astype(np.float32))))
+            peak = -np.inf
+            with np.errstate(invalid="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)   # an all-NaN chunk
+                for k in range(0, n_t, 64):                       # chunks: no record-sized temporaries
+                    c = uv[k:k + 64].astype(np.float32)
+                    peak = max(peak, float(np.nanmax(np.hypot(c[..., 0], c[..., 1]))))
+            peak_speed = peak if np.isfinite(peak) else float("nan")
         self.peak_speed = float(peak_speed)
         self.params = dict(params or {})
         self.phase_period = float(phase_period if phase_period is not None else 0.0)
@@ -85,13 +105,34 @@ class GriddedFlow:
         i1 = np.minimum(i0 + 1, n_x - 1)
         j1 = np.minimum(j0 + 1, n_y - 1)
         k0, k1, wt = self._frame_weights(tt)
-        out = []
-        for field in (self.u, self.v):
-            def at(k):
-                return ((1 - wy) * ((1 - wx) * field[k, j0, i0] + wx * field[k, j0, i1])
-                        + wy * ((1 - wx) * field[k, j1, i0] + wx * field[k, j1, i1]))
-            val = (1 - wt) * at(k0) + wt * at(k1)
-            val = np.asarray(val, dtype=np.float64)
-            val[outside] = np.nan
-            out.append(val.reshape(shape))
-        return out[0], out[1]
+        dj = (j1 - j0) * n_x
+        word, dt_ = self._uv_word, self._uv_dtype
+        wx = wx[:, None]
+        wy = wy[:, None]
+        wt = wt[:, None]
+        omx, omy = 1 - wx, 1 - wy
+
+        def at(k):
+            base = (k * n_y + j0) * n_x
+            # float16/32 -> float64 is exact: the same numbers as mixed-type arithmetic, much faster
+            a00, a01, a10, a11 = (np.take(word, idx).view(dt_).reshape(-1, 2).astype(np.float64)
+                                  for idx in (base + i0, base + i1, base + dj + i0, base + dj + i1))
+            # (1 - wy) ((1 - wx) a00 + wx a01) + wy ((1 - wx) a10 + wx a11), in place
+            a00 *= omx
+            a01 *= wx
+            a00 += a01
+            a10 *= omx
+            a11 *= wx
+            a10 += a11
+            a00 *= omy
+            a10 *= wy
+            a00 += a10
+            return a00
+        val = at(k0)
+        val *= 1 - wt
+        v1 = at(k1)
+        v1 *= wt
+        val += v1
+        val = np.asarray(val, dtype=np.float64)
+        val[outside] = np.nan
+        return (np.ascontiguousarray(val[:, 0]).reshape(shape), np.ascontiguousarray(val[:, 1]).reshape(shape))
