@@ -1,0 +1,220 @@
+"""The GPR flow-reconstruction node.
+
+``python -m khalasi_gpr.node --ros-args -p use_sim_time:=true -p grid_size:=16``
+
+Subscribes ``odom`` and ``flow/measured`` (and ``mission/status``) and
+publishes, for every odometry stamp t_k, the reconstructed grid on
+``flow/reconstruction`` (``32FC4``: vx, vy, std vx, std vy) with its geometry
+on ``flow/reconstruction/info`` (sent first), both stamped t_k, as
+:mod:`khalasi_msgs_py.contract` defines them.  As in the env, the measurement
+stamped t_k is placed at the odometry pose of t_k and joins the sliding
+window, and the grid is centred on that pose; a step without a usable
+measurement (dropout, NaN/inf, malformed, or not there ``measurement_wait``
+wall seconds after its odometry) gets the grid of the unchanged window (the
+prior-only grid while the window is empty).  Late, repeated or out-of-order
+samples and samples whose odometry never comes are dropped; odometry going
+back in time (a replay restarting) and the end of an episode (a final
+``mission/status``) empty the window.  Everything dropped is counted and
+reported in a periodic log line (``report_period``); the node never dies of
+bad input.  The pairing rules are :class:`khalasi_gpr.stream.ReconstructionStream`.
+
+Parameters (read-only): ``t_limit``, ``grid_size``, ``extent`` (m),
+``length_scale`` (m), ``signal_std`` and ``noise_std`` (m/s) as [vx, vy]
+pairs (defaults: :class:`khalasi_gpr.GPRConfig`); ``measurement_wait``,
+``pairing_timeout``, ``report_period`` (wall s), ``reset_on_episode_end``,
+``blas_threads``.
+"""
+from __future__ import annotations
+
+import math
+import sys
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from khalasi_msgs_py import contract as c
+
+from .reconstructor import FlowReconstructor, GPRConfig
+from .stream import ReconstructionStream
+
+
+def _frange(lo, hi):
+    return [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+
+
+def _irange(lo, hi):
+    return [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+
+
+_DEF = GPRConfig()
+# name: (default, description, range or None)
+PARAMETERS = {
+    "t_limit": (_DEF.t_limit, "samples in the sliding window", _irange(1, 100_000)),
+    "grid_size": (_DEF.grid_size, "cells per side of the agent-centred grid", _irange(2, 4096)),
+    "extent": (float(_DEF.extent), "side of the grid, m", _frange(1e-3, 1e6)),
+    "length_scale": (list(_DEF.length_scale), "RBF length scale [vx, vy], m (> 0)", None),
+    "signal_std": (list(_DEF.signal_std), "prior std [vx, vy], m/s (> 0)", None),
+    "noise_std": (list(_DEF.noise_std), "measurement noise std [vx, vy], m/s (> 0)", None),
+    "measurement_wait": (0.25, "wall s to wait for a pose's measurement before publishing without it",
+                         _frange(0.0, 60.0)),
+    "pairing_timeout": (2.0, "wall s a measurement may wait for its odometry before it is dropped",
+                        _frange(0.0, 3600.0)),
+    "report_period": (10.0, "wall s between two counter log lines (when something changed)", _frange(0.1, 86400.0)),
+    "reset_on_episode_end": (True, "empty the window after a final mission/status, as the env does", None),
+    "blas_threads": (1, "BLAS threads for the reconstruction (threadpoolctl); 0 = leave as is", _irange(0, 256)),
+}
+
+
+class GPRNode(Node):
+    """See the module docstring."""
+
+    def __init__(self, **kwargs):
+        super().__init__("gpr", **kwargs)
+        for name, (default, desc, rng) in PARAMETERS.items():
+            d = ParameterDescriptor(description=desc, read_only=True)
+            if rng is not None:
+                if isinstance(rng[0], FloatingPointRange):
+                    d.floating_point_range = rng
+                else:
+                    d.integer_range = rng
+            self.declare_parameter(name, default, d)
+        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        for name in ("length_scale", "signal_std", "noise_std"):
+            if len(p[name]) not in (1, 2):
+                raise ValueError(f"{name} must be [value] or [vx, vy], got {list(p[name])}")
+        self.config = GPRConfig(t_limit=p["t_limit"], grid_size=p["grid_size"], extent=p["extent"],
+                                length_scale=tuple(p["length_scale"]), signal_std=tuple(p["signal_std"]),
+                                noise_std=tuple(p["noise_std"]))
+        if p["blas_threads"] > 0:
+            from threadpoolctl import threadpool_limits
+            self._blas_limit = threadpool_limits(limits=int(p["blas_threads"]))
+        self.stream = ReconstructionStream(FlowReconstructor(self.config), p["measurement_wait"],
+                                           p["pairing_timeout"])
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.pub_info = c.make_publisher(self, c.FLOW_RECONSTRUCTION_INFO)
+        self.pub_image = c.make_publisher(self, c.FLOW_RECONSTRUCTION)
+        self.sub_odom = c.make_subscription(self, c.ODOM, self._on_odom)
+        self.sub_flow = c.make_subscription(self, c.FLOW_MEASURED, self._on_flow)
+        if p["reset_on_episode_end"]:
+            self.sub_status = c.make_subscription(self, c.MISSION_STATUS, self._on_status)
+        poll = max(0.005, min(0.05, p["measurement_wait"] / 4))
+        self.create_timer(poll, self._on_poll, clock=self.steady)
+        self.create_timer(p["report_period"], self._report, clock=self.steady)
+        self._reported = None
+        cfg = self.config
+        self.get_logger().info(
+            f"GPR ready: {cfg.grid_size}x{cfg.grid_size} grid over {cfg.extent:g} m, t_limit {cfg.t_limit}, "
+            f"length scale {cfg.length_scale} m, signal std {cfg.signal_std} m/s, noise std {cfg.noise_std} m/s, "
+            f"measurement wait {p['measurement_wait']} s")
+
+    def _now(self) -> float:
+        return self.steady.now().nanoseconds / c.NS_PER_S
+
+    # ---- callbacks (never raise) --------------------------------------------------------
+    def _on_odom(self, msg) -> None:
+        try:
+            try:
+                od = c.msg_to_odom(msg)
+            except c.ContractError as err:
+                self.stream.on_bad_odometry()
+                self.get_logger().warn(f"rejected odom: {err}", throttle_duration_sec=5.0)
+                return
+            before = self.stream.counts["time_resets"]
+            updates = self.stream.on_odometry(od.stamp_ns, od.x, od.y, self._now())
+            if self.stream.counts["time_resets"] != before:
+                self.get_logger().info(f"odometry went back in time to {od.t:.3f} s: window emptied")
+            self._publish(updates)
+        except Exception as err:  # noqa: BLE001 - a bug must not take the node down
+            self.get_logger().error(f"odom callback failed: {err!r}", throttle_duration_sec=5.0)
+
+    def _on_flow(self, msg) -> None:
+        try:
+            stamp = self._stamp(msg)
+            try:
+                u, v = c.msg_to_flow(msg)
+            except c.ContractError as err:
+                vec = msg.vector
+                kind = "non_finite" if not all(map(math.isfinite, (vec.x, vec.y, vec.z))) else "malformed"
+                self.get_logger().warn(f"dropped measurement ({kind}): {err}", throttle_duration_sec=5.0)
+                self._publish(self.stream.on_bad_measurement(stamp, kind))
+                return
+            if stamp is None:
+                self._publish(self.stream.on_bad_measurement(None, "malformed"))
+                return
+            self._publish(self.stream.on_measurement(stamp, u, v, self._now()))
+        except Exception as err:  # noqa: BLE001
+            self.get_logger().error(f"flow callback failed: {err!r}", throttle_duration_sec=5.0)
+
+    def _on_status(self, msg) -> None:
+        try:
+            st = c.msg_to_status(msg)
+            stamp = c.stamp_ns(msg)
+        except c.ContractError as err:
+            self.get_logger().warn(f"ignored malformed mission/status: {err}", throttle_duration_sec=5.0)
+            return
+        except Exception as err:  # noqa: BLE001
+            self.get_logger().error(f"status callback failed: {err!r}", throttle_duration_sec=5.0)
+            return
+        if st.done:
+            self.stream.mark_episode_end(stamp)
+
+    def _on_poll(self) -> None:
+        try:
+            self._publish(self.stream.poll(self._now()))
+        except Exception as err:  # noqa: BLE001
+            self.get_logger().error(f"poll failed: {err!r}", throttle_duration_sec=5.0)
+
+    # ---- output ---------------------------------------------------------------------------
+    @staticmethod
+    def _stamp(msg) -> int | None:
+        try:
+            return c.stamp_ns(msg)
+        except c.ContractError:
+            return None
+
+    def _publish(self, updates) -> None:
+        for g in updates:
+            info_msg = image = None
+            try:
+                image, info_msg = c.grid_to_msg(g.mean.transpose(1, 2, 0), g.std.transpose(1, 2, 0), (g.cx, g.cy),
+                                                self.config.resolution, c.time_from_ns(g.stamp_ns))
+            except c.ContractError as err:
+                self.get_logger().error(f"cannot encode the grid for t = {g.stamp_ns / c.NS_PER_S:.3f} s: {err}",
+                                        throttle_duration_sec=5.0)
+                continue
+            self.pub_info.publish(info_msg)
+            self.pub_image.publish(image)
+
+    def _report(self) -> None:
+        counts = dict(self.stream.counts)
+        if counts == self._reported:
+            return
+        self._reported = counts
+        dropped = {k: counts[k] for k in ("non_finite", "malformed", "out_of_order", "no_odometry", "bad_odometry",
+                                          "duplicate_odometry")}
+        self.get_logger().info(
+            f"grids={counts['grids']} samples={counts['samples']} no_measurement={counts['no_measurement']} "
+            f"window={len(self.stream.rec)} dropped: " + " ".join(f"{k}={v}" for k, v in dropped.items())
+            + f" resets: time={counts['time_resets']} episode={counts['episode_resets']}")
+
+
+def main(args=None) -> None:
+    rclpy.init(args=sys.argv if args is None else args)
+    node = None
+    try:
+        node = GPRNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node._report()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
