@@ -85,7 +85,7 @@ def true_grid(flow, cfg: GPRConfig, cx, cy, t):
     X, Y = np.broadcast_arrays(X, Y)
     T = np.broadcast_to(np.asarray(t)[:, None, None], X.shape)
     u, v = flow.velocity(X.ravel(), Y.ravel(), T.ravel())
-    out = np.stack([np.asarray(u, dtype=np.float64).reshape(X.shape), np.asarray(v, dtype=np.float64).reshape(X.shape)], 1)
+    out = np.stack([np.asarray(a, dtype=np.float64).reshape(X.shape) for a in (u, v)], 1)
     bx0, bx1, by0, by1 = flow.bounds
     inside = (X >= bx0) & (X <= bx1) & (Y >= by0) & (Y <= by1)
     out = np.where(inside[:, None], out, np.nan)

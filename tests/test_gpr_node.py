@@ -233,3 +233,10 @@ def test_node_publishes_the_reconstruction_of_each_odometry_stamp(ros_session):
         assert "grids=13 samples=11 no_measurement=2" in last and "non_finite=1" in last, last
         assert "out_of_order=1" in last and "no_odometry=0" in last, last
         assert proc.stop() == 0
+
+
+def test_node_refuses_an_invalid_configuration(ros_env):
+    with spawn_node("khalasi_gpr.node", {"length_scale": [9.0, 9.0, 9.0]}) as proc:
+        code = proc.wait(timeout=30)
+        log = proc.log_text()
+    assert code != 0 and "length_scale must be [value] or [vx, vy]" in log, log
