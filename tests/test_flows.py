@@ -17,9 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from khalasi_flow_sim import (CylinderFlow, CylinderFlowConfig, FlowError, FlowField, GyreFlow, check_flow,
+from khalasi_flow_sim import (CylinderFlowConfig, FlowError, FlowField, GyreFlow, check_flow,
                               inside, make_flow, peak_speed, phase_period)
-from khalasi_flow_sim import lbm
 from khalasi_flow_sim.lbm import CX, CY, EAST, OPP, REST, W, WEST, LatticeBoltzmann, _equilibrium, simulate
 
 REPO = Path(__file__).resolve().parents[1]
