@@ -26,7 +26,23 @@ oscillating cylinder; nodes a moving cylinder uncovers restart at equilibrium
 with the wall velocity.
 
 Collision: two-relaxation-time (TRT) with magic parameter 1/4, which stays
-stable at the small tau (about 0.525) these Reynolds numbers need on this grid.
+stable at the small tau (about 0.525) these Reynolds numbers need on this grid
+(at D = 5 cells, tau = 0.5125, it blows up; simulate() then raises FlowError).
+
+Measured at the defaults (``scripts/flow_physics.py``)
+-----------------------------------------------------
+* single cylinder: shedding period 113.8 s (227.6 control steps), St = 0.176
+  (unconfined 0.164 at Re 100, Williamson 1996; the 10 % blockage of the
+  periodic channel raises it); peak speed 0.70 m/s; fluid mass within 1.8e-4.
+* double cylinder: St = 0.205 (interacting wakes, gap 2.3 D); peak 0.78 m/s.
+* oscillating cylinder: no lock-in.  The forcing (250 s) is at 0.46 of the
+  natural shedding frequency; over 10 forcing periods the probe's dominant
+  frequency is the forcing one, but only 63 % of its energy is at forcing
+  harmonics, successive periods correlate at 0.35-0.51 and a non-harmonic
+  component at 2.60 f_force persists: quasi-periodic.  Peak 0.93 m/s.
+* passive drifter from x = 10 m (10 start heights x 5 seeded phases):
+  mean 1152 control steps to cross the single-cylinder wake (median 1129,
+  1072-1374), 1128 double, 1151 oscillating; the paper measured ~1200.
 """
 from __future__ import annotations
 
