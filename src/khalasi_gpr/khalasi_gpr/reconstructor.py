@@ -142,19 +142,28 @@ class BatchedFlowReconstructor:
 
     def _solve(self):
         """Per component: prior mean (B,2), alpha (B,2,L), K^-1 (B,2,L,L), valid (B,L)."""
-        valid = self._valid_mask()
-        vf = valid.astype(np.float64)
-        n_valid = np.maximum(self.count, 1)
-        prior = (self._val * vf[:, :, None]).sum(axis=1) / n_valid[:, None]          # (B,2)
-        d2 = ((self._pos[:, :, None, :] - self._pos[:, None, :, :]) ** 2).sum(-1)    # (B,L,L)
-        pair = vf[:, :, None] * vf[:, None, :]
-        eye = np.eye(self.config.t_limit)
+        L = self.config.t_limit
+        full = bool(np.all(self.count == L))       # the usual case: skip the padding arithmetic
+        vf = np.ones((self.n, L)) if full else self._valid_mask().astype(np.float64)
+        px, py = self._pos[..., 0], self._pos[..., 1]
+        dx = px[:, :, None] - px[:, None, :]
+        dy = py[:, :, None] - py[:, None, :]
+        d2 = dx * dx + dy * dy                                                       # (B,L,L)
+        eye = np.eye(L)
         l2 = self.length_scale ** 2
         K = (self.signal_std[None, :, None, None] ** 2 * np.exp(-0.5 * d2[:, None] / l2[None, :, None, None]))
-        K = K * pair[:, None] + (self.noise_std[None, :, None, None] ** 2) * eye * vf[:, None, :, None]
-        K = K + eye * (1.0 - vf)[:, None, :, None]                                   # padded slots: identity
+        noise = (self.noise_std[None, :, None, None] ** 2) * eye
+        if full:
+            prior = self._val.sum(axis=1) / L                                        # (B,2)
+            K += noise
+            resid = self._val - prior[:, None, :]                                     # (B,L,2)
+        else:
+            n_valid = np.maximum(self.count, 1)
+            prior = (self._val * vf[:, :, None]).sum(axis=1) / n_valid[:, None]
+            K = K * (vf[:, :, None] * vf[:, None, :])[:, None] + noise * vf[:, None, :, None]
+            K = K + eye * (1.0 - vf)[:, None, :, None]                               # padded slots: identity
+            resid = (self._val - prior[:, None, :]) * vf[:, :, None]
         Kinv = np.linalg.inv(K)                                                       # (B,2,L,L)
-        resid = (self._val - prior[:, None, :]) * vf[:, :, None]                      # (B,L,2)
         alpha = (Kinv @ resid.transpose(0, 2, 1)[..., None])[..., 0]                 # (B,2,L)
         return prior, alpha, Kinv, vf
 
