@@ -24,11 +24,13 @@ SI scaling (chosen to match the training cylinder wakes):
   the cylinder wakes peak at 0.70-0.82 m/s).  For the shipped gyres the peak
   is ``(pi A / L) * Nx (1 + 2 eps)``, at the x = 0 wall when sin(w tau) = -1.
 
-Note on the cell count: taken literally (as here), ``Nx = 2`` on x in [0, 2]
-gives ``sin(2 pi f)`` over two units, i.e. four counter-rotating cells of
-75 m x 150 m in the "double" gyre; the textbook double gyre (Shadden et al.
-2005, two square cells) is ``Nx = 1`` on [0, 2]:
-``make_flow("double_gyre", nx_modes=1)``.  The quad gyre has 2 x 2 cells.
+Note on the cell count: the paper writes ``Nx = 2`` on x in [0, 2], which
+taken literally gives ``sin(2 pi f)`` over two units, i.e. four cells of
+75 m x 150 m, the same count as its "quad" gyre.  A double gyre has two cells
+(Shadden et al. 2005; the paper's Fig. 8 spawns agent and target "each in a
+different gyre"), so the shipped ``double_gyre`` uses ``Nx = 1`` on [0, 2]
+(two 150 m x 150 m cells); the literal reading is
+``make_flow("double_gyre", nx_modes=2)``.  The quad gyre has 2 x 2 cells.
 
 Note on the quad gyre: with the paper's ``f``, ``f(1, tau) = 1 - eps sin(w tau)``,
 so the east edge x = L is not a streamline when eps != 0 and water crosses
@@ -43,7 +45,7 @@ import numpy as np
 from .field import FlowError
 
 GYRES = {
-    "double_gyre": {"nx_modes": 2, "ny_modes": 1, "x_extent": 2.0, "y_extent": 1.0},
+    "double_gyre": {"nx_modes": 1, "ny_modes": 1, "x_extent": 2.0, "y_extent": 1.0},
     "quad_gyre": {"nx_modes": 2, "ny_modes": 2, "x_extent": 1.0, "y_extent": 1.0},
 }
 
