@@ -209,8 +209,7 @@ class BatchedFlowReconstructor:
         # slots on the second-last axis so that each pair offset is one contiguous block
         kxT = np.ascontiguousarray(kx.swapaxes(-1, -2))                             # (B,2,L,N)
         kyT = np.ascontiguousarray(ky.swapaxes(-1, -2))
-        xbuf = np.empty((step, 2, P, N))
-        ybuf = np.empty((step, 2, P, N))
+        xbuf, ybuf = self._pair_buffers((step, 2, P, N))
         for b0 in range(0, B, step):
             b1 = min(B, b0 + step)
             X, Y = xbuf[: b1 - b0], ybuf[: b1 - b0]
@@ -222,6 +221,14 @@ class BatchedFlowReconstructor:
             np.multiply(Y, kc[b0:b1, :, :, None], out=Y)
             np.matmul(Y.swapaxes(-1, -2), X, out=red[b0:b1])
         return red
+
+    def _pair_buffers(self, shape):
+        """Two scratch arrays of ``shape`` kept between calls: fresh multi-MB arrays would
+        cost page faults and kernel zeroing on every update."""
+        bufs = self.__dict__.get("_pair_bufs")
+        if bufs is None or bufs[0].shape != shape:
+            bufs = self._pair_bufs = (np.empty(shape), np.empty(shape))
+        return bufs
 
     def _pair_layout(self, L: int):
         """Offset-major pair ordering for L slots: (starts (L+1,), flat K index (P,), weight (P,))."""
