@@ -27,8 +27,13 @@ kx[i, t]``, c = 1 on the diagonal and 2 off it): N^2 n^2 / 2 multiply-adds
 instead of the N^2 n^2 of forming the (N^2, n) cross-covariance and
 multiplying it by K^-1, and no (N^2, n) array at all.  The pair factors are
 built one pair offset (t - s) at a time from contiguous slices, per block of
-windows that fits in cache.  Same numbers as the direct formula to ~1e-15
-(tests/test_gpr.py); ``benchmarks/gpr.py`` measures it against scikit-learn.
+windows that fits in cache, into scratch buffers kept between calls.  The mean
+is the direct formula's; the variance agrees with it to ~1e-15 (the std to
+~1e-11 where it is near zero; tests/test_gpr.py).  ``benchmarks/gpr.py``
+measures it against scikit-learn.  (A float32 variant is not offered: the
+pair form cancels terms of size ~|K^-1| s^4 ~ 1 down to ~s^2 ~ 0.01, which
+costs float32 ~4e-3 m/s in the std; a float32 Cholesky form keeps ~1e-6 but
+needs the full n^2 N^2 product, so it is no faster.)
 Count 0 (empty window): mean 0 and std = ``signal_std`` everywhere (the prior).
 """
 from __future__ import annotations
@@ -85,6 +90,7 @@ class BatchedFlowReconstructor:
 
     Windows are padded to ``t_limit``; padded slots get an identity kernel row
     and zero cross-covariance, which leaves the valid part's posterior exact.
+    An instance keeps scratch buffers: use one per thread.
     """
 
     def __init__(self, n: int, config: GPRConfig = GPRConfig()):
