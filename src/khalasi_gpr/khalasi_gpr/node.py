@@ -89,8 +89,11 @@ class GPRNode(Node):
                                 length_scale=tuple(p["length_scale"]), signal_std=tuple(p["signal_std"]),
                                 noise_std=tuple(p["noise_std"]))
         if p["blas_threads"] > 0:
-            from threadpoolctl import threadpool_limits
-            self._blas_limit = threadpool_limits(limits=int(p["blas_threads"]))
+            try:
+                from threadpoolctl import threadpool_limits  # ships with scikit-learn
+                self._blas_limit = threadpool_limits(limits=int(p["blas_threads"]))
+            except ImportError:
+                self.get_logger().warn("threadpoolctl is not installed: BLAS threads left as they are")
         self.stream = ReconstructionStream(FlowReconstructor(self.config), p["measurement_wait"],
                                            p["pairing_timeout"])
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
