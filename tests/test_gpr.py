@@ -246,9 +246,23 @@ def test_batched_equals_single_windows():
     assert batch.count[3] == 0 and np.all(mean[3] == 0)
 
 
+@pytest.mark.parametrize("grid_size", [64, 16])
+def test_pair_and_direct_variance_paths_agree(monkeypatch, grid_size):
+    """Large grids use the pair products, small ones the direct cross-covariance: same numbers."""
+    rec = fill(FlowReconstructor(GPRConfig(grid_size=grid_size)), drifter_samples(60, seed=12))
+    default = rec.predict(0.5, -0.5)
+    uses_pairs = BatchedFlowReconstructor._use_pairs(grid_size, 55)
+    assert uses_pairs == (grid_size == 64)
+    monkeypatch.setattr(BatchedFlowReconstructor, "_use_pairs", staticmethod(lambda N, L: not uses_pairs))
+    other = rec.predict(0.5, -0.5)
+    np.testing.assert_array_equal(default[0], other[0])
+    np.testing.assert_allclose(default[1], other[1], rtol=0, atol=1e-10)
+
+
 def test_batched_variance_blocks_do_not_change_results(monkeypatch):
     """Windows are processed in cache-sized blocks; any block size gives the same numbers."""
-    cfg = GPRConfig(grid_size=16)
+    cfg = GPRConfig(grid_size=24)                 # 3 N >= t_limit: the pair path
+    assert BatchedFlowReconstructor._use_pairs(cfg.grid_size, cfg.t_limit)
     rng = np.random.default_rng(1)
     batch = BatchedFlowReconstructor(5, cfg)
     for k in range(60):

@@ -25,7 +25,9 @@ is a single (N, P) x (P, N) product over the P = n (n + 1) / 2 sample pairs
 s <= t (``Y[j, p] = c_p K^-1[s, t] ky[j, s] ky[j, t]``, ``X[i, p] = kx[i, s]
 kx[i, t]``, c = 1 on the diagonal and 2 off it): N^2 n^2 / 2 multiply-adds
 instead of the N^2 n^2 of forming the (N^2, n) cross-covariance and
-multiplying it by K^-1, and no (N^2, n) array at all.  The pair factors are
+multiplying it by K^-1, and no (N^2, n) array at all.  It builds 2 N P
+factors, so for small grids (3 N < n, e.g. the policy's 16 x 16 at n = 55)
+the direct (N^2, n) form is used instead.  The pair factors are
 built one pair offset (t - s) at a time from contiguous slices, per block of
 windows that fits in cache, into scratch buffers kept between calls.  The mean
 is the direct formula's; the variance agrees with it to ~1e-15 (the std to
@@ -194,10 +196,22 @@ class BatchedFlowReconstructor:
         mean = prior[:, :, None, None] + (ky * alpha[:, :, None, :]) @ kx.transpose(0, 1, 3, 2)
         if not return_std:
             return mean, None
-        red = self._variance_reduction(kx, ky, Kinv)
+        N, L = self.config.grid_size, self.config.t_limit
+        if self._use_pairs(N, L):
+            red = self._variance_reduction(kx, ky, Kinv)
+        else:
+            # small grids: the direct (N^2, L) cross-covariance is cheaper than the pairs
+            Ks = (ky[:, :, :, None, :] * kx[:, :, None, :, :]).reshape(self.n, 2, N * N, L)
+            red = np.einsum("bcgs,bcgs->bcg", Ks @ Kinv, Ks).reshape(self.n, 2, N, N)
         var = self.signal_std[None, :, None, None] ** 2 - red
         std = np.sqrt(np.maximum(var, 0.0))
         return mean, std
+
+    @staticmethod
+    def _use_pairs(N: int, L: int) -> bool:
+        """Pair products when the grid is large against the window (measured crossover ~N = L/3:
+        64 x 64 at t_limit 55 is 2.5x faster with pairs, 16 x 16 at 55 slightly slower)."""
+        return 3 * N >= L
 
     # bytes of pair factors (X and Y, both components) per block of windows
     _BLOCK_BYTES = 2 << 20
