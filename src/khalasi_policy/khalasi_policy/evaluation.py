@@ -5,6 +5,9 @@ episodes at once through :class:`NavigationCore` (one batched GPR and one
 batched policy call per step) and returns one record per episode.  Episode i
 uses seed ``seed + i`` and episode index i (the grid layout's spawn point), so
 two controllers evaluated with the same arguments face the same episodes.
+``first_episode=k`` runs episodes k, k+1, ... instead (seed ``seed + k + i``),
+so a long evaluation split into chunks (the CLI's worker processes) gives
+exactly the records of one call.
 
 A controller is anything with ``act(obs, deterministic=True) -> (B, 2)`` actions
 in [-1, 1] (the loaded policy, the baselines).  Controllers that plan on the
@@ -23,12 +26,14 @@ from .env import EnvConfig, NavigationCore
 
 
 def evaluate(controller, flow, layout="vertical", episodes: int = 20, seed: int = 0,
-             config: EnvConfig = EnvConfig(), trajectories: bool = False, progress=None):
+             config: EnvConfig = EnvConfig(), trajectories: bool = False, progress=None,
+             first_episode: int = 0):
     """Per-episode records: success, status, steps, both energies, path length (+ trajectory)."""
     cfg = replace(config, layout=layout) if isinstance(layout, str) else replace(config, layout=layout)
     core = NavigationCore([flow], episodes, cfg)
     idx = np.arange(episodes)
-    core.reset(idx, seeds=[seed + int(i) for i in idx], episode_index=idx)
+    first = int(first_episode)
+    core.reset(idx, seeds=[seed + first + int(i) for i in idx], episode_index=idx + first)
     if hasattr(controller, "reset"):
         controller.reset(core, idx)
     active = np.ones(episodes, dtype=bool)
@@ -46,7 +51,7 @@ def evaluate(controller, flow, layout="vertical", episodes: int = 20, seed: int 
         ended = active & (status != RUNNING)
         for i in np.flatnonzero(ended):
             rec = core.episode_record(i)
-            rec.update(status=STATUS_NAMES[int(status[i])], success=bool(status[i] == 1), seed=seed + int(i),
+            rec.update(status=STATUS_NAMES[int(status[i])], success=bool(status[i] == 1), seed=seed + first + int(i),
                        start=[float(v) for v in core.start[i]],
                        goal=[float(v) for v in core.goal[i]], spawn_valid=bool(core.spawn_valid[i]),
                        t0=float(core.t0[i]))

@@ -1,0 +1,146 @@
+"""A* graph baseline, the water-velocity tracker and the energy oracle."""
+import numpy as np
+import pytest
+
+from flows_for_tests import UniformFlow, VortexStreet
+from khalasi_flow_sim import make_flow
+from khalasi_policy import GoToGoalController
+from khalasi_policy.baselines import (AStarConfig, AStarController, GridGraph, OracleConfig, OracleController,
+                                      astar, converge_oracle, crab_water_velocity, leg_energy,
+                                      shortest_path_csgraph, track_water_velocity)
+from khalasi_policy.evaluation import evaluate
+from khalasi_policy.layouts import Box, Region
+from khalasi_thrusters import VesselParams, VesselState, action_to_thrust
+
+P = VesselParams()
+C_S = P.surge_damping   # N s / m: thrust impulse per metre through still water
+
+
+def flow_on(graph, flow, t=0.0):
+    return flow.velocity(graph.sample_x, graph.sample_y, t)
+
+
+@pytest.mark.parametrize("search", [astar, shortest_path_csgraph])
+def test_straight_path_in_still_water_costs_c_s_per_metre(search):
+    g = GridGraph((0.0, 100.0, 0.0, 40.0), cell=5.0)
+    cost, level, wet = g.edge_costs(*flow_on(g, UniformFlow(0.0, 0.0, g.bounds)), speeds=(0.3, 0.6, 1.2))
+    assert wet.all()
+    start, goal = int(g.node_of(2.5, 17.5)), int(g.node_of(52.5, 17.5))
+    path, total = search(g, cost, start, goal)
+    # the straight row of 11 nodes, 50 m at c_s N s per metre whatever the speed
+    assert path == list(range(start, goal + 1))
+    assert np.allclose(g.node_y[path], 17.5)
+    assert total == pytest.approx(50.0 * C_S, rel=1e-12)
+    # a pure diagonal: 4 diagonal edges of 5 sqrt(2) m
+    path, total = search(g, cost, int(g.node_of(2.5, 2.5)), int(g.node_of(22.5, 22.5)))
+    assert len(path) == 5 and total == pytest.approx(4 * 5 * np.sqrt(2) * C_S, rel=1e-12)
+
+
+def test_leg_energy_matches_hand_computation():
+    L = 10.0
+    # tail current 0.3 m/s, water speed 0.6: ground 0.9 m/s, 11.1 s at c_s 0.6 N
+    assert leg_energy(0.3, 0.0, 1.0, 0.0, L, 0.6) == pytest.approx(C_S * 0.6 * L / 0.9)
+    # cross current 0.3: crab at 0.6 m/s, ground sqrt(0.36 - 0.09)
+    assert leg_energy(0.0, 0.3, 1.0, 0.0, L, 0.6) == pytest.approx(C_S * 0.6 * L / np.sqrt(0.27))
+    # head current as strong as the water speed: infeasible
+    assert leg_energy(-0.3, 0.0, 1.0, 0.0, L, 0.3) == np.inf
+    assert leg_energy(0.0, 0.7, 1.0, 0.0, L, 0.6) == np.inf
+
+
+def test_crab_water_velocity_makes_good_the_direction():
+    ux, uy = crab_water_velocity(np.array([1.0]), np.array([0.0]), np.array([0.1]), np.array([0.3]), 0.6, 1.2)
+    gx, gy = ux + 0.1, uy + 0.3
+    assert abs(gy[0]) < 1e-12 and gx[0] > 0 and np.hypot(ux, uy)[0] == pytest.approx(0.6)
+    # too strong for 0.6: falls back to the vessel's max speed
+    ux, uy = crab_water_velocity(np.array([1.0]), np.array([0.0]), np.array([0.0]), np.array([0.8]), 0.6, 1.2)
+    assert np.hypot(ux, uy)[0] == pytest.approx(1.2) and abs(uy[0] + 0.8) < 1e-12
+
+
+def test_astar_and_dijkstra_agree_in_a_vortex_street_and_avoid_dry_cells():
+    flow = VortexStreet()
+    g = GridGraph(flow.bounds, cell=5.0)
+    for t in (0.0, 37.0, 120.0):
+        cost, _, wet = g.edge_costs(*flow_on(g, flow, t), speeds=AStarConfig().speeds)
+        assert (~wet).sum() >= 1                       # the dry disc at (60, 50)
+        s, goal = int(g.node_of(10.0, 50.0)), int(g.node_of(290.0, 50.0))
+        p1, c1 = astar(g, cost, s, goal)
+        p2, c2 = shortest_path_csgraph(g, cost, s, goal)
+        assert c1 == pytest.approx(c2, rel=1e-9) and np.isfinite(c1)
+        assert wet[p1].all()
+        edges = [int(np.flatnonzero(g.dst[g.indptr[a]:g.indptr[a + 1]] == b)[0]) + g.indptr[a]
+                 for a, b in zip(p1[:-1], p1[1:])]
+        assert sum(cost[e] for e in edges) == pytest.approx(c1)
+
+
+def test_no_path_when_the_goal_is_walled_off():
+    g = GridGraph((0.0, 50.0, 0.0, 50.0), cell=5.0)
+    cost = np.full(g.n_edges, np.inf)
+    assert astar(g, cost, 0, 5) == ([], float("inf"))
+    assert shortest_path_csgraph(g, cost, 0, 5) == ([], float("inf"))
+
+
+def test_tracker_cruises_straight_turns_in_place_and_drifts():
+    st = VesselState.at([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+    a = track_water_velocity(st, np.array([0.6, 0.0, 0.0]), np.array([0.0, 0.6, 0.0]), P)
+    T = action_to_thrust(a, P)
+    assert T[0, 0] == pytest.approx(T[0, 1]) and T[0].sum() == pytest.approx(C_S * 0.6)   # aligned: c_s s
+    assert T[1, 1] > T[1, 0] and T[1].sum() < T[0].sum()      # 90 deg left: turn CCW, less surge
+    assert np.all(a[2] == 0)                                   # zero water velocity = drift, no thrust
+    assert np.all(np.abs(a) <= 1)
+
+
+def test_astar_controller_reaches_the_goal_in_uniform_currents():
+    for flow in (UniformFlow(0.3, 0.0), UniformFlow(0.2, 0.25)):
+        ctl = AStarController()
+        recs = evaluate(ctl, flow, "vertical", episodes=3, seed=1)
+        assert all(r["success"] for r in recs), [r["status"] for r in recs]
+        assert len(ctl.replan_ms) > 100 and np.all(np.isfinite(ctl.replan_ms))
+        for r in recs:   # never cheaper than drifting along at the cheapest speed level allows
+            assert r["thrust_impulse"] > 0
+
+
+def test_astar_controller_in_a_cylinder_wake():
+    flow = make_flow("single_cylinder", progress=False)
+    recs = evaluate(AStarController(AStarConfig(method="dijkstra")), flow, "vertical", episodes=2, seed=3)
+    assert all(r["success"] for r in recs)
+
+
+def test_astar_needs_reset_and_rejects_bad_config():
+    with pytest.raises(RuntimeError):
+        AStarController().act({"state": np.zeros((1, 10))})
+    with pytest.raises(ValueError):
+        AStarConfig(method="bfs")
+    with pytest.raises(ValueError):
+        AStarConfig(speeds=(0.0,))
+
+
+ANALYTIC = 35.0 * C_S * 1.2 / 0.9   # 35 m against 0.3 m/s at full speed (0.9 m/s over ground)
+
+
+def test_oracle_converges_to_the_analytic_upstream_value():
+    flow = UniformFlow(0.3, 0.0, (0.0, 100.0, 0.0, 40.0))
+    rows, sol = converge_oracle(flow, (70.0, 20.0), (30.0, 20.0), 0.0, 300.0,
+                                OracleConfig(cell=10.0, time_step=5.0, headings=8), tol=0.02)
+    assert rows[-1].get("converged") and len(rows) >= 2
+    assert rows[-1]["change"] < 0.02
+    assert rows[-1]["value_Ns"] == pytest.approx(ANALYTIC, rel=0.03)
+    roll = sol.relaxed_rollout((70.0, 20.0))
+    assert roll["reached"] and roll["cost"] == pytest.approx(rows[-1]["value_Ns"], rel=0.05)
+
+
+def test_oracle_value_is_below_every_feasible_rollout():
+    flow = make_flow("quad_gyre")
+    layout = Region(start=(Box(20.0, 30.0, 20.0, 30.0),), goal=(Box(120.0, 130.0, 110.0, 130.0),), absolute=True)
+    horizon_cfg = OracleConfig(cell=5.0, time_step=2.5, headings=16)
+    oracle = OracleController(horizon_cfg)
+    rec_o = evaluate(oracle, flow, layout, episodes=2, seed=4)
+    rec_g = evaluate(GoToGoalController(), flow, layout, episodes=2, seed=4)
+    rec_a = evaluate(AStarController(), flow, layout, episodes=2, seed=4)
+    for i in range(2):
+        bound = oracle.values[i]
+        assert np.isfinite(bound) and bound >= 0
+        assert rec_o[i]["success"], rec_o[i]["status"]
+        for rec in (rec_o, rec_g, rec_a):
+            if rec[i]["success"]:
+                assert bound <= rec[i]["thrust_impulse"], (bound, rec[i]["thrust_impulse"])
+        assert rec_o[i]["start"] == rec_g[i]["start"] == rec_a[i]["start"]
