@@ -4,7 +4,7 @@ VENV := .venv
 VPY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: venv test clean-cache
+.PHONY: venv test paper paper-quick clean-cache
 
 venv: $(STAMP)
 
@@ -16,6 +16,14 @@ $(STAMP): pyproject.toml
 
 test: $(STAMP)
 	ROS_LOG_DIR=$${ROS_LOG_DIR:-$$(mktemp -d)} $(VPY) -m pytest -q tests
+
+# The paper's tables and figures into results/ (scripts/paper.py; PAPER_ARGS e.g. --no-oracle).
+# Full scale: <= 30 min on a 2-core machine without the oracle; paper-quick: a few episodes (CI).
+paper: $(STAMP)
+	$(VPY) scripts/paper.py $(PAPER_ARGS)
+
+paper-quick: $(STAMP)
+	$(VPY) scripts/paper.py --quick $(PAPER_ARGS)
 
 clean-cache:
 	rm -rf $${KHALASI_CACHE:-$$HOME/.cache/khalasi}

@@ -1,0 +1,99 @@
+"""evaluate(): determinism and chunking; the evaluation CLI; the paper script's quick pipeline."""
+import importlib.util
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from flows_for_tests import VortexStreet
+from khalasi_policy import GoToGoalController
+from khalasi_policy.baselines import AStarController
+from khalasi_policy.env import EnvConfig
+from khalasi_policy.evaluate import check_comparable, main as evaluate_main
+from khalasi_policy.evaluation import evaluate
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def strip(recs):
+    return [{k: v for k, v in r.items()} for r in recs]
+
+
+@pytest.mark.parametrize("make", [GoToGoalController, AStarController])
+def test_evaluate_is_deterministic_for_a_seed_and_chunks_match_one_call(make):
+    flow = VortexStreet()
+    cfg = replace(EnvConfig(), max_steps=120)       # short episodes: determinism, not success, is tested
+    a = evaluate(make(), flow, "vertical", episodes=3, seed=11, config=cfg)
+    b = evaluate(make(), flow, "vertical", episodes=3, seed=11, config=cfg)
+    assert strip(a) == strip(b)
+    assert all(r["steps"] > 50 and r["thrust_impulse"] > 0 for r in a)
+    c = evaluate(make(), flow, "vertical", episodes=3, seed=12, config=cfg)
+    assert [r["start"] for r in c] != [r["start"] for r in a]
+    # episodes 1..2 as their own chunk are the same episodes as in the one call
+    d = evaluate(make(), flow, "vertical", episodes=2, seed=11, first_episode=1, config=cfg)
+    assert strip(d) == strip(a[1:])
+    assert [r["episode_index"] for r in d] == [1, 2] and [r["seed"] for r in d] == [12, 13]
+
+
+def test_policy_with_another_vessel_or_step_is_refused():
+    check_comparable(EnvConfig(), "ok")
+    with pytest.raises(ValueError, match="dt"):
+        check_comparable(replace(EnvConfig(), dt=0.25), "p")
+
+
+def read(out):
+    blob = json.loads((out / "records.json").read_text())
+    return blob, (out / "summary.csv").read_text(), (out / "summary.md").read_text()
+
+
+def test_cli_quick_writes_records_summary_and_markdown(tmp_path, capsys):
+    out = tmp_path / "ev"
+    args = ["--controllers", "go_to_goal", "drift", "--flows", "quad_gyre", "--layouts", "random", "vertical",
+            "--quick", "--seed", "3", "--max-steps", "200", "--out", str(out)]
+    assert evaluate_main(args) == 0
+    blob, csv_text, md = read(out)
+    recs = blob["records"]
+    assert len(recs) == 2 * 2 * 2        # 2 controllers x 2 layouts x 2 episodes (--quick)
+    assert {r["controller"] for r in recs} == {"go_to_goal", "drift"}
+    assert {r["layout"] for r in recs} == {"random", "vertical"}
+    assert all(r["flow"] == "quad_gyre" and r["seed"] in (3, 4) and r["steps"] <= 200 for r in recs)
+    assert blob["meta"]["max_steps"] == 200
+    assert csv_text.splitlines()[0].startswith("controller,flow,layout,episodes,success")
+    assert len(csv_text.strip().splitlines()) == 1 + 4
+    assert "| go_to_goal | quad_gyre | random | 2 |" in md
+    # two worker processes give the same records
+    out2 = tmp_path / "ev2"
+    assert evaluate_main(args[:-1] + [str(out2), "--workers", "2", "--chunk", "1"]) == 0
+    assert read(out2)[0]["records"] == recs
+
+
+def test_cli_rejects_unknown_controller_and_flow(tmp_path, capsys):
+    assert evaluate_main(["--controllers", "no_such_policy", "--flows", "quad_gyre", "--out", str(tmp_path)]) == 2
+    assert "no_such_policy" in capsys.readouterr().err
+    assert evaluate_main(["--controllers", "drift", "--flows", "no_such_flow", "--out", str(tmp_path)]) == 2
+
+
+def test_paper_script_quick_pipeline_writes_tables_and_figures(tmp_path, monkeypatch):
+    spec = importlib.util.spec_from_file_location("paper_script", REPO / "scripts" / "paper.py")
+    paper = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(paper)
+    tiny = dict(paper.SCALES["quick"], vertical=1, l_shaped=1, grid=1, energy=1, traj=1, oracle=1,
+                converge_levels=2, converge_seconds=2.0)
+    monkeypatch.setitem(paper.SCALES, "quick", tiny)
+    out = tmp_path / "paper"
+    assert paper.main(["--quick", "--out", str(out), "--workers", "1", "--cylinders", "single_cylinder",
+                       "--no-general", "--khalasi", "missing-policy.pt", "--naive", "missing-policy.pt",
+                       "--allow-standin"]) == 0
+    md = (out / "paper.md").read_text()
+    for section in ("Table I", "Table II", "oracle lower bound", "Energy oracle: convergence", "Fig. 5", "Fig. 6",
+                    "Generalisation", "Cost of this run", "stand-in"):
+        assert section in md, section
+    for png in ("fig5_trajectories.png", "fig6_grid.png"):
+        assert (out / png).stat().st_size > 10_000
+    blob = json.loads((out / "paper_records.json").read_text())
+    assert {r["controller"] for r in blob["records"]} == {"go_to_goal", "astar"}
+    assert blob["oracle"]["single_cylinder"][0]["oracle_value"] >= 0
+    assert len(blob["oracle_convergence"]["single_cylinder"]) >= 1
+    with pytest.raises(SystemExit, match="cannot load"):
+        paper.main(["--quick", "--out", str(out), "--khalasi", "missing-policy.pt"])
