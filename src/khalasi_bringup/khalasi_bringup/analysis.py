@@ -82,6 +82,7 @@ class Series:
     thrust: np.ndarray = None       # (n, 3): t_ns, left, right
     goal: tuple | None = None
     goal_radius: float | None = None
+    wet_poses: int = 0              # flow/true messages with water (the poses a sensor can measure)
     counts: dict = field(default_factory=dict)
     rejected: dict = field(default_factory=dict)
 
@@ -115,6 +116,9 @@ def load_series(path, reader: str = "rosbags") -> Series:
                 thrust.append((c.stamp_ns(m.msg), left, right))
             elif base == c.GOAL:
                 s.goal = c.msg_to_goal(m.msg)
+            elif base == c.FLOW_TRUE:
+                u, v = c.msg_to_flow(m.msg, allow_nan=True)
+                s.wet_poses += int(math.isfinite(u) and math.isfinite(v))
             elif base == c.MARKERS:
                 for mk in m.msg.markers:
                     if mk.ns == c.MARKER_NS_GOAL:

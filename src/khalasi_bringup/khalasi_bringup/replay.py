@@ -17,8 +17,13 @@ been reached; the recorded ``/clock`` messages themselves are published as
 they come due, and never backwards), else the bag's log time (as
 ``ros2 bag play --clock``).  ``--clock none`` publishes no clock.
 
+``--trigger odom`` turns the bag into a lockstep sensor driver: the recorded
+messages stamped t (e.g. ``flow/true`` and ``flow/measured``) go out when an
+``odom`` stamped t arrives, so a bag stands in for the flow sim node in a
+live lockstep graph.
+
 ``--wait-for TOPIC ...`` waits (up to ``--wait-timeout`` s) until each of those
-topics has a subscriber before the first message goes out, so a freshly
+topics has ``--wait-count`` subscribers (default 1) before the first message goes out, so a freshly
 started graph loses nothing to discovery.  ``--loop`` repeats.
 """
 from __future__ import annotations
@@ -85,12 +90,18 @@ class Replayer(Node):
     """Publishes a bag's messages at their recorded pace (see module docstring)."""
 
     def __init__(self, path, topics=None, rate: float = 1.0, clock: str = "auto", clock_hz: float = 50.0,
-                 loop: bool = False, wait_for=(), wait_timeout: float = 30.0, **kwargs):
+                 loop: bool = False, wait_for=(), wait_timeout: float = 30.0, wait_count: int = 1,
+                 trigger: str | None = None, **kwargs):
         super().__init__("khalasi_replay", **kwargs)
         if not rate > 0:
             raise ValueError(f"--rate must be > 0, got {rate}")
         self.info = bag_info(path)
         self.messages = load_raw(path, topics)
+        self.trigger = _topic(trigger) if trigger else None
+        if self.trigger is not None:
+            if any(t == self.trigger for _, t, _ in self.messages):
+                raise ValueError(f"--trigger {trigger} cannot also be replayed; pass --topics without it")
+            clock = "none"                    # the graph being driven owns its clock
         self.rate = float(rate)
         self.loop = bool(loop)
         self.pubs = {}
@@ -113,6 +124,7 @@ class Replayer(Node):
         self._clock_ns = -1               # last published simulation time
         self.wait_for = [_topic(t) for t in wait_for]
         self.wait_timeout = float(wait_timeout)
+        self.wait_count = int(wait_count)
         self.published = {t: 0 for t in self.pubs}
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._i = 0
@@ -123,8 +135,50 @@ class Replayer(Node):
         self.done = not self.messages
         self._clock_timer = (self.create_timer(1.0 / clock_hz, self._on_clock, clock=self.steady)
                              if self.clock_pub is not None and clock_hz > 0 else None)
+        if self.trigger is not None:
+            self._by_stamp = self._index_by_stamp()
+            spec = contract_spec(self.trigger, "/")
+            if spec is None:
+                raise ValueError(f"--trigger {trigger}: only contract topics (with a header) can trigger")
+            self.create_subscription(spec.msg_type, self.trigger, self._on_trigger, spec.qos_profile)
+            self._answered: set[int] = set()
+            self.get_logger().info(f"answering {self.trigger}: {len(self._by_stamp)} stamps")
         self.get_logger().info(f"replaying {len(self.messages)} messages on {len(self.pubs)} topics from "
                                f"{path} at rate {self.rate}, clock {self.clock_mode}")
+
+    # ---- trigger mode ----------------------------------------------------------------
+    def _index_by_stamp(self) -> dict[int, list[tuple[str, bytes]]]:
+        from .bag import deserialize_cdr, typestore
+
+        ts = typestore()
+        out: dict[int, list] = {}
+        for _, topic, data in self.messages:
+            msg = deserialize_cdr(ts, data, self.info.topics[topic]["type"])
+            header = getattr(msg, "header", None)
+            if header is None:
+                continue
+            out.setdefault(c.ns_from_time(header.stamp), []).append((topic, data))
+        return out
+
+    def _on_trigger(self, msg) -> None:
+        try:
+            stamp = c.stamp_ns(msg)
+        except c.ContractError as e:
+            self.get_logger().warning(f"unreadable {self.trigger} stamp: {e}")
+            return
+        if stamp in self._answered:
+            return
+        batch = self._by_stamp.get(stamp)
+        if batch is None:
+            self.get_logger().warning(f"the bag has nothing stamped t = {stamp / c.NS_PER_S} s",
+                                      throttle_duration_sec=5.0)
+            return
+        self._answered.add(stamp)
+        for topic, data in batch:
+            self.pubs[topic].publish(data)
+            self.published[topic] += 1
+        if len(self._answered) == len(self._by_stamp):
+            self.done = True
 
     # ---- clock --------------------------------------------------------------------
     def _publish_clock(self, ns: int) -> None:
@@ -148,7 +202,8 @@ class Replayer(Node):
 
     # ---- messages -------------------------------------------------------------------
     def _ready(self) -> bool:
-        missing = [t for t in self.wait_for if t in self.pubs and self.pubs[t].get_subscription_count() < 1]
+        missing = [t for t in self.wait_for
+                   if t in self.pubs and self.pubs[t].get_subscription_count() < self.wait_count]
         if not missing:
             return True
         if time.monotonic() >= self._deadline:
@@ -158,7 +213,7 @@ class Replayer(Node):
 
     def pump(self) -> float:
         """Publish every message that is due; returns the wall seconds until the next one."""
-        if self.done:
+        if self.done or self.trigger is not None:
             return 0.05
         if not self._started:
             if not self._ready():
@@ -202,8 +257,12 @@ def main(argv=None) -> int:
     ap.add_argument("--clock", choices=("auto", "bag", "playback", "none"), default="auto")
     ap.add_argument("--clock-hz", type=float, default=50.0, help="/clock timer rate, Hz (default 50)")
     ap.add_argument("--loop", action="store_true", help="start again at the end")
+    ap.add_argument("--trigger", default=None, metavar="TOPIC",
+                    help="lockstep driver mode: publish the bag's messages stamped t when TOPIC (e.g. odom) "
+                         "brings stamp t, instead of at their recorded time")
     ap.add_argument("--wait-for", nargs="+", default=[], metavar="TOPIC",
                     help="wait until these topics have a subscriber before starting")
+    ap.add_argument("--wait-count", type=int, default=1, help="subscribers each --wait-for topic needs (default 1)")
     ap.add_argument("--wait-timeout", type=float, default=30.0)
     ap.add_argument("--exit", action="store_true", help="exit when the bag is done (default: keep latched "
                                                         "topics alive until Ctrl-C)")
@@ -213,7 +272,7 @@ def main(argv=None) -> int:
     code = 0
     try:
         node = Replayer(args.bag, args.topics, args.rate, args.clock, args.clock_hz, args.loop, args.wait_for,
-                        args.wait_timeout)
+                        args.wait_timeout, args.wait_count, args.trigger)
         ex = SingleThreadedExecutor()
         ex.add_node(node)
         while rclpy.ok():

@@ -18,6 +18,9 @@ command:
 * nothing for a stamp older than ``max_age`` s (message time) behind the
   newest odometry, or older than one already answered: it is superseded.
 
+Odometry that goes back in time (a new run, a replay starting over) clears
+every buffer (the goal is kept: it is latched).
+
 When odometry stops for ``input_timeout`` s the node sends one zero command
 (stamped with the last odometry stamp), so a realtime consumer holding the
 last command does not keep a stale thrust.  Warnings are rate-limited per
@@ -58,7 +61,7 @@ class PolicyNode(Node):
     """See the module docstring."""
 
     def __init__(self, **kwargs):
-        super().__init__("khalasi_policy", **kwargs)
+        super().__init__("policy", **kwargs)
 
         def fp(lo, hi):
             return [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
@@ -121,7 +124,7 @@ class PolicyNode(Node):
             c.make_subscription(self, c.GOAL, self._on_goal),
         ]
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.watchdog = self.create_timer(0.02, self._on_watchdog, clock=self.steady)
+        self.watchdog = self.create_timer(0.05, self._on_watchdog, clock=self.steady)
 
     # ---- logging ----------------------------------------------------------------------
     def _warn(self, kind: str, text: str) -> None:
@@ -162,11 +165,23 @@ class PolicyNode(Node):
                 self.newest_odom = max(self.newest_odom, stamp)
             self._mark_bad(stamp, "odometry", e)
             return
+        if od.stamp_ns < self.newest_odom:
+            self._restart(od.stamp_ns)
         _bounded_put(self.odoms, od.stamp_ns, od)
         _bounded_put(self.odom_arrival, od.stamp_ns, time.monotonic())
         self.newest_odom = max(self.newest_odom, od.stamp_ns)
         self._try(od.stamp_ns)
         self._drop_superseded()
+
+    def _restart(self, stamp: int) -> None:
+        """Odometry went back in time (a new run, a replay restarting): forget everything but the goal."""
+        self.get_logger().info(f"odometry went back in time to t = {stamp / c.NS_PER_S:.3f} s: starting over")
+        self.counts["restarts"] += 1
+        for d in (self.odoms, self.odom_arrival, self.flows, self.grids, self.grid_arrival, self.bad):
+            d.clear()
+        self.pairer = c.GridPairer()
+        self.newest_odom = -1
+        self.last_answered = -1
 
     def _on_flow(self, msg) -> None:
         stamp = self._stamp_or_none(msg)

@@ -1,0 +1,39 @@
+# Khalasi mission: parameters of every node, one file (ROS 2 params-file format).
+#
+#   python -m khalasi_bringup mission --flow single_cylinder --seed 0 [--params THIS.yaml]
+#
+# The mission runner copies this file into the run folder as params.yaml, adds
+# what the seed and the policy decide (start pose, goal and start phase from the
+# env's own reset; domain bounds from the flow; control step, step limit, goal
+# radius, vessel and GPR settings from the policy's training config), and starts
+# each node with `python -m <pkg>.node --ros-args --params-file params.yaml`.
+# A value written here wins over the derived one (e.g. start_x pins the start),
+# so keep the derived keys out of this file unless you mean to override them.
+
+thrusters:
+  ros__parameters:
+    mode: lockstep              # lockstep (deterministic, as fast as the graph) or realtime
+    command_timeout_s: 5.0      # wall s to wait for a step's command / flow before holding the last
+    startup_timeout_s: 180.0    # wall s to wait for the graph (a cold cylinder cache takes ~30 s per flow)
+    on_end: idle
+    markers_every: 10
+
+flow_sim:
+  ros__parameters:
+    use_sim_time: true
+    noise_std: 0.0              # m/s; the env's parity needs the noise-free sensor
+    dropout: 0.0
+    field_markers_period_s: 0.0
+
+gpr:
+  ros__parameters:
+    use_sim_time: true
+
+policy:
+  ros__parameters:
+    use_sim_time: true
+    policy: khalasi             # shipped name, a .pt file, or go_to_goal / drift
+    input_timeout: 2.0          # wall s before a step's missing inputs are answered with zero thrust
+    measurement_wait: 0.25
+    max_age: 1.0
+    torch_threads: 1
