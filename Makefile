@@ -4,7 +4,7 @@ VENV := .venv
 VPY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: venv test paper paper-quick clean-cache
+.PHONY: venv test demo paper paper-quick clean-cache
 
 venv: $(STAMP)
 
@@ -16,6 +16,16 @@ $(STAMP): pyproject.toml
 
 test: $(STAMP)
 	ROS_LOG_DIR=$${ROS_LOG_DIR:-$$(mktemp -d)} $(VPY) -m pytest -q tests
+
+# One whole mission through the ROS node graph (default flow, shipped policy, seed 0):
+# bag, trajectory picture and summary in $(DEMO_OUT). DEMO_ARGS e.g. --seed 3 --flow double_gyre.
+ifndef DEMO_OUT
+DEMO_OUT := runs/demo-$(shell date +%Y%m%d-%H%M%S)
+endif
+demo: $(STAMP)
+	$(VPY) -m khalasi_bringup mission --flow single_cylinder --seed 0 --out $(DEMO_OUT) $(DEMO_ARGS)
+	@echo "bag:     $(DEMO_OUT)/bag   (python -m khalasi_bringup info $(DEMO_OUT)/bag; Foxglove opens $(DEMO_OUT)/bag/bag.mcap)"
+	@echo "picture: $(DEMO_OUT)/trajectory.png"
 
 # The paper's tables and figures into results/ (scripts/paper.py; PAPER_ARGS e.g. --no-oracle).
 # Full scale: <= 30 min on a 2-core machine without the oracle; paper-quick: a few episodes (CI).
