@@ -261,7 +261,8 @@ def plot(analysis: dict, series: Series, out_png, flow=None, time_offset: float 
     ax.set_xlabel("x east (m)")
     ax.set_ylabel("y north (m)")
     cd = analysis.get("custom_data") or {}
-    title = ", ".join(f"{k} {cd[k]}" for k in ("flow", "seed", "policy") if k in cd)
+    shown = {k: (Path(cd[k]).name if k == "policy" else cd[k]) for k in ("flow", "seed", "policy") if k in cd}
+    title = ", ".join(f"{k} {v}" for k, v in shown.items())
     summary = "; ".join(f"ep {e['episode']}: {e['state']}, {e['steps']} steps, {e['thrust_impulse']:.1f} N s"
                         for e in eps[:3])
     ax.set_title((title + " - " if title else "") + summary + (f" (flow at t = {time_offset + t_first:.1f} s)"
