@@ -222,3 +222,39 @@ def test_analysis_reports_what_the_mission_did(tmp_path):
         assert (tmp_path / reader / "analysis.png").stat().st_size > 20_000
         assert json.loads((tmp_path / reader / "analysis.json").read_text())["episodes"][0]["steps"] == s["steps"]
     assert s["status"] in ("reached", "timed_out", "left_domain", "collided")   # a finished episode
+
+
+@pytest.mark.ros
+def test_replay_keeps_timing_clock_and_latching(ros_session, tmp_path):
+    from khalasi_bringup.bag import qos
+
+    bag = tmp_path / "bag"
+    n, gap_ns = 20, 100_000_000
+    with BagWriter(bag) as w:
+        w.add_topic("/goal", "geometry_msgs/msg/PoseStamped", [qos(transient_local=True, depth=1)])
+        w.add_topic("/odom", "nav_msgs/msg/Odometry", [qos(depth=50)])
+        w.add_topic("/clock", "rosgraph_msgs/msg/Clock", [qos(depth=1)])
+        w.write("/goal", 10**9 - 1, serialize_message(c.goal_to_msg(0.0, 5.0, 6.0)))
+        for k in range(n):
+            w.write("/clock", 10**9 + k * gap_ns, serialize_message(c.clock_to_msg(c.step_time(k, 0.5))))
+            w.write("/odom", 10**9 + k * gap_ns + 1, serialize_message(c.odom_to_msg(c.step_time(k, 0.5), k, 0, 0)))
+    ros = ros_session
+    got = {"odom": [], "clock": [], "goal": []}
+    c.make_subscription(ros.node, c.ODOM, lambda m: got["odom"].append((time.monotonic(), c.msg_to_odom(m))))
+    c.make_subscription(ros.node, c.CLOCK, lambda m: got["clock"].append(c.msg_to_clock(m)))
+    rp = spawn_node("khalasi_bringup", extra_args=["replay", str(bag), "--rate", "2", "--wait-for", c.ODOM])
+    with rp:
+        assert ros.spin_until(lambda: len(got["odom"]) == n, 60), rp.log_text()
+        # a late joiner still gets the goal: the replayed publisher is latched as recorded
+        c.make_subscription(ros.node, c.GOAL, lambda m: got["goal"].append(c.msg_to_goal(m)))
+        assert ros.spin_until(lambda: got["goal"], 20), rp.log_text()
+        ros.spin_for(0.3)
+    assert [o.x for _, o in got["odom"]] == list(range(n))
+    assert [o.stamp_ns for _, o in got["odom"]] == [k * 500_000_000 for k in range(n)]
+    span = got["odom"][-1][0] - got["odom"][0][0]
+    assert 0.6 < span < 2.0, span                      # 19 gaps of 0.1 s at rate 2 = 0.95 s
+    assert got["goal"] == [(5.0, 6.0)]
+    clk = got["clock"]
+    assert clk == sorted(clk) and clk[-1] == (n - 1) * 0.5
+    assert set(clk) <= {k * 0.5 for k in range(n)}    # recorded sim time, held between samples
+    assert len(clk) > n                                # the steady timer re-publishes across the gaps
