@@ -172,8 +172,12 @@ def track_water_velocity(state, ux, uy, params: VesselParams = VesselParams(), h
     return np.clip(a, -1.0, 1.0)
 
 
-def _active_slots(core) -> np.ndarray:
-    """Slots whose episode is still running (evaluate() never resets a slot, so 'ended' is sticky)."""
+def _active_slots(core, done=None) -> np.ndarray:
+    """Slots whose episode is still running; ``done`` (updated in place) makes 'ended' sticky.
+
+    evaluate() never resets a slot and keeps stepping ended ones with zero
+    action, so a slot that reached the goal could drift out of the ball again.
+    """
     x, y = core.state.x, core.state.y
     d = np.hypot(core.goal[:, 0] - x, core.goal[:, 1] - y)
     inb = np.ones(core.n, dtype=bool)
@@ -182,7 +186,11 @@ def _active_slots(core) -> np.ndarray:
         x0, x1, y0, y1 = fl.bounds
         inb[sel] = (x[sel] >= x0) & (x[sel] <= x1) & (y[sel] >= y0) & (y[sel] <= y1)
     wet = np.all(np.isfinite(core.flow_true), axis=1)
-    return (d >= core.cfg.goal_radius) & inb & wet & (core.steps < core.cfg.max_steps)
+    active = (d >= core.cfg.goal_radius) & inb & wet & (core.steps < core.cfg.max_steps)
+    if done is not None:
+        active &= ~done
+        done |= ~active
+    return active
 
 
 # ---- the graph ---------------------------------------------------------------------------
@@ -386,7 +394,6 @@ class AStarController:
         self.config = config
         self.core = None
         self.replan_ms: list[float] = []
-        self.last_paths: dict[int, list] = {}
 
     def reset(self, core, idx=None):
         self.core = core
@@ -395,6 +402,7 @@ class AStarController:
             if s > self.params.max_speed + 1e-9:
                 raise ValueError(f"A* speed level {s} m/s exceeds the vessel's max speed {self.params.max_speed:.2f}")
         self.graphs = [GridGraph(f.bounds, self.config.cell) for f in core.flows]
+        self._done = np.zeros(core.n, dtype=bool)
 
     def plan(self, i: int, u, v):
         """Replan for slot i from the flow sampled on its graph; returns (path xy, first-edge speed, cost)."""
@@ -421,7 +429,7 @@ class AStarController:
         ex = np.zeros(n)
         ey = np.zeros(n)
         speed = np.zeros(n)
-        active = _active_slots(core)
+        active = _active_slots(core, self._done)
         t_all = core.time()
         for f_i in range(len(core.flows)):
             sel = np.flatnonzero(active & (core.flow_index == f_i))
@@ -765,10 +773,9 @@ class OracleController:
 
     name = "oracle"
 
-    def __init__(self, config: OracleConfig = OracleConfig(), heading_gain: float = 1.0, progress: bool = False):
+    def __init__(self, config: OracleConfig = OracleConfig(), heading_gain: float = 1.0):
         self.config = config
         self.heading_gain = heading_gain
-        self.progress = progress
         self.solutions: list[OracleSolution] = []
         self.values: list[float] = []
         self.solve_seconds: list[float] = []
@@ -787,6 +794,7 @@ class OracleController:
             self.values.append(val)
             self.solve_seconds.append(sol.seconds)
         self.margin = self.config.rollout_margin * horizon
+        self._done = np.zeros(core.n, dtype=bool)
 
     def act(self, obs, deterministic: bool = True):
         if self.core is None:
@@ -794,7 +802,7 @@ class OracleController:
         core = self.core
         ux = np.zeros(core.n)
         uy = np.zeros(core.n)
-        active = _active_slots(core)
+        active = _active_slots(core, self._done)
         t = core.time()
         w = np.nan_to_num(core.flow_true)
         for i in np.flatnonzero(active):
