@@ -58,9 +58,13 @@ PRESETS = {
     "paper": RewardConfig(progress_mode="sign", progress_weight=1.0, thrust_on="action", thrust_weight=0.2,
                           surf_weight=1.0, surf_r_max=0.5, surf_r_min=0.0, surf_u_max=1.0,
                           surf_needs_progress=False, surf_needs_speed=True, jitter_weight=0.1, failure_penalty=0.0),
-    "khalasi": RewardConfig(),
+    "khalasi": RewardConfig(thrust_weight=0.5, failure_penalty=200.0),
+    # The RL baseline: no thrust penalty, no surfing reward.  Its failure penalty
+    # (50) is the one it was trained with; khalasi's was raised to 200 after the
+    # first 100k steps showed that drifting out after collecting the progress
+    # reward (+~150) beat arriving under a thrust weight of 1.0 (see README).
+    "naive": RewardConfig(thrust_weight=0.0, surf_weight=0.0, failure_penalty=50.0),
 }
-PRESETS["naive"] = replace(PRESETS["khalasi"], thrust_weight=0.0, surf_weight=0.0)
 
 
 def make_reward(name_or_config) -> RewardConfig:

@@ -15,6 +15,9 @@ with the best (success, -energy) is kept as ``best.pt``.  Scalars go to
 ``progress.csv`` and ``eval.csv``; ``checkpoint.pt`` (networks, optimisers,
 counters; not the replay buffer) is written every ``checkpoint_every`` steps
 and ``--resume`` continues from it (the buffer refills with the current policy).
+``train.init_from: PATH`` starts from another run's ``checkpoint.pt`` instead
+(networks and optimisers; counters from zero, no warm-up): the shipped policy
+is the naive run's networks fine-tuned under the khalasi reward.
 """
 from __future__ import annotations
 
@@ -101,9 +104,18 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
         env_steps, updates = int(state["env_steps"]), int(state["updates"])
         best_key = tuple(state["best_key"]) if state.get("best_key") else None
         print(f"resumed from {ckpt} at {env_steps} env steps", flush=True)
+    elif tc.get("init_from"):
+        # Curriculum: start from another run's networks and optimisers (e.g. the
+        # naive policy, which has learned to arrive) and go on under this reward.
+        state = torch.load(tc["init_from"], weights_only=True)
+        agent.load_state_dict(state["agent"])
+        for k in ("q_opt", "pi_opt", "a_opt"):
+            getattr(agent, k).load_state_dict(state[k])
+        print(f"initialised from {tc['init_from']} ({state['env_steps']} env steps there)", flush=True)
     (out / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
     (out / "command.txt").write_text(command + "\n")
-    meta = {"name": cfg["name"], "env": cfg["env"], "flows": cfg["flows"], "command": command}
+    meta = {"name": cfg["name"], "env": cfg["env"], "flows": cfg["flows"], "command": command,
+            "init_from": tc.get("init_from")}
 
     def make_policy():
         return Policy(agent, sac_cfg, env_cfg, meta)
@@ -133,7 +145,7 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
         if tc["max_wall_minutes"] and time.time() - t_start > 60 * tc["max_wall_minutes"]:
             print("wall-clock budget reached", flush=True)
             break
-        if env_steps < tc["warmup_steps"] and not resume:
+        if env_steps < tc["warmup_steps"] and not resume and not tc.get("init_from"):
             action = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
             half = n // 2
             g = guide.act({"state": obs["state"][:half]})

@@ -1,4 +1,7 @@
 # The shipped Khalasi policy: CPU-budget configuration (see README "Training").
+# Curriculum: it starts from the naive run's networks after 140k env steps
+# (runs/naive_140k_checkpoint.pt, a copy of runs/naive/checkpoint.pt taken then)
+# and goes on under the khalasi reward.
 name: khalasi
 seed: 0
 flows: [single_cylinder, double_cylinder, oscillating_cylinder]
@@ -23,5 +26,6 @@ train:
   eval_every: 50000
   eval_episodes_per_flow: 10
   checkpoint_every: 20000
-  max_wall_minutes: 120
+  max_wall_minutes: 66
+  init_from: runs/naive_140k_checkpoint.pt
   threads: 1
