@@ -184,18 +184,29 @@ def test_policy_node_flies_the_policy_and_zeroes_bad_inputs(ros_session, tmp_pat
         # 7. odometry stops -> one zero command, stamped with the last answered stamp
         assert drv.wait_n(12, timeout=5.0), node.log_text()
         assert drv.got[-1] == (k * dt_ns, (0.0, 0.0))
-        # 8. inputs more than max_age behind the newest odometry are dropped, not answered
-        odom20, _, _ = _msgs(core, 20 * dt_ns)
-        drv.send(20 * dt_ns, odom20)
-        assert drv.wait_n(13), node.log_text()          # zeroed after the timeout (no grid)
-        odom_old, flow_old, grid_old = _msgs(core, 15 * dt_ns)
-        drv.send(15 * dt_ns, odom_old, flow_old, grid_old)
+        # 8. a stamp overtaken by newer odometry is never answered, not even when its grid comes late
+        n = len(drv.got)
+        odom30, flow30, grid30 = _msgs(core, 30 * dt_ns)
+        drv.send(30 * dt_ns, odom30, flow30)                       # its grid is late
+        odom33, flow33, grid33 = _msgs(core, 33 * dt_ns)
+        drv.send(33 * dt_ns, odom33, flow33, grid33)
+        assert drv.wait_n(n + 1), node.log_text()
+        drv.send(30 * dt_ns, grid=grid30)
         drv.ros.spin_for(1.0)
-        assert [s for s, _ in drv.got].count(15 * dt_ns) == 0
+        later = drv.got[n:]        # 33's command, then (odometry stopped) at most one zero, stamped 33 too
+        assert later[0] == (33 * dt_ns, pilot.thrust(_inputs(core, 33 * dt_ns, wire=True))[:2])
+        assert later[1:] in ([], [(33 * dt_ns, (0.0, 0.0))]), later
+        # 9. odometry going back in time is a new run (a replay starting over): answered again
+        n = len(drv.got)
+        core2 = _core(1)
+        odom0, flow0, grid0 = _msgs(core2, 0)
+        drv.send(0, odom0, flow0, grid0)
+        assert drv.wait_n(n + 1), node.log_text()
+        assert drv.got[n] == (0, pilot.thrust(_inputs(core2, 0, wire=True))[:2])
         assert node.alive, node.log_text()
         log = node.log_text()
     for warning in ("no reconstruction", "malformed odometry", "malformed reconstruction", "the policy needs 16 x 16",
-                    "no odometry for"):
+                    "no odometry for", "went back in time"):
         assert warning in log, (warning, log)
 
 
