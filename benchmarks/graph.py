@@ -77,7 +77,7 @@ def latencies(bag) -> dict[str, np.ndarray]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--flow", default="double_gyre")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=2, help="seed 2: the untrained network runs the full 1500 steps")
     ap.add_argument("--steps", type=int, default=1500, help="lockstep step limit")
     ap.add_argument("--policy", default=None)
     ap.add_argument("--rt-steps", type=int, default=200, help="realtime steps (0 = skip)")
