@@ -59,7 +59,7 @@ Message mappings
 ``energy`` ``sensor_msgs/JointState`` (a stamped, self-labelled float vector)
     ``name = ["thrust_impulse", "electrical"]``; ``position`` = cumulative
     since the episode start ``[N s, J]``; ``velocity`` = spent during the
-    step that ends at ``header.stamp`` ``[N s, J]``; ``effort`` empty;
+    step that ends at ``header.stamp`` ``[N s, J]``; ``effort`` [0, 0] (unused);
     ``frame_id = "base_link"``.  Foxglove plots ``/energy.position[0]``.
 ``mission/status`` ``diagnostic_msgs/DiagnosticArray`` with one status
     ``name = "khalasi/mission"``, ``message`` = the state (one of
@@ -557,7 +557,9 @@ def energy_to_msg(stamp: Stamp, report: EnergyReport) -> JointState:
     msg.name = list(ENERGY_NAMES)
     msg.position = [vals[0], vals[1]]
     msg.velocity = [vals[2], vals[3]]
-    msg.effort = []
+    # effort is unused; two zeros rather than an empty array, because Fast CDR pads
+    # a trailing empty sequence with 4 bytes that plain rosbags readers reject.
+    msg.effort = [0.0, 0.0]
     return msg
 
 
