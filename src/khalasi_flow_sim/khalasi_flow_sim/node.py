@@ -34,12 +34,10 @@ import math
 import sys
 
 import numpy as np
-import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from khalasi_msgs_py import contract as c
+from khalasi_msgs_py.node_utils import declare_parameter_table, frange, irange, run_node
 
 from .field import FlowError, check_flow, peak_speed
 from .flows import make_flow
@@ -66,19 +64,16 @@ def load_flow(spec: str):
     return flow
 
 
-def _frange(lo, hi):
-    return [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
-
 
 PARAMETERS = {
     "flow": ("single_cylinder", "flow name (make_flow), NetCDF path, or module:attribute of a user flow", None),
     "time_offset": (0.0, "s added to the odometry stamp to get the flow time (episode start phase)", None),
-    "seed": (0, "seed of the sensor noise and dropout", [IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]),
-    "noise_std": (0.0, "std of Gaussian noise on each measured component, m/s", _frange(0.0, 100.0)),
-    "dropout": (0.0, "probability that a measurement is not published", _frange(0.0, 1.0)),
+    "seed": (0, "seed of the sensor noise and dropout", irange(0, 2**31 - 1)),
+    "noise_std": (0.0, "std of Gaussian noise on each measured component, m/s", frange(0.0, 100.0)),
+    "dropout": (0.0, "probability that a measurement is not published", frange(0.0, 1.0)),
     "field_markers_period_s": (0.0, "publish the whole field as arrows every this many s (0 = never)",
-                               _frange(0.0, 1e6)),
-    "field_markers_spacing": (10.0, "arrow spacing of the field markers, m", _frange(1e-3, 1e6)),
+                               frange(0.0, 1e6)),
+    "field_markers_spacing": (10.0, "arrow spacing of the field markers, m", frange(1e-3, 1e6)),
 }
 
 
@@ -87,15 +82,7 @@ class FlowSimNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__("flow_sim", **kwargs)
-        for name, (default, desc, rng) in PARAMETERS.items():
-            d = ParameterDescriptor(description=desc, read_only=True)
-            if rng is not None:
-                if isinstance(rng[0], FloatingPointRange):
-                    d.floating_point_range = rng
-                else:
-                    d.integer_range = rng
-            self.declare_parameter(name, default, d)
-        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        p = declare_parameter_table(self, PARAMETERS)
         if not math.isfinite(p["time_offset"]):
             raise ValueError(f"time_offset must be finite, got {p['time_offset']}")
         self.p = p
@@ -167,22 +154,7 @@ class FlowSimNode(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=sys.argv if args is None else args)
-    node = None
-    code = 0
-    try:
-        node = FlowSimNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, FlowError) as err:   # bad parameters or flow: say so, exit, no traceback
-        rclpy.logging.get_logger("flow_sim").fatal(str(err))
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(FlowSimNode, "flow_sim", fatal=(ValueError, FlowError), args=args)
 
 
 if __name__ == "__main__":

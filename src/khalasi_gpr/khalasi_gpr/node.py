@@ -29,42 +29,34 @@ from __future__ import annotations
 import math
 import sys
 
-import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from khalasi_msgs_py import contract as c
+from khalasi_msgs_py.node_utils import declare_parameter_table, frange, irange, run_node
 
 from .reconstructor import FlowReconstructor, GPRConfig
 from .stream import ReconstructionStream
 
 
-def _frange(lo, hi):
-    return [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
-
-
-def _irange(lo, hi):
-    return [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
 
 
 _DEF = GPRConfig()
 # name: (default, description, range or None)
 PARAMETERS = {
-    "t_limit": (_DEF.t_limit, "samples in the sliding window", _irange(1, 100_000)),
-    "grid_size": (_DEF.grid_size, "cells per side of the agent-centred grid", _irange(2, 4096)),
-    "extent": (float(_DEF.extent), "side of the grid, m", _frange(1e-3, 1e6)),
+    "t_limit": (_DEF.t_limit, "samples in the sliding window", irange(1, 100_000)),
+    "grid_size": (_DEF.grid_size, "cells per side of the agent-centred grid", irange(2, 4096)),
+    "extent": (float(_DEF.extent), "side of the grid, m", frange(1e-3, 1e6)),
     "length_scale": (list(_DEF.length_scale), "RBF length scale [vx, vy], m (> 0)", None),
     "signal_std": (list(_DEF.signal_std), "prior std [vx, vy], m/s (> 0)", None),
     "noise_std": (list(_DEF.noise_std), "measurement noise std [vx, vy], m/s (> 0)", None),
     "measurement_wait": (0.25, "wall s to wait for a pose's measurement before publishing without it",
-                         _frange(0.0, 60.0)),
+                         frange(0.0, 60.0)),
     "pairing_timeout": (2.0, "wall s a measurement may wait for its odometry before it is dropped",
-                        _frange(0.0, 3600.0)),
-    "report_period": (10.0, "wall s between two counter log lines (when something changed)", _frange(0.1, 86400.0)),
+                        frange(0.0, 3600.0)),
+    "report_period": (10.0, "wall s between two counter log lines (when something changed)", frange(0.1, 86400.0)),
     "reset_on_episode_end": (True, "empty the window after a final mission/status, as the env does", None),
-    "blas_threads": (1, "BLAS threads for the reconstruction (threadpoolctl); 0 = leave as is", _irange(0, 256)),
+    "blas_threads": (1, "BLAS threads for the reconstruction (threadpoolctl); 0 = leave as is", irange(0, 256)),
 }
 
 
@@ -73,15 +65,7 @@ class GPRNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__("gpr", **kwargs)
-        for name, (default, desc, rng) in PARAMETERS.items():
-            d = ParameterDescriptor(description=desc, read_only=True)
-            if rng is not None:
-                if isinstance(rng[0], FloatingPointRange):
-                    d.floating_point_range = rng
-                else:
-                    d.integer_range = rng
-            self.declare_parameter(name, default, d)
-        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        p = declare_parameter_table(self, PARAMETERS)
         for name in ("length_scale", "signal_std", "noise_std"):
             if len(p[name]) not in (1, 2):
                 raise ValueError(f"{name} must be [value] or [vx, vy], got {list(p[name])}")
@@ -204,20 +188,9 @@ class GPRNode(Node):
             + f" resets: time={counts['time_resets']} episode={counts['episode_resets']}")
 
 
-def main(args=None) -> None:
-    rclpy.init(args=sys.argv if args is None else args)
-    node = None
-    try:
-        node = GPRNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node._report()
-            node.destroy_node()
-        rclpy.try_shutdown()
+def main(args=None) -> int:
+    return run_node(GPRNode, "gpr", fatal=(ValueError,), args=args, before_destroy=GPRNode._report)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -46,13 +46,11 @@ import math
 import sys
 import time
 
-import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from khalasi_msgs_py import contract as c
+from khalasi_msgs_py.node_utils import declare_parameter_table, frange, irange, run_node
 
 from .episode import RUNNING
 from .mission import MissionConfig, MissionStepper
@@ -62,23 +60,17 @@ MODES = ("lockstep", "realtime")
 ON_END = ("idle", "reset")
 
 
-def _frange(lo: float, hi: float) -> list[FloatingPointRange]:
-    return [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
-
-
-def _irange(lo: int, hi: int) -> list[IntegerRange]:
-    return [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
 
 
 # name: (default, description, range or None)
 PARAMETERS = {
     "mode": ("lockstep", "lockstep (wait for each step's flow and command) or realtime (wall-clock rate)", None),
-    "control_dt": (0.5, "control step, s (simulated)", _frange(1e-3, 60.0)),
-    "max_steps": (1500, "steps per episode before timed_out", _irange(1, 10_000_000)),
-    "goal_radius": (5.0, "reached when the distance to the goal is below this, m", _frange(1e-3, 1e4)),
+    "control_dt": (0.5, "control step, s (simulated)", frange(1e-3, 60.0)),
+    "max_steps": (1500, "steps per episode before timed_out", irange(1, 10_000_000)),
+    "goal_radius": (5.0, "reached when the distance to the goal is below this, m", frange(1e-3, 1e4)),
     "start_x": (20.0, "start position x, m (map)", None),
     "start_y": (50.0, "start position y, m (map)", None),
-    "start_yaw": (0.0, "start heading, rad (0 = east, counter-clockwise)", _frange(-math.pi, math.pi)),
+    "start_yaw": (0.0, "start heading, rad (0 = east, counter-clockwise)", frange(-math.pi, math.pi)),
     "goal_x": (290.0, "goal x, m (map); published latched on goal", None),
     "goal_y": (50.0, "goal y, m (map)", None),
     "x_min": (0.0, "domain west edge, m (left_domain outside [x_min, x_max] x [y_min, y_max])", None),
@@ -86,25 +78,25 @@ PARAMETERS = {
     "y_min": (0.0, "domain south edge, m", None),
     "y_max": (100.0, "domain north edge, m", None),
     "command_timeout_s": (5.0, "wall s to wait for a step's command/flow (lockstep); command age limit (realtime)",
-                          _frange(1e-3, 3600.0)),
+                          frange(1e-3, 3600.0)),
     "on_end": ("idle", "after an episode: idle (stop stepping) or reset (start again)", None),
-    "max_episodes": (0, "with on_end reset: episodes to run, 0 = unlimited", _irange(0, 1_000_000_000)),
-    "wait_odom_subscribers": (2, "subscribers odom must have before step 0 (flow sim + policy)", _irange(0, 1000)),
-    "wait_flow_publishers": (1, "publishers flow/true must have before step 0", _irange(0, 1000)),
-    "wait_thrust_publishers": (1, "publishers thrust/command must have before step 0", _irange(0, 1000)),
+    "max_episodes": (0, "with on_end reset: episodes to run, 0 = unlimited", irange(0, 1_000_000_000)),
+    "wait_odom_subscribers": (2, "subscribers odom must have before step 0 (flow sim + policy)", irange(0, 1000)),
+    "wait_flow_publishers": (1, "publishers flow/true must have before step 0", irange(0, 1000)),
+    "wait_thrust_publishers": (1, "publishers thrust/command must have before step 0", irange(0, 1000)),
     "startup_timeout_s": (120.0, "wall s to wait for those before starting anyway (a cold cylinder cache "
-                          "takes ~30 s to build)", _frange(0.0, 3600.0)),
+                          "takes ~30 s to build)", frange(0.0, 3600.0)),
     "markers_every": (10, "publish goal + trajectory markers every N steps (0 = only at episode end)",
-                      _irange(0, 1_000_000)),
-    "max_thrust": (VesselParams.max_thrust, "T, N: forward limit per thruster (reverse T/2)", _frange(1e-6, 1e6)),
-    "mass": (VesselParams.mass, "kg", _frange(1e-6, 1e9)),
-    "surge_damping": (VesselParams.surge_damping, "c_s, N s/m", _frange(1e-6, 1e9)),
-    "arm": (VesselParams.arm, "thruster offset from the centreline, m", _frange(1e-6, 1e3)),
-    "yaw_inertia": (VesselParams.yaw_inertia, "I_z, kg m^2", _frange(1e-6, 1e9)),
-    "yaw_damping": (VesselParams.yaw_damping, "c_r, N m s/rad", _frange(1e-6, 1e9)),
+                      irange(0, 1_000_000)),
+    "max_thrust": (VesselParams.max_thrust, "T, N: forward limit per thruster (reverse T/2)", frange(1e-6, 1e6)),
+    "mass": (VesselParams.mass, "kg", frange(1e-6, 1e9)),
+    "surge_damping": (VesselParams.surge_damping, "c_s, N s/m", frange(1e-6, 1e9)),
+    "arm": (VesselParams.arm, "thruster offset from the centreline, m", frange(1e-6, 1e3)),
+    "yaw_inertia": (VesselParams.yaw_inertia, "I_z, kg m^2", frange(1e-6, 1e9)),
+    "yaw_damping": (VesselParams.yaw_damping, "c_r, N m s/rad", frange(1e-6, 1e9)),
     "kinematic": (VesselParams.kinematic, "zero-inertia vessel model", None),
-    "battery_voltage": (VesselParams.battery_voltage, "V_in, V (electrical energy)", _frange(1e-6, 1e6)),
-    "motor_resistance": (VesselParams.motor_resistance, "R, ohm (electrical energy)", _frange(1e-6, 1e6)),
+    "battery_voltage": (VesselParams.battery_voltage, "V_in, V (electrical energy)", frange(1e-6, 1e6)),
+    "motor_resistance": (VesselParams.motor_resistance, "R, ohm (electrical energy)", frange(1e-6, 1e6)),
 }
 
 
@@ -113,15 +105,7 @@ class ThrustersNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__("thrusters", **kwargs)
-        for name, (default, desc, rng) in PARAMETERS.items():
-            d = ParameterDescriptor(description=desc, read_only=True)
-            if rng is not None:
-                if isinstance(rng[0], FloatingPointRange):
-                    d.floating_point_range = rng
-                else:
-                    d.integer_range = rng
-            self.declare_parameter(name, default, d)
-        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        p = declare_parameter_table(self, PARAMETERS)
         if p["mode"] not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {p['mode']!r}")
         if p["on_end"] not in ON_END:
@@ -362,22 +346,7 @@ class ThrustersNode(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=sys.argv if args is None else args)
-    node = None
-    code = 0
-    try:
-        node = ThrustersNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as err:       # bad parameters: say so and exit, no traceback
-        rclpy.logging.get_logger("thrusters").fatal(str(err))
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(ThrustersNode, "thrusters", fatal=(ValueError,), args=args)
 
 
 if __name__ == "__main__":
