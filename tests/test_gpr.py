@@ -350,3 +350,23 @@ def test_env_grid_gradients_roughly_agree_with_local_gradients(grid_size, tol):
         errs.append(np.abs(approx - exact).max())
         scales.append(np.abs(exact).max())
     assert max(errs) < tol * max(scales), (errs, scales)
+
+
+def test_optional_refit_every_k_updates_fits_the_window_by_marginal_likelihood():
+    """refit_every=K re-fits (l, s, n) on the full window; 0 keeps the shipped values."""
+    from khalasi_gpr import FlowReconstructor, GPRConfig
+
+    rng = np.random.default_rng(3)
+    fixed = FlowReconstructor(GPRConfig(t_limit=40))
+    refit = FlowReconstructor(GPRConfig(t_limit=40), refit_every=20)
+    # a field with a 25 m length scale and 0.3 m/s amplitude: far from the shipped prior
+    for k in range(60):
+        x, y = rng.uniform(0, 80, 2)
+        vx, vy = 0.3 * np.sin(x / 25.0), 0.3 * np.cos(y / 25.0)
+        fixed.add(x, y, 0.5 * k, vx, vy)
+        refit.add(x, y, 0.5 * k, vx, vy)
+    np.testing.assert_array_equal(fixed.length_scale, GPRConfig().length_scale)
+    assert np.all(refit.length_scale > 1.5 * np.asarray(GPRConfig().length_scale))
+    assert np.all(refit.signal_std > 1.5 * np.asarray(GPRConfig().signal_std))
+    m, s = refit.predict(40.0, 40.0)
+    assert np.all(np.isfinite(m)) and np.all(s >= 0)

@@ -56,6 +56,8 @@ PARAMETERS = {
                         frange(0.0, 3600.0)),
     "report_period": (10.0, "wall s between two counter log lines (when something changed)", frange(0.1, 86400.0)),
     "reset_on_episode_end": (True, "empty the window after a final mission/status, as the env does", None),
+    "refit_every": (0, "re-fit the hyperparameters by marginal likelihood every K samples (0 = fixed, as trained)",
+                    irange(0, 1_000_000)),
     "blas_threads": (1, "BLAS threads for the reconstruction (threadpoolctl); 0 = leave as is", irange(0, 256)),
 }
 
@@ -78,7 +80,7 @@ class GPRNode(Node):
                 self._blas_limit = threadpool_limits(limits=int(p["blas_threads"]))
             except ImportError:
                 self.get_logger().warn("threadpoolctl is not installed: BLAS threads left as they are")
-        self.stream = ReconstructionStream(FlowReconstructor(self.config), p["measurement_wait"],
+        self.stream = ReconstructionStream(FlowReconstructor(self.config, refit_every=p["refit_every"]), p["measurement_wait"],
                                            p["pairing_timeout"])
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.pub_info = c.make_publisher(self, c.FLOW_RECONSTRUCTION_INFO)

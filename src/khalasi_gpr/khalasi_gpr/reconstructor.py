@@ -282,14 +282,42 @@ class BatchedFlowReconstructor:
         return float(cx) + self._offsets, float(cy) + self._offsets
 
 
-class FlowReconstructor:
-    """One sliding window: the form the GPR node and tests use (see module docstring)."""
+def fit_hyperparameters(pos, val, init: GPRConfig, bounds=((1.0, 200.0), (1e-3, 2.0), (1e-4, 0.5))):
+    """Marginal-likelihood fit of (length_scale, signal_std, noise_std) per component.
 
-    def __init__(self, config: GPRConfig = GPRConfig(), **overrides):
+    scikit-learn's ``GaussianProcessRegressor`` on C(s^2) * RBF(l) + White(n^2)
+    with the window mean removed, started from ``init``; ``bounds`` limit l (m),
+    s and n (m/s).  Returns three (2,) arrays.
+    """
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+
+    out = np.empty((3, 2))
+    (l_lo, l_hi), (s_lo, s_hi), (n_lo, n_hi) = bounds
+    for c in range(2):
+        y = val[:, c] - val[:, c].mean()
+        kernel = (ConstantKernel(init.signal_std[c] ** 2, (s_lo ** 2, s_hi ** 2))
+                  * RBF(init.length_scale[c], (l_lo, l_hi)) + WhiteKernel(init.noise_std[c] ** 2, (n_lo ** 2, n_hi ** 2)))
+        k = GaussianProcessRegressor(kernel, optimizer="fmin_l_bfgs_b").fit(pos, y).kernel_
+        out[:, c] = (k.k1.k2.length_scale, np.sqrt(k.k1.k1.constant_value), np.sqrt(k.k2.noise_level))
+    return out[0], out[1], out[2]
+
+
+class FlowReconstructor:
+    """One sliding window: the form the GPR node and tests use (see module docstring).
+
+    ``refit_every = K > 0`` re-fits the hyperparameters by marginal likelihood
+    (:func:`fit_hyperparameters`) on the window every K samples once it is
+    full; 0 (default) keeps the shipped fixed values, as the policy was trained.
+    """
+
+    def __init__(self, config: GPRConfig = GPRConfig(), refit_every: int = 0, **overrides):
         if overrides:
             config = GPRConfig(**{**asdict(config), **overrides})
         self._batch = BatchedFlowReconstructor(1, config)
         self.config = config
+        self.refit_every = int(refit_every)
+        self._added = 0
 
     length_scale = property(lambda self: self._batch.length_scale)
     signal_std = property(lambda self: self._batch.signal_std)
@@ -304,6 +332,16 @@ class FlowReconstructor:
 
     def add(self, x: float, y: float, t: float, vx: float, vy: float) -> None:
         self._batch.add(x, y, t, vx, vy)
+        self._added += 1
+        if self.refit_every > 0 and self._added % self.refit_every == 0 and len(self) == self.t_limit:
+            self.refit()
+
+    def refit(self) -> None:
+        """Re-fit the hyperparameters on the current window (see :func:`fit_hyperparameters`)."""
+        pos, val, _ = self.window()
+        l, s, n = fit_hyperparameters(pos, val, self.config)
+        b = self._batch
+        b.length_scale, b.signal_std, b.noise_std = l, s, n
 
     def window(self):
         return self._batch.window(0)
