@@ -64,13 +64,13 @@ PAPER_TABLE2 = {"oscillating_cylinder": ((111.38, 28.48), (164.79, 8.54), (183.6
 SCALES = {
     # episodes per job; grid = 100 points x 5 flow initialisations at full scale
     "full": {"vertical": 100, "l_shaped": 100, "grid": 500, "energy": 50, "general": 100, "traj": 3,
-             "traj_general": 8, "oracle": 3, "chunk": 50, "converge_seconds": 300.0, "converge_levels": 7},
+             "traj_general": 8, "oracle": 3, "chunk": 10, "converge_seconds": 300.0, "converge_levels": 7},
     # what one session's leftover CPU affords: 20 episodes per table cell, the grid's
     # 100 points once, the same seeds and code as full (results/ says which scale made it)
     "medium": {"vertical": 20, "l_shaped": 20, "grid": 100, "energy": 20, "general": 20, "traj": 3,
-               "traj_general": 4, "oracle": 2, "chunk": 20, "converge_seconds": 60.0, "converge_levels": 5},
+               "traj_general": 4, "oracle": 2, "chunk": 10, "converge_seconds": 60.0, "converge_levels": 5},
     "quick": {"vertical": 2, "l_shaped": 2, "grid": 10, "energy": 2, "general": 2, "traj": 1,
-              "traj_general": 2, "oracle": 1, "chunk": 10, "converge_seconds": 5.0, "converge_levels": 3},
+              "traj_general": 2, "oracle": 1, "chunk": 5, "converge_seconds": 5.0, "converge_levels": 3},
 }
 
 

@@ -137,7 +137,7 @@ def run_chunk(controller: str, flow: str, layout: str, first: int, n: int, seed:
     return recs, secs, extras
 
 
-def run_jobs(jobs, episodes, seed: int = 0, workers: int = 1, chunk: int = 25, trajectories: bool = False,
+def run_jobs(jobs, episodes, seed: int = 0, workers: int = 1, chunk: int = 10, trajectories: bool = False,
              ocean_native: bool = False, desc: str = "evaluate", max_steps: int | None = None):
     """Run (controller, flow, layout) jobs of ``episodes`` each; returns (records, timing dict).
 
@@ -244,7 +244,8 @@ def main(argv=None) -> int:
     ap.add_argument("--episodes", type=int, default=20)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=1)
-    ap.add_argument("--chunk", type=int, default=25, help="episodes per worker task (batched in one env)")
+    ap.add_argument("--chunk", type=int, default=10,
+                    help="episodes per worker task, stepped together (a chunk runs until its longest episode ends)")
     ap.add_argument("--trajectories", action="store_true", help="store every episode's trajectory")
     ap.add_argument("--ocean-native", action="store_true", help="keep NetCDF flows in their own SI scale")
     ap.add_argument("--out", type=Path, default=Path("results/eval"))
