@@ -37,13 +37,12 @@ import sys
 import time
 from collections import Counter, OrderedDict
 
-import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from khalasi_msgs_py import contract as c
+from khalasi_msgs_py.node_utils import run_node
 
 from .pilot import InputError, Pilot, StepInputs, load_controller
 
@@ -326,23 +325,9 @@ class PolicyNode(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=sys.argv if args is None else args)
-    node = None
-    code = 0
-    try:
-        node = PolicyNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception as e:  # noqa: BLE001 - e.g. PolicyLoadError at start-up: say it and exit 1
-        print(f"khalasi_policy: {type(e).__name__}: {e}", file=sys.stderr, flush=True)
-        code = 1
-    finally:
-        if node is not None:
-            print(f"khalasi_policy: {node.summary()}", flush=True)
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    # any start-up error (e.g. PolicyLoadError) is one fatal line and exit code 1
+    return run_node(PolicyNode, "policy", fatal=(Exception,), fatal_code=1, args=args,
+                    before_destroy=lambda n: print(f"khalasi_policy: {n.summary()}", flush=True))
 
 
 if __name__ == "__main__":
