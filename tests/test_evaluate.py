@@ -92,7 +92,8 @@ def test_paper_script_quick_pipeline_writes_tables_and_figures(tmp_path, monkeyp
     for png in ("fig5_trajectories.png", "fig6_grid.png"):
         assert (out / png).stat().st_size > 10_000
     blob = json.loads((out / "paper_records.json").read_text())
-    assert {r["controller"] for r in blob["records"]} == {"go_to_goal", "astar"}
+    assert {r["controller"] for r in blob["records"]} == {"go_to_goal", "astar", "astar_fixed"}
+    assert "A*, constant 0.6 m/s" in md
     assert blob["oracle"]["single_cylinder"][0]["oracle_value"] >= 0
     assert len(blob["oracle_convergence"]["single_cylinder"]) >= 1
     with pytest.raises(SystemExit, match="cannot load"):

@@ -7,6 +7,7 @@
 Controllers (:func:`make_controller`): ``khalasi`` and ``naive`` (the shipped
 policies), any policy file path (``*.pt``), ``astar`` (the paper's graph
 baseline), ``astar_dijkstra`` (the same plans by scipy's Dijkstra),
+``astar_fixed`` (one through-water speed, 0.6 m/s, for every edge),
 ``go_to_goal``, ``drift`` and ``oracle`` (the energy oracle's rollout; one
 dynamic programme per episode, slow).  Flows (:func:`load_flow`): the shipped
 names (``single_cylinder``, ``double_cylinder``, ``oscillating_cylinder``,
@@ -39,7 +40,7 @@ import numpy as np
 from .env import EnvConfig
 from .evaluation import evaluate, summarize
 
-BASELINES = ("astar", "astar_dijkstra", "go_to_goal", "drift", "oracle")
+BASELINES = ("astar", "astar_dijkstra", "astar_fixed", "go_to_goal", "drift", "oracle")
 POLICIES = ("khalasi", "naive")
 OCEAN_SCALE = (300.0, 0.8)   # m wide, m/s peak: the training flows' scale
 
@@ -53,6 +54,8 @@ def make_controller(name: str, oracle_config=None):
         return AStarController(), EnvConfig()
     if name == "astar_dijkstra":
         return AStarController(AStarConfig(method="dijkstra")), EnvConfig()
+    if name == "astar_fixed":   # the classical constant-speed planner (edge energy = c_s x time)
+        return AStarController(AStarConfig(speeds=(0.6,))), EnvConfig()
     if name == "go_to_goal":
         return GoToGoalController(), EnvConfig()
     if name == "drift":
