@@ -95,8 +95,13 @@ def test_astar_controller_reaches_the_goal_in_uniform_currents():
         recs = evaluate(ctl, flow, "vertical", episodes=3, seed=1)
         assert all(r["success"] for r in recs), [r["status"] for r in recs]
         assert len(ctl.replan_ms) > 100 and np.all(np.isfinite(ctl.replan_ms))
-        for r in recs:   # never cheaper than drifting along at the cheapest speed level allows
-            assert r["thrust_impulse"] > 0
+        for r in recs:
+            # in a uniform current the straight crab at the cheapest speed level is optimal: the
+            # planned 8-connected path and the tracking may cost a little more, never much
+            d = np.subtract(r["goal"], r["start"])
+            e = d / np.hypot(*d)
+            best = min(leg_energy(flow.u, flow.v, e[0], e[1], np.hypot(*d) - 5.0, s) for s in AStarConfig().speeds)
+            assert 0.97 * best <= r["thrust_impulse"] <= 1.15 * best, (r["thrust_impulse"], best)
 
 
 def test_astar_controller_in_a_cylinder_wake():
