@@ -27,7 +27,10 @@ and the PNGs:
   reached, red failed).  A missing file or a flow that fails to load is skipped
   with its reason in the markdown.
 
-``--quick`` runs a few episodes of everything (a CI smoke test of the
+``--oracle-only`` runs just the oracle's part into ``<out>/oracle.md`` (and
+``oracle_records.json``), next to the controllers' energies on the same
+episodes read from an existing ``<out>/paper_records.json`` (e.g. after a
+``--no-oracle`` run).  ``--quick`` runs a few episodes of everything (a CI smoke test of the
 pipeline, minutes); the full scale targets <= 30 min on the 2-core machine
 without the oracle (``--no-oracle``).  Policies: ``--khalasi``/``--naive``
 take a shipped name or a policy path; ``--allow-standin`` substitutes the
@@ -42,7 +45,6 @@ import os
 import platform
 import sys
 import time
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -248,6 +250,109 @@ def fig_grid(path, maps, bounds):
     plt.close(fig)
 
 
+# ---- the oracle ---------------------------------------------------------------------------------
+def run_oracle(flows, cylinders, S, seed: int, quick: bool):
+    """Oracle rollouts (first S['oracle'] vertical episodes) and the convergence table of episode 0, per flow."""
+    from khalasi_policy.baselines import OracleConfig, OracleController, converge_oracle
+    from khalasi_policy.env import EnvConfig
+    from khalasi_policy.evaluation import evaluate
+
+    ocfg = OracleConfig() if not quick else OracleConfig(cell=5.0, time_step=5.0)
+    start_cfg = OracleConfig(cell=5.0, time_step=5.0) if not quick else OracleConfig(cell=10.0, time_step=5.0)
+    horizon = EnvConfig().max_steps * EnvConfig().dt
+    oracle, conv = {}, {}
+    for f in cylinders:
+        ctl = OracleController(ocfg)
+        t = time.perf_counter()
+        recs = evaluate(ctl, flows[f], "vertical", S["oracle"], seed=seed)
+        for r, v, sec in zip(recs, ctl.values, ctl.solve_seconds):
+            r.update(oracle_value=float(v), oracle_solve_s=float(sec), controller="oracle", flow=f, layout="vertical")
+        print(f"oracle {f}: {len(recs)} episodes in {time.perf_counter() - t:.0f} s", file=sys.stderr, flush=True)
+        oracle[f] = recs
+        r0 = recs[0]
+        conv[f], _ = converge_oracle(flows[f], r0["start"], r0["goal"], r0["t0"], horizon, start_cfg,
+                                     max_seconds=S["converge_seconds"], max_levels=S["converge_levels"],
+                                     progress=True)
+    return oracle, conv, ocfg
+
+
+def oracle_rows(oracle, records, k_spec, cylinders):
+    """Table II rows: the oracle's bound, its rollout and Khalasi's ratio to the bound."""
+    return [
+        "| oracle lower bound (DP value) | " + " | ".join(
+            f"{pm(np.mean([r['oracle_value'] for r in oracle[f]]), np.std([r['oracle_value'] for r in oracle[f]]))}"
+            f" (n={len(oracle[f])})" for f in cylinders) + " |",
+        "| oracle policy rolled out in the env | " + " | ".join(
+            f"{pm(*energy_stats(oracle[f])[:2])} ({sum(r['success'] for r in oracle[f])}/{len(oracle[f])} reached)"
+            for f in cylinders) + " |",
+        "| Khalasi / oracle bound, same episodes | " + " | ".join(
+            _ratio(select(records, k_spec, f, "vertical"), oracle[f]) for f in cylinders) + " |"]
+
+
+def convergence_section(oracle, conv, ocfg, cylinders, S):
+    md = ["## Energy oracle: convergence of the lower bound", "",
+          "Semi-Lagrangian dynamic programme on a time-expanded grid (`khalasi_policy.baselines.solve_oracle`): "
+          "the value is the minimum thrust impulse of the relaxed problem (kinematic vessel, free turning, "
+          "|u| <= 1.2 m/s, full knowledge of the future flow), a lower bound on any controller's impulse in "
+          "the same episode once converged (coarse grids over-estimate it: numerical diffusion). The cell is "
+          "halved until the value changes by < 2 %, then the time step; each level's predicted cost is capped "
+          f"at {S['converge_seconds']:.0f} s.", ""]
+    for f, rows in conv.items():
+        r0 = oracle[f][0]
+        md += [f"**{PRETTY[f]}**, episode 0 (start ({r0['start'][0]:.1f}, {r0['start'][1]:.1f}), goal "
+               f"({r0['goal'][0]:.1f}, {r0['goal'][1]:.1f}), t0 = {r0['t0']:.1f} s): "
+               + ("converged" if rows[-1]["converged"] else "**not converged within the limits**"), "",
+               "| level | refined | cell (m) | step (s) | headings | value (N s) | change | solve (s) |",
+               "|---:|---|---:|---:|---:|---:|---:|---:|"]
+        for r in rows:
+            md.append(f"| {r['level']} | {r['refined']} | {r['cell_m']:g} | {r['time_step_s']:g} | "
+                      f"{r['headings']} | {r['value_Ns']:.1f} | {_change(r['change'])} | {r['seconds']:.1f} |")
+        md.append("")
+    md += [f"Oracle rollouts use `OracleConfig(cell={ocfg.cell:g}, time_step={ocfg.time_step:g})` with a "
+           f"{100 * ocfg.rollout_margin:.0f} % deadline reserve; mean DP solve "
+           + ", ".join(f"{PRETTY[f]} {np.mean([r['oracle_solve_s'] for r in oracle[f]]):.1f} s"
+                       for f in cylinders) + " per episode.", ""]
+    return md
+
+
+def oracle_only(a, S, scale_name, out, cylinders, k_spec, notes) -> int:
+    """--oracle-only: the oracle's part, compared with the controllers of an existing paper_records.json."""
+    from khalasi_policy.evaluate import load_flow
+
+    prev = out / "paper_records.json"
+    records = []
+    if prev.exists():
+        blob = json.loads(prev.read_text())
+        if blob.get("seed") == a.seed:
+            records = blob["records"]
+    t0 = time.perf_counter()
+    flows = {f: load_flow(f) for f in cylinders}
+    oracle, conv, ocfg = run_oracle(flows, cylinders, S, a.seed, a.quick)
+    total = time.perf_counter() - t0
+    md = [f"# The energy oracle ({scale_name} scale, seed {a.seed})", "",
+          f"Generated by `scripts/paper.py --oracle-only{' --quick' if a.quick else ''}"
+          f"{' --scale ' + scale_name if scale_name not in ('full', 'quick') else ''}` in {total:.0f} s "
+          f"(the oracle's cost, separate from the evaluation). Same episodes (seeds) as `paper.md`'s Table II; "
+          f"controllers' energies on them from `{prev.name}`" + ("" if records else " (absent: oracle rows only)")
+          + ".", "", "## Thrust impulse on the oracle's episodes (N s)", "",
+          "| | " + " | ".join(PRETTY[f] for f in cylinders) + " |", "|---|" + "---:|" * len(cylinders)]
+    n = S["oracle"]
+    specs = sorted({r["controller"] for r in records})
+    for spec in specs:
+        md.append(f"| {spec} | " + " | ".join(
+            f"{pm(*energy_stats(select(records, spec, f, 'vertical', n))[:2])} "
+            f"({sum(r['success'] for r in select(records, spec, f, 'vertical', n))}/"
+            f"{len(select(records, spec, f, 'vertical', n))} reached)" for f in cylinders) + " |")
+    md += oracle_rows(oracle, records, k_spec, cylinders) + [""]
+    md += convergence_section(oracle, conv, ocfg, cylinders, S)
+    (out / "oracle.md").write_text("\n".join(md) + "\n")
+    (out / "oracle_records.json").write_text(json.dumps(
+        {"scale": scale_name, "seed": a.seed, "notes": notes, "total_s": total, "oracle": oracle,
+         "oracle_convergence": conv}, default=float))
+    print(f"wrote {out}/oracle.md and oracle_records.json in {total:.0f} s", file=sys.stderr)
+    return 0
+
+
 # ---- main ---------------------------------------------------------------------------------
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -257,6 +362,8 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-oracle", action="store_true", help="skip the energy oracle (its cost is separate)")
+    ap.add_argument("--oracle-only", action="store_true",
+                    help="only the oracle: <out>/oracle.md, compared with <out>/paper_records.json if present")
     ap.add_argument("--khalasi", default="khalasi", help="shipped policy name or path")
     ap.add_argument("--naive", default="naive", help="shipped policy name or path")
     ap.add_argument("--cylinders", nargs="+", default=list(CYLINDERS), choices=CYLINDERS,
@@ -272,10 +379,7 @@ def main(argv=None) -> int:
 
     import torch
     torch.set_num_threads(1)
-    from khalasi_policy.baselines import OracleConfig, OracleController, converge_oracle
-    from khalasi_policy.env import EnvConfig
     from khalasi_policy.evaluate import flow_label, load_flow, run_jobs
-    from khalasi_policy.evaluation import evaluate
 
     t_all = time.perf_counter()
     timings = {}
@@ -286,6 +390,8 @@ def main(argv=None) -> int:
     notes.append(note)
 
     cylinders = tuple(f for f in CYLINDERS if f in a.cylinders)
+    if a.oracle_only:
+        return oracle_only(a, S, scale_name, out, cylinders, k_spec, notes)
     t = time.perf_counter()
     flows = {f: load_flow(f) for f in cylinders}
     skipped: list = []
@@ -320,25 +426,10 @@ def main(argv=None) -> int:
     timings["trajectory episodes"] = time.perf_counter() - t
 
     # ---- the oracle (sequential, reported separately) ------------------------------------------
-    oracle = {}
-    conv = {}
+    oracle, conv, ocfg = {}, {}, None
     if not a.no_oracle:
-        ocfg = OracleConfig() if not a.quick else OracleConfig(cell=5.0, time_step=5.0)
         t = time.perf_counter()
-        horizon = EnvConfig().max_steps * EnvConfig().dt
-        for f in cylinders:
-            ctl = OracleController(ocfg)
-            recs = evaluate(ctl, flows[f], "vertical", S["oracle"], seed=a.seed)
-            for r, v, s in zip(recs, ctl.values, ctl.solve_seconds):
-                r.update(oracle_value=float(v), oracle_solve_s=float(s))
-            oracle[f] = recs
-            r0 = recs[0]
-            start_cfg = OracleConfig(cell=5.0, time_step=5.0) if not a.quick else OracleConfig(cell=10.0,
-                                                                                              time_step=5.0)
-            rows, _ = converge_oracle(flows[f], r0["start"], r0["goal"], r0["t0"], horizon, start_cfg,
-                                      max_seconds=S["converge_seconds"], max_levels=S["converge_levels"],
-                                      progress=True)
-            conv[f] = rows
+        oracle, conv, ocfg = run_oracle(flows, cylinders, S, a.seed, a.quick)
         timings["oracle (rollouts + convergence)"] = time.perf_counter() - t
 
     # ---- write everything --------------------------------------------------------------------
@@ -392,14 +483,7 @@ def main(argv=None) -> int:
     for k, v in cells_eff.items():
         md.append(f"| {'mean efficiency' if k == 'mean efficiency' else 'efficiency ' + k} | " + " | ".join(v) + " |")
     if oracle:
-        md.append("| oracle lower bound (DP value) | " + " | ".join(
-            f"{pm(np.mean([r['oracle_value'] for r in oracle[f]]), np.std([r['oracle_value'] for r in oracle[f]]))}"
-            f" (n={len(oracle[f])})" for f in cylinders) + " |")
-        md.append("| oracle policy rolled out in the env | " + " | ".join(
-            f"{pm(*energy_stats(oracle[f])[:2])} ({sum(r['success'] for r in oracle[f])}/{len(oracle[f])} reached)"
-            for f in cylinders) + " |")
-        md.append("| Khalasi / oracle bound, same episodes | " + " | ".join(
-            _ratio(select(records, k_spec, f, "vertical"), oracle[f]) for f in cylinders) + " |")
+        md += oracle_rows(oracle, records, k_spec, cylinders)
     md += ["", "Success of the same episodes: " + "; ".join(
         f"{PRETTY[f]}: Khalasi {pct(success_rate(select(records, k_spec, f, 'vertical', S['energy'])))}, "
         f"A* {pct(success_rate(select(records, 'astar', f, 'vertical', S['energy'])))}, "
@@ -413,31 +497,7 @@ def main(argv=None) -> int:
         f"mean efficiency {p[3]} %" for f, p in PAPER_TABLE2.items()) + ".", ""]
 
     if conv:
-        md += ["## Energy oracle: convergence of the lower bound", "",
-               "Semi-Lagrangian dynamic programme on a time-expanded grid (`khalasi_policy.baselines.solve_oracle`): "
-               "the value is the minimum thrust impulse of the relaxed problem (kinematic vessel, free turning, "
-               "|u| <= 1.2 m/s, full knowledge of the future flow), a lower bound on any controller's impulse in "
-               "the same episode up to the discretisation error shown. The cell is halved until the value "
-               "changes by < 2 %, then the time step; each level's predicted cost is capped "
-               f"at {S['converge_seconds']:.0f} s.", ""]
-        for f, rows in conv.items():
-            r0 = oracle[f][0]
-            md += [f"**{PRETTY[f]}**, episode 0 (start ({r0['start'][0]:.1f}, {r0['start'][1]:.1f}), goal "
-                   f"({r0['goal'][0]:.1f}, {r0['goal'][1]:.1f}), t0 = {r0['t0']:.1f} s): "
-                   + ("converged" if rows[-1]["converged"] else "**not converged within the limits**"), "",
-                   "| level | refined | cell (m) | step (s) | headings | value (N s) | change | solve (s) |",
-                   "|---:|---|---:|---:|---:|---:|---:|---:|"]
-            for r in rows:
-                md.append(f"| {r['level']} | {r['refined']} | {r['cell_m']:g} | {r['time_step_s']:g} | "
-                          f"{r['headings']} | {r['value_Ns']:.1f} | "
-                          f"{_change(r['change'])} | "
-                          f"{r['seconds']:.1f} |")
-            md.append("")
-        md += ["Oracle rollouts use `OracleConfig()` "
-               f"({asdict(ocfg)['cell']:g} m, {asdict(ocfg)['time_step']:g} s) with a "
-               f"{100 * ocfg.rollout_margin:.0f} % deadline reserve; mean DP solve "
-               + ", ".join(f"{PRETTY[f]} {np.mean([r['oracle_solve_s'] for r in oracle[f]]):.1f} s"
-                           for f in cylinders) + " per episode.", ""]
+        md += convergence_section(oracle, conv, ocfg, cylinders, S)
 
     # Fig. 5
     by_job = {}
