@@ -110,3 +110,39 @@ def test_train_smoke_and_resume(tmp_path, monkeypatch):
     train_mod.main(["--config", str(path), "--out", str(out), "--resume", "--total-env-steps", "320"])
     assert torch.load(out / "checkpoint.pt", weights_only=True)["env_steps"] >= 320
     load_policy(out / "best.pt")
+
+
+def test_critic_only_update_leaves_encoder_actor_and_alpha_alone():
+    cfg = SACConfig(buffer_size=256, batch_size=32, hidden=32)
+    agent = SAC(cfg)
+    buf = ReplayBuffer(cfg)
+    o = obs_batch(64)
+    buf.add(o, np.zeros((64, 2), np.float32), np.ones(64, np.float32), o, np.zeros(64, np.float32))
+    frozen = [p.detach().clone() for p in [*agent.encoder.parameters(), *agent.actor.parameters(), agent.log_alpha]]
+    critic0 = [p.detach().clone() for p in agent.critic.parameters()]
+    for _ in range(3):
+        stats = agent.update(buf.sample(32), critic_only=True)
+    assert np.isfinite(stats["q_loss"])
+    now = [*agent.encoder.parameters(), *agent.actor.parameters(), agent.log_alpha]
+    assert all(torch.equal(a, b) for a, b in zip(frozen, now))
+    assert any(not torch.equal(a, b) for a, b in zip(critic0, agent.critic.parameters()))
+    agent.update(buf.sample(32))               # the full update then moves the actor
+    assert any(not torch.equal(a, b) for a, b in zip(frozen, [*agent.encoder.parameters(), *agent.actor.parameters()]))
+
+
+def test_init_policy_from_copies_encoder_and_actor_and_checks_the_network(tmp_path):
+    from khalasi_policy.train import _load_policy_weights
+
+    src = small_policy(seed=1)
+    save_policy(src, tmp_path / "p.pt")
+    torch.manual_seed(2)
+    agent = SAC(src.sac_config)
+    _load_policy_weights(agent, tmp_path / "p.pt", src.sac_config)
+    o = obs_batch()
+    g, s = torch.from_numpy(o["grid"]), torch.from_numpy(o["state"])
+    assert torch.equal(agent.act(g, s, deterministic=True), src.agent.act(g, s, deterministic=True))
+    for p, q in zip(agent.encoder.parameters(), agent.encoder_target.parameters()):
+        assert torch.equal(p, q)
+    other = SACConfig(grid_size=16, buffer_size=512, batch_size=32, hidden=64)
+    with pytest.raises(ValueError, match="differs"):
+        _load_policy_weights(SAC(other), tmp_path / "p.pt", other)

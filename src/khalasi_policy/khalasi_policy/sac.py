@@ -156,12 +156,21 @@ class SAC(nn.Module):
         self.a_opt = torch.optim.Adam([self.log_alpha], lr=cfg.lr)
 
     @torch.no_grad()
+    def _soft_update_targets(self):
+        for net, tgt in ((self.encoder, self.encoder_target), (self.critic, self.critic_target)):
+            for p, pt in zip(net.parameters(), tgt.parameters()):
+                pt.lerp_(p, self.cfg.tau)
+
+    @torch.no_grad()
     def act(self, grid, state, deterministic=False):
         feat = self.encoder(grid)
         a, _, a_det = self.actor.sample(feat, state)
         return a_det if deterministic else a
 
-    def update(self, batch):
+    def update(self, batch, critic_only: bool = False):
+        """One SAC step.  ``critic_only``: fit the critic on frozen features and
+        leave the encoder, actor and temperature alone (the warm-up of a fresh
+        critic under a loaded policy, so bad early Q-values cannot undo it)."""
         g, s, a, r, g2, s2, d = batch
         alpha = self.log_alpha.exp().detach()
         with torch.no_grad():
@@ -170,12 +179,20 @@ class SAC(nn.Module):
             f2 = self.encoder_target(g2)
             q1t, q2t = self.critic_target(f2, s2, a2)
             y = r + self.cfg.gamma * (1 - d) * (torch.min(q1t, q2t) - alpha * logp2)
-        feat = self.encoder(g)
+        if critic_only:
+            with torch.no_grad():
+                feat = self.encoder(g)
+        else:
+            feat = self.encoder(g)
         q1, q2 = self.critic(feat, s, a)
         q_loss = F.mse_loss(q1, y) + F.mse_loss(q2, y)
         self.q_opt.zero_grad(set_to_none=True)
         q_loss.backward()
-        self.q_opt.step()
+        self.q_opt.step()   # Adam skips the encoder's parameters when they got no gradient
+        if critic_only:
+            self._soft_update_targets()
+            return {"q_loss": q_loss.item(), "pi_loss": float("nan"), "alpha": alpha.item(),
+                    "q_mean": q1.mean().item(), "entropy": float("nan")}
 
         feat_d = feat.detach()
         a_pi, logp, _ = self.actor.sample(feat_d, s)
@@ -190,9 +207,6 @@ class SAC(nn.Module):
         a_loss.backward()
         self.a_opt.step()
 
-        with torch.no_grad():
-            for net, tgt in ((self.encoder, self.encoder_target), (self.critic, self.critic_target)):
-                for p, pt in zip(net.parameters(), tgt.parameters()):
-                    pt.lerp_(p, self.cfg.tau)
+        self._soft_update_targets()
         return {"q_loss": q_loss.item(), "pi_loss": pi_loss.item(), "alpha": alpha.item(),
                 "q_mean": q1.mean().item(), "entropy": -logp.mean().item()}

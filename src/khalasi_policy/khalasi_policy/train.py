@@ -16,8 +16,12 @@ with the best (success, -energy) is kept as ``best.pt``.  Scalars go to
 counters; not the replay buffer) is written every ``checkpoint_every`` steps
 and ``--resume`` continues from it (the buffer refills with the current policy).
 ``train.init_from: PATH`` starts from another run's ``checkpoint.pt`` instead
-(networks and optimisers; counters from zero, no warm-up): the shipped policy
-is the naive run's networks fine-tuned under the khalasi reward.
+(networks and optimisers; counters from zero, no warm-up).
+``train.init_policy_from: NAME_OR_PATH`` starts from a *policy file* (a shipped
+policy or a run's ``best.pt``: encoder and actor only); the critic starts fresh
+and the first ``train.critic_warmup_updates`` updates fit only the critic on the
+loaded policy's own experience, so its early, wrong Q-values cannot drag the
+actor away before they mean anything.
 """
 from __future__ import annotations
 
@@ -42,7 +46,7 @@ from khalasi_gpr import GPRConfig
 from .controllers import GoToGoalController
 from .env import EnvConfig, VectorNavigationEnv
 from .evaluation import evaluate, summarize
-from .policy import Policy, save_policy
+from .policy import Policy, load_policy, save_policy
 from .sac import SAC, ReplayBuffer, SACConfig
 
 DEFAULT_TRAIN = dict(total_env_steps=600_000, num_envs=12, warmup_steps=12_000, updates_per_vector_step=2,
@@ -112,10 +116,13 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
         for k in ("q_opt", "pi_opt", "a_opt"):
             getattr(agent, k).load_state_dict(state[k])
         print(f"initialised from {tc['init_from']} ({state['env_steps']} env steps there)", flush=True)
+    elif tc.get("init_policy_from"):
+        _load_policy_weights(agent, tc["init_policy_from"], sac_cfg)
+        print(f"initialised encoder and actor from policy {tc['init_policy_from']}", flush=True)
     (out / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
     (out / "command.txt").write_text(command + "\n")
     meta = {"name": cfg["name"], "env": cfg["env"], "flows": cfg["flows"], "command": command,
-            "init_from": tc.get("init_from")}
+            "init_from": tc.get("init_from") or tc.get("init_policy_from")}
 
     def make_policy():
         return Policy(agent, sac_cfg, env_cfg, meta)
@@ -145,7 +152,7 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
         if tc["max_wall_minutes"] and time.time() - t_start > 60 * tc["max_wall_minutes"]:
             print("wall-clock budget reached", flush=True)
             break
-        if env_steps < tc["warmup_steps"] and not resume and not tc.get("init_from"):
+        if env_steps < tc["warmup_steps"] and not resume and not (tc.get("init_from") or tc.get("init_policy_from")):
             action = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
             half = n // 2
             g = guide.act({"state": obs["state"][:half]})
@@ -165,7 +172,8 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
         bar.update(n)
         if env_steps >= tc["warmup_steps"] and buffer.size >= sac_cfg.batch_size:
             for _ in range(int(tc["updates_per_vector_step"])):
-                stats = agent.update(buffer.sample(sac_cfg.batch_size))
+                stats = agent.update(buffer.sample(sac_cfg.batch_size),
+                                     critic_only=updates < int(tc.get("critic_warmup_updates", 0)))
                 updates += 1
         if env_steps >= next_log and recent:
             last = recent[-50:]
@@ -207,6 +215,20 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
     prog_f.close()
     eval_f.close()
     return out
+
+
+def _load_policy_weights(agent: SAC, name_or_path, sac_cfg: SACConfig) -> None:
+    """Copy a policy file's encoder and actor into ``agent`` (and the target encoder)."""
+    pol = load_policy(name_or_path)
+    shape = ("grid_size", "grid_channels", "state_dim", "action_dim", "channels", "feature_dim", "hidden")
+    theirs = {k: tuple(v) if isinstance(v, (list, tuple)) else v for k, v in pol.sac_config.as_dict().items()
+              if k in shape}
+    ours = {k: tuple(v) if isinstance(v, (list, tuple)) else v for k, v in sac_cfg.as_dict().items() if k in shape}
+    if theirs != ours:
+        raise ValueError(f"policy {name_or_path}: its network {theirs} differs from this run's {ours}")
+    agent.encoder.load_state_dict(pol.agent.encoder.state_dict())
+    agent.actor.load_state_dict(pol.agent.actor.state_dict())
+    agent.encoder_target.load_state_dict(pol.agent.encoder.state_dict())
 
 
 def _checkpoint(agent, path, env_steps, updates, best_key):
