@@ -98,3 +98,16 @@ def test_paper_script_quick_pipeline_writes_tables_and_figures(tmp_path, monkeyp
     assert len(blob["oracle_convergence"]["single_cylinder"]) >= 1
     with pytest.raises(SystemExit, match="cannot load"):
         paper.main(["--quick", "--out", str(out), "--khalasi", "missing-policy.pt"])
+    # --oracle-only solves the oracle next to these records; --reuse-oracle re-renders without solving
+    args = ["--quick", "--out", str(out), "--cylinders", "single_cylinder", "--khalasi", "missing-policy.pt",
+            "--naive", "missing-policy.pt", "--allow-standin", "--oracle-only"]
+    assert paper.main(args) == 0
+    first = (out / "oracle.md").read_text()
+    assert "oracle lower bound" in first and "| go_to_goal |" in first
+
+    def no_solving(*_a, **_k):
+        raise AssertionError("--reuse-oracle solved the oracle again")
+
+    monkeypatch.setattr(paper, "run_oracle", no_solving)
+    assert paper.main(args + ["--reuse-oracle"]) == 0
+    assert (out / "oracle.md").read_text() == first
