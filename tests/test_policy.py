@@ -57,12 +57,17 @@ def test_loader_rejects_bad_files(tmp_path):
         load_policy("does-not-exist")
 
 
-def test_sac_update_changes_networks_and_stays_finite():
+def small_agent_and_buffer():
+    """A small SAC and a replay buffer of 64 transitions (reward 1, never done)."""
     cfg = SACConfig(buffer_size=256, batch_size=32, hidden=32)
-    agent = SAC(cfg)
     buf = ReplayBuffer(cfg)
     o = obs_batch(64)
     buf.add(o, np.zeros((64, 2), np.float32), np.ones(64, np.float32), o, np.zeros(64, np.float32))
+    return SAC(cfg), buf
+
+
+def test_sac_update_changes_networks_and_stays_finite():
+    agent, buf = small_agent_and_buffer()
     before = [p.detach().clone() for p in agent.actor.parameters()]
     for _ in range(5):
         stats = agent.update(buf.sample(32))
@@ -113,11 +118,7 @@ def test_train_smoke_and_resume(tmp_path, monkeypatch):
 
 
 def test_critic_only_update_leaves_encoder_actor_and_alpha_alone():
-    cfg = SACConfig(buffer_size=256, batch_size=32, hidden=32)
-    agent = SAC(cfg)
-    buf = ReplayBuffer(cfg)
-    o = obs_batch(64)
-    buf.add(o, np.zeros((64, 2), np.float32), np.ones(64, np.float32), o, np.zeros(64, np.float32))
+    agent, buf = small_agent_and_buffer()
     frozen = [p.detach().clone() for p in [*agent.encoder.parameters(), *agent.actor.parameters(), agent.log_alpha]]
     critic0 = [p.detach().clone() for p in agent.critic.parameters()]
     for _ in range(3):
