@@ -74,7 +74,8 @@ def test_sac_update_changes_networks_and_stays_finite():
     assert all(np.isfinite(v) for v in stats.values())
     assert any(not torch.equal(a, b) for a, b in zip(before, agent.actor.parameters()))
     # target networks move towards the online ones, slowly
-    d = [float((p - q).detach().abs().max()) for p, q in zip(agent.critic.parameters(), agent.critic_target.parameters())]
+    d = [float((p - q).detach().abs().max())
+         for p, q in zip(agent.critic.parameters(), agent.critic_target.parameters())]
     assert max(d) > 0
 
 
