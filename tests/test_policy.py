@@ -148,3 +148,13 @@ def test_init_policy_from_copies_encoder_and_actor_and_checks_the_network(tmp_pa
     other = SACConfig(grid_size=16, buffer_size=512, batch_size=32, hidden=64)
     with pytest.raises(ValueError, match="differs"):
         _load_policy_weights(SAC(other), tmp_path / "p.pt", other)
+
+
+def test_full_update_with_a_frozen_encoder_moves_actor_and_critic_only():
+    agent, buf = small_agent_and_buffer()
+    enc0 = [p.detach().clone() for p in agent.encoder.parameters()]
+    actor0 = [p.detach().clone() for p in agent.actor.parameters()]
+    for _ in range(3):
+        agent.update(buf.sample(32), train_encoder=False)
+    assert all(torch.equal(a, b) for a, b in zip(enc0, agent.encoder.parameters()))
+    assert any(not torch.equal(a, b) for a, b in zip(actor0, agent.actor.parameters()))

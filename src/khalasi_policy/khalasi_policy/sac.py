@@ -167,10 +167,12 @@ class SAC(nn.Module):
         a, _, a_det = self.actor.sample(feat, state)
         return a_det if deterministic else a
 
-    def update(self, batch, critic_only: bool = False):
+    def update(self, batch, critic_only: bool = False, train_encoder: bool = True):
         """One SAC step.  ``critic_only``: fit the critic on frozen features and
         leave the encoder, actor and temperature alone (the warm-up of a fresh
-        critic under a loaded policy, so bad early Q-values cannot undo it)."""
+        critic under a loaded policy, so bad early Q-values cannot undo it).
+        ``train_encoder=False`` keeps the encoder frozen in full updates too (a
+        fine-tune that must not move the features the loaded actor reads)."""
         g, s, a, r, g2, s2, d = batch
         alpha = self.log_alpha.exp().detach()
         with torch.no_grad():
@@ -179,7 +181,7 @@ class SAC(nn.Module):
             f2 = self.encoder_target(g2)
             q1t, q2t = self.critic_target(f2, s2, a2)
             y = r + self.cfg.gamma * (1 - d) * (torch.min(q1t, q2t) - alpha * logp2)
-        if critic_only:
+        if critic_only or not train_encoder:
             with torch.no_grad():
                 feat = self.encoder(g)
         else:

@@ -21,7 +21,10 @@ and ``--resume`` continues from it (the buffer refills with the current policy).
 policy or a run's ``best.pt``: encoder and actor only); the critic starts fresh
 and the first ``train.critic_warmup_updates`` updates fit only the critic on the
 loaded policy's own experience, so its early, wrong Q-values cannot drag the
-actor away before they mean anything.
+actor away before they mean anything; ``train.freeze_encoder: true`` keeps the
+loaded encoder fixed throughout (a fresh critic's early gradients through the
+shared encoder otherwise move the features under the loaded actor: measured,
+both fine-tunes collapsed to 0 % success within 20k steps of the warm-up's end).
 """
 from __future__ import annotations
 
@@ -173,7 +176,8 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
         if env_steps >= tc["warmup_steps"] and buffer.size >= sac_cfg.batch_size:
             for _ in range(int(tc["updates_per_vector_step"])):
                 stats = agent.update(buffer.sample(sac_cfg.batch_size),
-                                     critic_only=updates < int(tc.get("critic_warmup_updates", 0)))
+                                     critic_only=updates < int(tc.get("critic_warmup_updates", 0)),
+                                     train_encoder=not tc.get("freeze_encoder", False))
                 updates += 1
         if env_steps >= next_log and recent:
             last = recent[-50:]
