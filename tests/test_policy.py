@@ -116,6 +116,16 @@ def test_train_smoke_and_resume(tmp_path, monkeypatch):
     train_mod.main(["--config", str(path), "--out", str(out), "--resume", "--total-env-steps", "320"])
     assert torch.load(out / "checkpoint.pt", weights_only=True)["env_steps"] >= 320
     load_policy(out / "best.pt")
+    # fine-tune from that policy file: fresh critic warmed up on noisy actions, encoder frozen
+    cfg["train"].update(init_policy_from=str(out / "best.pt"), critic_warmup_updates=4, critic_warmup_noise=0.3,
+                        freeze_encoder=True, total_env_steps=160)
+    path.write_text(yaml.safe_dump(cfg))
+    tuned = tmp_path / "tuned"
+    train_mod.main(["--config", str(path), "--out", str(tuned)])
+    src, new = load_policy(out / "best.pt"), load_policy(tuned / "last.pt")
+    for p, q in zip(src.agent.encoder.parameters(), new.agent.encoder.parameters()):
+        assert torch.equal(p, q)                  # frozen
+    assert any(not torch.equal(p, q) for p, q in zip(src.agent.actor.parameters(), new.agent.actor.parameters()))
 
 
 def test_critic_only_update_leaves_encoder_actor_and_alpha_alone():

@@ -24,7 +24,10 @@ loaded policy's own experience, so its early, wrong Q-values cannot drag the
 actor away before they mean anything; ``train.freeze_encoder: true`` keeps the
 loaded encoder fixed throughout (a fresh critic's early gradients through the
 shared encoder otherwise move the features under the loaded actor: measured,
-both fine-tunes collapsed to 0 % success within 20k steps of the warm-up's end).
+both fine-tunes collapsed to 0 % success within 20k steps of the warm-up's end),
+and ``train.critic_warmup_noise: SIGMA`` adds Gaussian noise to the loaded
+policy's actions while the critic warms up, so the critic sees more than the
+policy's own narrow choice of actions.
 """
 from __future__ import annotations
 
@@ -142,6 +145,7 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
         evw.writerow(["env_steps", "updates", "flow", "success", "thrust_impulse_mean", "electrical_mean", "steps_mean"])
 
     guide = GoToGoalController(cruise=0.3)
+    critic_warmup = int(tc.get("critic_warmup_updates", 0))
     obs = venv.reset()
     n = venv.num_envs
     recent, stats = [], {}
@@ -163,6 +167,13 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
         else:
             with torch.no_grad():
                 action = agent.act(torch.from_numpy(obs["grid"]), torch.from_numpy(obs["state"])).numpy()
+            if updates < critic_warmup and tc.get("critic_warmup_noise", 0.0):
+                # A fresh critic fitted only on a trained policy's narrow actions
+                # extrapolates wildly elsewhere, and the actor then follows the error
+                # (measured: 0 % success within 20k steps); perturbed actions
+                # show it what the other actions lead to.
+                action = np.clip(action + rng.normal(0.0, float(tc["critic_warmup_noise"]), action.shape),
+                                 -1, 1).astype(np.float32)
         next_obs, reward, terminated, truncated, infos = venv.step(action)
         real_next = {k: v.copy() for k, v in next_obs.items()}
         if "done_idx" in infos:
@@ -176,7 +187,7 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
         if env_steps >= tc["warmup_steps"] and buffer.size >= sac_cfg.batch_size:
             for _ in range(int(tc["updates_per_vector_step"])):
                 stats = agent.update(buffer.sample(sac_cfg.batch_size),
-                                     critic_only=updates < int(tc.get("critic_warmup_updates", 0)),
+                                     critic_only=updates < critic_warmup,
                                      train_encoder=not tc.get("freeze_encoder", False))
                 updates += 1
         if env_steps >= next_log and recent:
