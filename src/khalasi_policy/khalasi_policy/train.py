@@ -211,7 +211,8 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
                               r["electrical_mean"], r["steps_mean"]])
             eval_f.flush()
             succ = float(np.mean([r["success"] for r in res.values()]))
-            energy = float(np.nanmean([r["thrust_impulse_mean"] for r in res.values()]))
+            energies = np.array([r["thrust_impulse_mean"] for r in res.values()], dtype=float)
+            energy = float(np.nanmean(energies)) if np.isfinite(energies).any() else float("nan")
             key = (round(succ, 3), -energy if np.isfinite(energy) else -1e9)
             print(f"\n[eval @ {env_steps}] success {succ:.2f} energy {energy:.0f} "
                   + " ".join(f"{k}:{v['success']:.2f}" for k, v in res.items()), flush=True)
