@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from flows_for_tests import VortexStreet
-from khalasi_policy import GoToGoalController
+from khalasi_policy import GoToGoalController, load_policy
 from khalasi_policy.baselines import AStarController
 from khalasi_policy.env import EnvConfig
 from khalasi_policy.evaluate import check_comparable, main as evaluate_main
@@ -20,7 +20,8 @@ def strip(recs):
     return [{k: v for k, v in r.items()} for r in recs]
 
 
-@pytest.mark.parametrize("make", [GoToGoalController, AStarController])
+@pytest.mark.parametrize("make", [GoToGoalController, AStarController, lambda: load_policy("khalasi")],
+                         ids=["go_to_goal", "astar", "khalasi"])
 def test_evaluate_is_deterministic_for_a_seed_and_chunks_match_one_call(make):
     flow = VortexStreet()
     cfg = replace(EnvConfig(), max_steps=120)       # short episodes: determinism, not success, is tested

@@ -168,3 +168,11 @@ def test_full_update_with_a_frozen_encoder_moves_actor_and_critic_only():
         agent.update(buf.sample(32), train_encoder=False)
     assert all(torch.equal(a, b) for a, b in zip(enc0, agent.encoder.parameters()))
     assert any(not torch.equal(a, b) for a, b in zip(actor0, agent.actor.parameters()))
+
+
+def test_policy_actions_do_not_depend_on_the_rest_of_the_batch():
+    pol = load_policy("khalasi")
+    o = obs_batch(40, pol.sac_config.grid_size, seed=3)
+    alone = np.concatenate([pol.act({"grid": o["grid"][i], "state": o["state"][i]}) for i in range(40)])
+    for idx in (np.arange(3), np.arange(17), np.random.default_rng(0).permutation(40)):
+        np.testing.assert_array_equal(pol.act({"grid": o["grid"][idx], "state": o["state"][idx]}), alone[idx])

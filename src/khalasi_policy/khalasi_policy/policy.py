@@ -44,6 +44,9 @@ def env_config_from_dict(d: dict) -> EnvConfig:
     return replace(EnvConfig(), gpr=gpr, vessel=vessel, observation=obs, **d)
 
 
+ACT_BLOCK = 16   # rows per network call in Policy.act (batch-invariant actions)
+
+
 class Policy:
     """A SAC actor + encoder with the env configuration it was trained under."""
 
@@ -56,12 +59,29 @@ class Policy:
 
     @torch.no_grad()
     def act(self, obs, deterministic: bool = True) -> np.ndarray:
-        """Actions (B, 2) in [-1, 1] for a batch {"grid": (B,4,N,N), "state": (B,10)}."""
-        grid = torch.as_tensor(np.asarray(obs["grid"], dtype=np.float32))
-        state = torch.as_tensor(np.asarray(obs["state"], dtype=np.float32))
+        """Actions (B, 2) in [-1, 1] for a batch {"grid": (B,4,N,N), "state": (B,10)}.
+
+        The batch runs through the networks in zero-padded blocks of exactly
+        ``ACT_BLOCK`` rows, so each row's action is bit-identical whatever else
+        is in the batch: CPU BLAS picks its kernels by batch size, and a 1e-7
+        difference in an action grows into a different trajectory within a few
+        hundred steps (measured: the same seeded episode spent 3491 or 3530 N s
+        depending on whether 3 or 10 episodes were evaluated together).  With
+        it, an episode's result does not depend on how many run beside it, and
+        the node (batch 1) reproduces any batched evaluation exactly.
+        """
+        grid = np.asarray(obs["grid"], dtype=np.float32)
+        state = np.asarray(obs["state"], dtype=np.float32)
         if grid.ndim == 3:
             grid, state = grid[None], state[None]
-        return self.agent.act(grid, state, deterministic=deterministic).numpy()
+        n = len(grid)
+        pad = -n % ACT_BLOCK
+        if pad:
+            grid = np.concatenate([grid, np.zeros((pad,) + grid.shape[1:], np.float32)])
+            state = np.concatenate([state, np.zeros((pad,) + state.shape[1:], np.float32)])
+        out = [self.agent.act(torch.from_numpy(grid[i:i + ACT_BLOCK]), torch.from_numpy(state[i:i + ACT_BLOCK]),
+                              deterministic=deterministic).numpy() for i in range(0, len(grid), ACT_BLOCK)]
+        return np.concatenate(out)[:n]
 
 
 def save_policy(policy: Policy, path, extra: dict | None = None) -> None:
