@@ -105,7 +105,8 @@ def test_reward_presets():
     np.testing.assert_allclose(paper["failure"], [0.0, 0.0])     # leaving the domain was free
     ours = reward_terms(PRESETS["khalasi"], **kw)
     np.testing.assert_allclose(ours["progress"], [1.0, -1.0])
-    np.testing.assert_allclose(ours["thrust"], [-0.125, -0.125])  # charged on thrust spent (weight 0.5)
+    w = PRESETS["khalasi"].thrust_weight
+    np.testing.assert_allclose(ours["thrust"], [-0.25 * w, -0.25 * w])  # charged on thrust spent (5 of 20 N)
     assert ours["failure"][1] == -200.0 and ours["surf"][1] == 0.0 and ours["surf"][0] > 0
     naive = reward_terms(PRESETS["naive"], **kw)
     np.testing.assert_allclose(naive["thrust"], 0.0)
