@@ -1,7 +1,11 @@
 # The shipped Khalasi policy: CPU-budget configuration (see README "Training").
 # Curriculum: it starts from the naive run's networks after 140k env steps
 # (runs/naive_140k_checkpoint.pt, a copy of runs/naive/checkpoint.pt taken then)
-# and goes on under the khalasi reward.
+# and goes on under the khalasi reward.  To make that checkpoint on a fresh clone
+# (bit-identical to the original, 12 min on one core):
+#   python -m khalasi_policy.train --config src/khalasi_policy/khalasi_policy/configs/naive.yaml \
+#       --out runs/naive_stage --total-env-steps 140004
+#   cp runs/naive_stage/checkpoint.pt runs/naive_140k_checkpoint.pt
 name: khalasi
 seed: 0
 flows: [single_cylinder, double_cylinder, oscillating_cylinder]
