@@ -253,13 +253,19 @@ def fig_grid(path, maps, bounds):
 
 
 # ---- the oracle ---------------------------------------------------------------------------------
+def rollout_oracle_config(quick: bool):
+    """The discretisation of the oracle's rollouts (coarser for --quick)."""
+    from khalasi_policy.baselines import OracleConfig
+    return OracleConfig() if not quick else OracleConfig(cell=5.0, time_step=5.0)
+
+
 def run_oracle(flows, cylinders, S, seed: int, quick: bool):
     """Oracle rollouts (first S['oracle'] vertical episodes) and the convergence table of episode 0, per flow."""
     from khalasi_policy.baselines import OracleConfig, OracleController, converge_oracle
     from khalasi_policy.env import EnvConfig
     from khalasi_policy.evaluation import evaluate
 
-    ocfg = OracleConfig() if not quick else OracleConfig(cell=5.0, time_step=5.0)
+    ocfg = rollout_oracle_config(quick)
     start_cfg = OracleConfig(cell=5.0, time_step=5.0) if not quick else OracleConfig(cell=10.0, time_step=5.0)
     horizon = EnvConfig().max_steps * EnvConfig().dt
     oracle, conv = {}, {}
@@ -332,9 +338,8 @@ def oracle_only(a, S, scale_name, out, cylinders, k_spec, notes) -> int:
     if blob.get("scale") == scale_name and blob.get("seed") == a.seed:
         # The oracle does not depend on the controllers: re-render its tables next to
         # a newer paper_records.json without solving again.
-        from khalasi_policy.baselines import OracleConfig
         oracle, conv, total = blob["oracle"], blob["oracle_convergence"], blob["total_s"]
-        ocfg = OracleConfig() if not a.quick else OracleConfig(cell=5.0, time_step=5.0)
+        ocfg = rollout_oracle_config(a.quick)
         print(f"reusing the oracle solved in {saved} ({total:.0f} s then)", file=sys.stderr)
     else:
         if a.reuse_oracle:

@@ -181,10 +181,7 @@ class SAC(nn.Module):
             f2 = self.encoder_target(g2)
             q1t, q2t = self.critic_target(f2, s2, a2)
             y = r + self.cfg.gamma * (1 - d) * (torch.min(q1t, q2t) - alpha * logp2)
-        if critic_only or not train_encoder:
-            with torch.no_grad():
-                feat = self.encoder(g)
-        else:
+        with torch.set_grad_enabled(train_encoder and not critic_only):
             feat = self.encoder(g)
         q1, q2 = self.critic(feat, s, a)
         q_loss = F.mse_loss(q1, y) + F.mse_loss(q2, y)

@@ -236,10 +236,11 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
 def _load_policy_weights(agent: SAC, name_or_path, sac_cfg: SACConfig) -> None:
     """Copy a policy file's encoder and actor into ``agent`` (and the target encoder)."""
     pol = load_policy(name_or_path)
-    shape = ("grid_size", "grid_channels", "state_dim", "action_dim", "channels", "feature_dim", "hidden")
-    theirs = {k: tuple(v) if isinstance(v, (list, tuple)) else v for k, v in pol.sac_config.as_dict().items()
-              if k in shape}
-    ours = {k: tuple(v) if isinstance(v, (list, tuple)) else v for k, v in sac_cfg.as_dict().items() if k in shape}
+    def network(cfg: SACConfig) -> dict:
+        keys = ("grid_size", "grid_channels", "state_dim", "action_dim", "channels", "feature_dim", "hidden")
+        return {k: tuple(v) if isinstance(v, (list, tuple)) else v for k, v in cfg.as_dict().items() if k in keys}
+
+    theirs, ours = network(pol.sac_config), network(sac_cfg)
     if theirs != ours:
         raise ValueError(f"policy {name_or_path}: its network {theirs} differs from this run's {ours}")
     agent.encoder.load_state_dict(pol.agent.encoder.state_dict())
