@@ -281,3 +281,22 @@ def test_lockstep_waits_for_its_peers_before_step_zero(ros_session):
         assert ros_session.spin_until(lambda: len(g.finals()) == 1, 20.0), proc.log_text()
     assert [o.t for o in g.odom] == [0.0, 0.5, 1.0, 1.5]
     ros_session.node.destroy_subscription(second)
+
+
+def test_a_late_status_subscriber_still_gets_the_final_status(ros_session):
+    """mission/status is latched: a subscriber that matches only after a short lockstep episode has
+    ended (the mission runner's race, seen once in CI) still receives the episode's final status."""
+    g = Graph(ros_session, swirl, script_thrust)
+    for s in g.subs[1:]:                       # keep odom only: no status subscriber during the episode
+        ros_session.node.destroy_subscription(s)
+    params = {**BASE, "mode": "lockstep", "max_steps": 5, "wait_odom_subscribers": 1, "markers_every": 0,
+              "command_timeout_s": 5.0}
+    with spawn_node("khalasi_thrusters.node", params) as proc:
+        assert ros_session.spin_until(lambda: len(g.odom) == 6, 30.0), proc.log_text()
+        ros_session.spin_for(0.5)
+        late = []
+        sub = c.make_subscription(ros_session.node, c.MISSION_STATUS, lambda m: late.append(c.msg_to_status(m)))
+        assert ros_session.spin_until(lambda: any(s.done for s in late), 20.0), (late, proc.log_text())
+    assert late[-1].state == "timed_out" and late[-1].step == 5
+    ros_session.node.destroy_subscription(sub)
+    ros_session.node.destroy_subscription(g.subs[0])

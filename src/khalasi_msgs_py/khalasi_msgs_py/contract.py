@@ -77,11 +77,15 @@ Message mappings
 
 QoS (see :data:`QOS_STREAM` and friends for the reasoning)
 ----------------------------------------------------------
-* streams (odom, flow, thrust, energy, status, reconstruction): RELIABLE,
+* streams (odom, flow, thrust, energy, reconstruction): RELIABLE,
   KEEP_LAST 50, VOLATILE.  In lockstep at most one message per topic is in
   flight per step, so a reliable depth-50 history never overwrites an
   unacknowledged sample: nothing is lost, which determinism needs.
 * ``goal``: RELIABLE + TRANSIENT_LOCAL, depth 1 (latched).
+* ``mission/status``: RELIABLE + TRANSIENT_LOCAL, depth 50: a 120-step lockstep
+  episode runs in under a second, which can be before a late subscriber (the
+  mission runner) has matched the thrusters' publisher; latched, it still
+  receives the last 50 statuses, the final one included.
 * ``flow/reconstruction/info``: RELIABLE + TRANSIENT_LOCAL, depth 50: latched
   for late joiners and lossless per message for pairing.
 * ``/clock``: RELIABLE, depth 1, VOLATILE (rclpy's time source subscribes best
@@ -216,7 +220,9 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(ENERGY, JointState, "stream", BASE_FRAME,
               "name [thrust_impulse, electrical]; position = cumulative [N s, J]; "
               "velocity = last step [N s, J]", "khalasi_thrusters"),
-    TopicSpec(MISSION_STATUS, DiagnosticArray, "stream", "-",
+    # Latched (depth 50): a short lockstep episode can end before a late subscriber
+    # (the mission runner, a monitor) has matched; it still gets the final status.
+    TopicSpec(MISSION_STATUS, DiagnosticArray, "latched_stream", "-",
               "status khalasi/mission: state (running, reached, left_domain, collided, timed_out), "
               "step, episode, distance_to_goal, counters", "khalasi_thrusters"),
     TopicSpec(MARKERS, MarkerArray, "markers", MAP_FRAME,

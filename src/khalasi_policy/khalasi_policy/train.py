@@ -11,7 +11,8 @@ prefill: arriving is rare under random actions).  After that the stochastic
 policy acts and ``updates_per_vector_step`` SAC updates follow each vector
 step.  Every ``eval_every`` env steps the deterministic policy runs the fixed
 evaluation episodes (seeds 10_000 + i per flow, vertical layout); the snapshot
-with the best (success, -energy) is kept as ``best.pt``.  Scalars go to
+with the best (success, -energy) is kept as ``best.pt`` (and with
+``train.keep_eval_snapshots: true`` every evaluated policy, in ``snapshots/``).  Scalars go to
 ``progress.csv`` and ``eval.csv``; ``checkpoint.pt`` (networks, optimisers,
 counters; not the replay buffer) is written every ``checkpoint_every`` steps
 and ``--resume`` continues from it (the buffer refills with the current policy).
@@ -57,7 +58,7 @@ from .sac import SAC, ReplayBuffer, SACConfig
 
 DEFAULT_TRAIN = dict(total_env_steps=600_000, num_envs=12, warmup_steps=12_000, updates_per_vector_step=2,
                      eval_every=40_000, eval_episodes_per_flow=8, checkpoint_every=20_000, max_wall_minutes=0,
-                     threads=1, log_every=2_000)
+                     threads=1, log_every=2_000, keep_eval_snapshots=False)
 
 
 def load_config(path) -> dict:
@@ -220,6 +221,12 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
                 best_key = key
                 save_policy(make_policy(), out / "best.pt", extra={"env_steps": env_steps, "eval_success": succ,
                                                                    "eval_thrust_impulse": energy})
+            if tc.get("keep_eval_snapshots"):
+                # Every evaluated policy, so a later, larger evaluation can choose among
+                # them (the 10-episode eval is too noisy to pick one on its own).
+                (out / "snapshots").mkdir(exist_ok=True)
+                save_policy(make_policy(), out / "snapshots" / f"policy_{env_steps:08d}.pt",
+                            extra={"env_steps": env_steps, "eval_success": succ, "eval_thrust_impulse": energy})
             next_eval += tc["eval_every"]
         if env_steps >= next_ckpt:
             _checkpoint(agent, ckpt, env_steps, updates, best_key)
