@@ -113,8 +113,14 @@ def test_train_smoke_and_resume(tmp_path, monkeypatch):
         assert (out / f).exists(), f
     state = torch.load(out / "checkpoint.pt", weights_only=True)
     assert state["env_steps"] >= 240
+    assert not (out / "snapshots").exists()
+    cfg["train"]["keep_eval_snapshots"] = True
+    path.write_text(yaml.safe_dump(cfg))
     train_mod.main(["--config", str(path), "--out", str(out), "--resume", "--total-env-steps", "320"])
     assert torch.load(out / "checkpoint.pt", weights_only=True)["env_steps"] >= 320
+    (snap,) = (out / "snapshots").glob("policy_*.pt")          # the evaluation at 320 steps
+    assert load_policy(snap).extra["env_steps"] >= 320
+    cfg["train"]["keep_eval_snapshots"] = False
     load_policy(out / "best.pt")
     # fine-tune from that policy file: fresh critic warmed up on noisy actions, encoder frozen
     cfg["train"].update(init_policy_from=str(out / "best.pt"), critic_warmup_updates=4, critic_warmup_noise=0.3,
