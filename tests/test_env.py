@@ -113,6 +113,19 @@ def test_reward_presets():
     np.testing.assert_allclose(naive["surf"], 0.0)
 
 
+def test_electrical_thrust_charge_is_quadratic_in_duty_and_reverse_counts_double():
+    from khalasi_policy.reward import RewardConfig
+    cfg = RewardConfig(thrust_on="electrical", thrust_weight=1.0)
+    kw = dict(d_prev=np.full(3, 10.0), d_now=np.full(3, 9.0), reached=np.zeros(3, bool), failed=np.zeros(3, bool),
+              action=np.zeros((3, 2)), prev_action=np.zeros((3, 2)), max_thrust=10.0,
+              ground_speed=np.full(3, 0.5), flow_speed=np.full(3, 0.4))
+    t = reward_terms(cfg, thrust_left=np.array([10.0, 5.0, -2.5]), thrust_right=np.array([10.0, 0.0, 0.0]), **kw)
+    # full duty on both = 1; duty 0.5 on one = 0.125; reverse 2.5 N is duty 0.5 (reverse is T/2 strong)
+    np.testing.assert_allclose(t["thrust"], [-1.0, -0.125, -0.125])
+    with pytest.raises(ValueError, match="thrust_on"):
+        RewardConfig(thrust_on="watts")
+
+
 def test_arriving_is_worth_more_than_lingering_under_khalasi_reward():
     """The probe's finding: under the paper's reward, creeping closer forever (discounted at
     0.99, zero thrust, riding the current) is worth more than arriving now. Ours must not be."""

@@ -9,6 +9,12 @@ T_l, T_r the thrust in N and T the max thrust:
 * ``thrust``   paper (``thrust_on="action"``): -thrust_weight * ||a||_1; ours
   (``"thrust"``): -thrust_weight * (|T_l| + |T_r|) / (2 T), i.e. charged on
   the thrust actually spent (the paper's affine map spends T/4 at a = 0);
+  ``"electrical"``: -thrust_weight * (d_l^2 + d_r^2) / 2 with d the signed motor
+  duty, i.e. charged on the electrical energy (V^2/R d^2 per motor).  Under the
+  vessel's linear damping, progress is linear in thrust, so a linear charge
+  makes full thrust or none optimal (bang-bang, set by whether thrust_weight
+  is above the 0.6 m of progress full thrust buys per step); a quadratic
+  charge has an interior optimum duty of about 0.29 / thrust_weight;
 * ``surf``     R_max - u (R_max - R_min) / U_max when u <= U_max and the vessel
   moves over ground faster than the current carries it (paper), with u the
   thrust measure above; ours pays it whenever thrust is low and d fell (riding
@@ -29,6 +35,8 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
+from khalasi_thrusters.vessel import VesselParams, thrust_to_duty
+
 TERMS = ("target", "progress", "thrust", "surf", "jitter", "failure")
 
 
@@ -37,7 +45,7 @@ class RewardConfig:
     target_bonus: float = 100.0
     progress_mode: str = "continuous"    # "sign" (paper) | "continuous"
     progress_weight: float = 1.0         # per step (sign) or per metre (continuous)
-    thrust_on: str = "thrust"            # "action" (paper) | "thrust"
+    thrust_on: str = "thrust"            # "action" (paper) | "thrust" | "electrical"
     thrust_weight: float = 1.0
     surf_weight: float = 0.05
     surf_r_max: float = 1.0
@@ -47,6 +55,13 @@ class RewardConfig:
     surf_needs_speed: bool = False       # paper: ground speed must exceed the flow speed
     jitter_weight: float = 0.05
     failure_penalty: float = 50.0
+
+    def __post_init__(self):
+        if self.progress_mode not in ("sign", "continuous"):
+            raise ValueError(f"RewardConfig.progress_mode must be 'sign' or 'continuous', got {self.progress_mode!r}")
+        if self.thrust_on not in ("action", "thrust", "electrical"):
+            raise ValueError("RewardConfig.thrust_on must be 'action', 'thrust' or 'electrical', "
+                             f"got {self.thrust_on!r}")
 
     def as_dict(self):
         return asdict(self)
@@ -91,6 +106,9 @@ def reward_terms(cfg: RewardConfig, *, d_prev, d_now, reached, failed, action, p
         out["progress"] = cfg.progress_weight * (d_prev - d_now)
     if cfg.thrust_on == "action":
         u = np.abs(a).sum(-1)
+    elif cfg.thrust_on == "electrical":
+        vessel = VesselParams(max_thrust=max_thrust)
+        u = 0.5 * (thrust_to_duty(thrust_left, vessel) ** 2 + thrust_to_duty(thrust_right, vessel) ** 2)
     else:
         u = (np.abs(thrust_left) + np.abs(thrust_right)) / (2.0 * max_thrust)
     out["thrust"] = -cfg.thrust_weight * u
