@@ -182,3 +182,46 @@ def test_policy_actions_do_not_depend_on_the_rest_of_the_batch():
     alone = np.concatenate([pol.act({"grid": o["grid"][i], "state": o["state"][i]}) for i in range(40)])
     for idx in (np.arange(3), np.arange(17), np.random.default_rng(0).permutation(40)):
         np.testing.assert_array_equal(pol.act({"grid": o["grid"][idx], "state": o["state"][idx]}), alone[idx])
+
+
+def test_residual_policy_acts_as_prior_plus_actor_output_everywhere():
+    """A residual policy (sac.prior_cruise > 0) executes clip(go-to-goal prior + actor output): the same
+    function in Policy.act (evaluation, node) and in training (the env's action)."""
+    from khalasi_policy.controllers import GoToGoalController
+    from khalasi_policy.policy import Policy, apply_prior
+    from khalasi_policy.env import EnvConfig
+    from khalasi_policy.sac import SAC, SACConfig
+
+    rng = np.random.default_rng(0)
+    state = rng.normal(size=(5, 10)).astype(np.float32)
+    cfg = SACConfig(grid_size=8, hidden=32, prior_cruise=0.35, prior_gain=1.0)
+    prior = GoToGoalController(cruise=0.35).act({"state": state})
+    np.testing.assert_array_equal(apply_prior(np.zeros((5, 2)), state, cfg), prior)
+    np.testing.assert_array_equal(apply_prior(np.ones((5, 2)), state, cfg), np.clip(prior + 1, -1, 1))
+    plain = SACConfig(grid_size=8, hidden=32)
+    np.testing.assert_array_equal(apply_prior(np.full((5, 2), 0.5), state, plain), np.full((5, 2), 0.5))
+    torch.manual_seed(0)
+    agent = SAC(cfg)
+    pol = Policy(agent, cfg, EnvConfig())
+    obs = {"grid": rng.normal(size=(5, 4, 8, 8)).astype(np.float32), "state": state}
+    with torch.no_grad():
+        raw = agent.act(torch.from_numpy(obs["grid"]), torch.from_numpy(state), deterministic=True).numpy()
+    np.testing.assert_allclose(pol.act(obs), np.clip(prior + raw, -1, 1), atol=1e-6)
+    assert SACConfig.from_dict(cfg.as_dict()).prior_cruise == 0.35
+
+
+def test_residual_policy_trains_and_saves_its_prior(tmp_path):
+    import yaml
+    from khalasi_policy import train as train_mod
+
+    cfg = {"name": "residual", "seed": 0, "flows": ["double_gyre"],
+           "env": {"layout": "vertical", "reward": {"thrust_on": "electrical", "thrust_weight": 1.0},
+                   "grid_size": 8, "extent": 32.0, "max_steps": 60},
+           "sac": {"buffer_size": 2000, "batch_size": 32, "hidden": 32, "prior_cruise": 0.35},
+           "train": {"total_env_steps": 160, "num_envs": 4, "warmup_steps": 80, "eval_every": 160,
+                     "eval_episodes_per_flow": 2, "checkpoint_every": 80, "log_every": 40}}
+    path = tmp_path / "c.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    train_mod.main(["--config", str(path), "--out", str(tmp_path / "run")])
+    pol = load_policy(tmp_path / "run" / "last.pt")
+    assert pol.sac_config.prior_cruise == 0.35 and pol.env_config.reward["thrust_on"] == "electrical"

@@ -47,6 +47,21 @@ def env_config_from_dict(d: dict) -> EnvConfig:
 ACT_BLOCK = 16   # rows per network call in Policy.act (batch-invariant actions)
 
 
+def apply_prior(residual, state, sac_cfg: SACConfig) -> np.ndarray:
+    """The executed action of a residual policy: clip(go-to-goal prior + residual, -1, 1).
+
+    Without a prior (``sac_cfg.prior_cruise == 0``) the actor's output is the
+    action.  Training (the env's action) and :meth:`Policy.act` both go
+    through here, so a residual policy acts the same everywhere.
+    """
+    residual = np.asarray(residual, dtype=np.float32)
+    if not sac_cfg.prior_cruise:
+        return residual
+    from .controllers import GoToGoalController
+    prior = GoToGoalController(cruise=sac_cfg.prior_cruise, gain=sac_cfg.prior_gain).act({"state": state})
+    return np.clip(prior + residual, -1.0, 1.0).astype(np.float32)
+
+
 class Policy:
     """A SAC actor + encoder with the env configuration it was trained under."""
 
@@ -81,7 +96,7 @@ class Policy:
             state = np.concatenate([state, np.zeros((pad,) + state.shape[1:], np.float32)])
         out = [self.agent.act(torch.from_numpy(grid[i:i + ACT_BLOCK]), torch.from_numpy(state[i:i + ACT_BLOCK]),
                               deterministic=deterministic).numpy() for i in range(0, len(grid), ACT_BLOCK)]
-        return np.concatenate(out)[:n]
+        return apply_prior(np.concatenate(out)[:n], state[:n], self.sac_config)
 
 
 def save_policy(policy: Policy, path, extra: dict | None = None) -> None:

@@ -41,6 +41,12 @@ class SACConfig:
     batch_size: int = 256
     buffer_size: int = 300_000
     init_alpha: float = 0.2
+    # Residual policy (0 = none): the executed action is clip(prior + actor output), the
+    # prior the flow-unaware go-to-goal controller at this cruise duty and heading gain
+    # (see policy.apply_prior).  The actor then learns a correction to a controller that
+    # already arrives, instead of arriving from scratch.
+    prior_cruise: float = 0.0
+    prior_gain: float = 1.0
 
     def as_dict(self):
         d = asdict(self)

@@ -53,7 +53,7 @@ from khalasi_gpr import GPRConfig
 from .controllers import GoToGoalController
 from .env import EnvConfig, VectorNavigationEnv
 from .evaluation import evaluate, summarize
-from .policy import Policy, load_policy, save_policy
+from .policy import Policy, apply_prior, load_policy, save_policy
 from .sac import SAC, ReplayBuffer, SACConfig
 
 DEFAULT_TRAIN = dict(total_env_steps=600_000, num_envs=12, warmup_steps=12_000, updates_per_vector_step=2,
@@ -161,10 +161,14 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
             print("wall-clock budget reached", flush=True)
             break
         if env_steps < tc["warmup_steps"] and not resume and not (tc.get("init_from") or tc.get("init_policy_from")):
-            action = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
-            half = n // 2
-            g = guide.act({"state": obs["state"][:half]})
-            action[:half] = np.clip(g + rng.normal(0, 0.3, g.shape), -1, 1)
+            if sac_cfg.prior_cruise:
+                # residual policy: the prior already arrives; explore corrections around it
+                action = np.clip(rng.normal(0, 0.3, (n, 2)), -1, 1).astype(np.float32)
+            else:
+                action = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+                half = n // 2
+                g = guide.act({"state": obs["state"][:half]})
+                action[:half] = np.clip(g + rng.normal(0, 0.3, g.shape), -1, 1)
         else:
             with torch.no_grad():
                 action = agent.act(torch.from_numpy(obs["grid"]), torch.from_numpy(obs["state"])).numpy()
@@ -175,7 +179,8 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
                 # show it what the other actions lead to.
                 action = np.clip(action + rng.normal(0.0, float(tc["critic_warmup_noise"]), action.shape),
                                  -1, 1).astype(np.float32)
-        next_obs, reward, terminated, truncated, infos = venv.step(action)
+        # the buffer keeps the actor's own output (the residual); the env gets the action
+        next_obs, reward, terminated, truncated, infos = venv.step(apply_prior(action, obs["state"], sac_cfg))
         real_next = {k: v.copy() for k, v in next_obs.items()}
         if "done_idx" in infos:
             for k in real_next:
