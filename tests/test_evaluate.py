@@ -73,6 +73,14 @@ def test_cli_rejects_unknown_controller_and_flow(tmp_path, capsys):
     assert evaluate_main(["--controllers", "no_such_policy", "--flows", "quad_gyre", "--out", str(tmp_path)]) == 2
     assert "no_such_policy" in capsys.readouterr().err
     assert evaluate_main(["--controllers", "drift", "--flows", "no_such_flow", "--out", str(tmp_path)]) == 2
+    assert evaluate_main(["--controllers", "go_to_goal:1.5", "--flows", "quad_gyre", "--out", str(tmp_path)]) == 2
+    assert "go_to_goal:CRUISE" in capsys.readouterr().err
+
+
+def test_go_to_goal_cruise_spec():
+    from khalasi_policy.evaluate import make_controller
+    ctl, _ = make_controller("go_to_goal:0.35")
+    assert ctl.cruise == 0.35 and make_controller("go_to_goal")[0].cruise == 0.25
 
 
 def test_paper_script_quick_pipeline_writes_tables_and_figures(tmp_path, monkeypatch):

@@ -8,7 +8,7 @@ Controllers (:func:`make_controller`): ``khalasi`` and ``naive`` (the shipped
 policies), any policy file path (``*.pt``), ``astar`` (the paper's graph
 baseline), ``astar_dijkstra`` (the same plans by scipy's Dijkstra),
 ``astar_fixed`` (one through-water speed, 0.6 m/s, for every edge),
-``go_to_goal``, ``drift`` and ``oracle`` (the energy oracle's rollout; one
+``go_to_goal`` (cruise duty 0.25; ``go_to_goal:0.35`` another), ``drift`` and ``oracle`` (the energy oracle's rollout; one
 dynamic programme per episode, slow).  Flows (:func:`load_flow`): the shipped
 names (``single_cylinder``, ``double_cylinder``, ``oscillating_cylinder``,
 ``double_gyre``, ``quad_gyre``) or a NetCDF path, loaded the paper's way
@@ -58,6 +58,14 @@ def make_controller(name: str, oracle_config=None):
         return AStarController(AStarConfig(speeds=(0.6,))), EnvConfig()
     if name == "go_to_goal":
         return GoToGoalController(), EnvConfig()
+    if name.startswith("go_to_goal:"):      # go_to_goal:CRUISE, the cruise duty in (0, 1]
+        try:
+            cruise = float(name.split(":", 1)[1])
+        except ValueError:
+            cruise = float("nan")
+        if not 0.0 < cruise <= 1.0:
+            raise ValueError(f"{name!r}: expected go_to_goal:CRUISE with a cruise duty in (0, 1]")
+        return GoToGoalController(cruise=cruise), EnvConfig()
     if name == "drift":
         return DriftController(), EnvConfig()
     if name == "oracle":
