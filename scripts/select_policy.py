@@ -1,19 +1,19 @@
 """Choose a training snapshot against the policy target on held-out episodes.
 
-    python scripts/select_policy.py runs/q10/snapshots/policy_*.pt --seed 1000 --episodes 20 --workers 2 \
-        --out runs/select_q10.json
+    python scripts/select_policy.py runs/r14/snapshots/policy_*.pt --workers 2 --out runs/select/r14.json
 
 The target (vertical spawn, 20 episodes per cylinder flow): success >= 90 % in
 each flow and mean thrust impulse of the successful episodes below A*'s on the
 same episodes.  The training run's own evaluation (10 episodes per flow, seeds
 10_000+) is too noisy to pick a snapshot, and the reported figure uses seed 0
-(episodes 0-19), so selection runs on a third, disjoint set: seed 1000
-(episodes 1000-1019; episode i of seed s has seed s + i, so seed 1 would share
-19 of seed 0's 20 episodes).  A* is evaluated once on the same episodes.
+episodes 0-19, so selection runs on a disjoint set: seed 0 episodes 20-49 by
+default (episode i of seed s has seed s + i).  A*'s records for them are read
+from ``results/paper_records.json`` (Table II runs A* on seed 0 episodes 0-49),
+or evaluated when absent there.
 
 Prints, per candidate and flow, success and mean energy next to A*'s (and the
-ratio), the energy on the episodes both reached (paired), and whether the
-target holds; writes every record to ``--out``.
+ratio), and whether the target holds; writes the comparison and every record
+to ``--out``.
 """
 from __future__ import annotations
 
@@ -63,32 +63,33 @@ def compare(cand: dict, astar: dict) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("policies", nargs="+", help="policy files (snapshots, best.pt, a shipped name)")
-    ap.add_argument("--seed", type=int, default=1000)
-    ap.add_argument("--episodes", type=int, default=20)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--first-episode", type=int, default=20)
+    ap.add_argument("--episodes", type=int, default=30)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None, help="JSON with every record and comparison")
-    ap.add_argument("--astar-cache", type=Path, default=None,
-                    help="JSON of A*'s records: read if it exists (same seed and episodes), else written")
+    ap.add_argument("--astar-records", type=Path, default=Path("results/paper_records.json"),
+                    help="records JSON holding A* on these episodes (else A* is evaluated)")
     args = ap.parse_args(argv)
-    cache = args.astar_cache
-    if cache and cache.exists():
-        astar_recs = json.loads(cache.read_text())
-        if (astar_recs["seed"], astar_recs["episodes"]) != (args.seed, args.episodes):
-            ap.error(f"{cache} holds seed {astar_recs['seed']} x {astar_recs['episodes']} episodes, "
-                     f"not seed {args.seed} x {args.episodes}")
-        astar_recs = astar_recs["records"]
-    else:
+    want = range(args.first_episode, args.first_episode + args.episodes)
+    astar_recs = []
+    if args.astar_records.exists():
+        blob = json.loads(args.astar_records.read_text())
+        if blob.get("seed") == args.seed:
+            astar_recs = [r for r in blob["records"] if r["controller"] == "astar" and r["layout"] == "vertical"
+                          and r["flow"] in FLOWS and r["episode_index"] in want]
+    if len(astar_recs) != len(FLOWS) * args.episodes:
         astar_recs, _ = run_jobs([("astar", f, "vertical") for f in FLOWS], args.episodes, seed=args.seed,
-                                 workers=args.workers, desc="astar")
-        if cache:
-            cache.parent.mkdir(parents=True, exist_ok=True)
-            cache.write_text(json.dumps({"seed": args.seed, "episodes": args.episodes, "records": astar_recs}))
+                                 workers=args.workers, desc="astar", first_episode=args.first_episode)
+    else:
+        print(f"A* records from {args.astar_records}")
     jobs = [(c, f, "vertical") for c in args.policies for f in FLOWS]
-    records, _ = run_jobs(jobs, args.episodes, seed=args.seed, workers=args.workers, desc="select")
+    records, _ = run_jobs(jobs, args.episodes, seed=args.seed, workers=args.workers, desc="select",
+                          first_episode=args.first_episode)
     records = astar_recs + records
     astar = by_flow(records, "astar")
     results = {}
-    print(f"seed {args.seed}, {args.episodes} vertical episodes per flow; energy = mean thrust impulse (N s) "
+    print(f"seed {args.seed} episodes {want.start}-{want.stop - 1}, vertical, per flow; energy = mean thrust impulse (N s) "
           "of the successful episodes; ratio = candidate / A*")
     print(f"{'policy':60s} " + " ".join(f"{f.split('_')[0]:>22s}" for f in FLOWS) + "  target")
     for p in args.policies:
@@ -102,7 +103,7 @@ def main(argv=None) -> int:
         print(f"{p[-60:]:60s} {row}  {'MET' if res['meets_target'] else '-'}")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps({"seed": args.seed, "episodes": args.episodes, "results": results,
+        args.out.write_text(json.dumps({"seed": args.seed, "episodes": list(want), "results": results,
                                         "records": [{k: v for k, v in r.items() if k != "trajectory"}
                                                     for r in records]}, indent=1))
     met = [p for p, r in results.items() if r["meets_target"]]

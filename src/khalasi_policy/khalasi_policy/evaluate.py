@@ -149,8 +149,12 @@ def run_chunk(controller: str, flow: str, layout: str, first: int, n: int, seed:
 
 
 def run_jobs(jobs, episodes, seed: int = 0, workers: int = 1, chunk: int = 10, trajectories: bool = False,
-             ocean_native: bool = False, desc: str = "evaluate", max_steps: int | None = None):
+             ocean_native: bool = False, desc: str = "evaluate", max_steps: int | None = None,
+             first_episode: int = 0):
     """Run (controller, flow, layout) jobs of ``episodes`` each; returns (records, timing dict).
+
+    Episodes are ``first_episode .. first_episode + episodes - 1`` of ``seed``
+    (identical to the same episodes of a run from 0).
 
     ``episodes`` is an int or a dict job -> int.  Chunks are spread over
     ``workers`` processes (1 = in this process) with one tqdm bar over episodes.
@@ -162,7 +166,7 @@ def run_jobs(jobs, episodes, seed: int = 0, workers: int = 1, chunk: int = 10, t
     for job in jobs:
         n = episodes[job] if isinstance(episodes, dict) else int(episodes)
         for first in range(0, n, chunk):
-            tasks.append((*job, first, min(chunk, n - first)))
+            tasks.append((*job, first_episode + first, min(chunk, n - first)))
     total = sum(t[4] for t in tasks)
     records, timing, replan = [], {}, []
     bar = tqdm(total=total, desc=desc, unit="ep", file=sys.stderr, dynamic_ncols=True)
