@@ -6,7 +6,9 @@ flows:
 - oscillating_cylinder
 env:
   layout: vertical
-  reward: khalasi
+  reward:                  # the "khalasi" preset of the time
+    thrust_weight: 1.0
+    failure_penalty: 50.0
   grid_size: 16
   extent: 64.0
   t_limit: 55

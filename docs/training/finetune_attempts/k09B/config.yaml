@@ -1,4 +1,4 @@
-name: khalasi
+name: khalasi_k09B
 seed: 0
 flows:
 - single_cylinder
@@ -6,7 +6,10 @@ flows:
 - oscillating_cylinder
 env:
   layout: vertical
-  reward: khalasi
+  reward:
+    thrust_weight: 0.9
+    target_bonus: 300.0
+    failure_penalty: 400.0
   grid_size: 16
   extent: 64.0
   t_limit: 55
@@ -20,14 +23,15 @@ sac:
   batch_size: 256
   buffer_size: 300000
 train:
-  total_env_steps: 1500000
+  total_env_steps: 3000000
   num_envs: 12
   warmup_steps: 12000
   updates_per_vector_step: 2
-  eval_every: 50000
+  eval_every: 30000
   eval_episodes_per_flow: 10
   checkpoint_every: 20000
-  max_wall_minutes: 66
+  max_wall_minutes: 100
   threads: 1
   log_every: 2000
-  init_from: runs/naive_140k_checkpoint.pt
+  init_from: runs/naive_stage/checkpoint.pt
+  keep_eval_snapshots: true

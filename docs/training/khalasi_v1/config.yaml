@@ -1,0 +1,33 @@
+name: khalasi
+seed: 0
+flows:
+- single_cylinder
+- double_cylinder
+- oscillating_cylinder
+env:
+  layout: vertical
+  reward: khalasi_linear   # the "khalasi" preset of the time (thrust weight 0.5, failure 200)
+  grid_size: 16
+  extent: 64.0
+  t_limit: 55
+sac:
+  channels:
+  - 16
+  - 32
+  feature_dim: 64
+  hidden: 256
+  gamma: 0.99
+  batch_size: 256
+  buffer_size: 300000
+train:
+  total_env_steps: 1500000
+  num_envs: 12
+  warmup_steps: 12000
+  updates_per_vector_step: 2
+  eval_every: 50000
+  eval_episodes_per_flow: 10
+  checkpoint_every: 20000
+  max_wall_minutes: 66
+  threads: 1
+  log_every: 2000
+  init_from: runs/naive_140k_checkpoint.pt
