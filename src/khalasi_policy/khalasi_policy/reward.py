@@ -25,8 +25,9 @@ T_l, T_r the thrust in N and T the max thrust:
   (the paper has none: leaving was free).
 
 Presets: ``paper`` (the literal paper reward, unit weights, constants of the
-training probe), ``khalasi`` (shipped), ``naive`` (the RL baseline: khalasi's
-without the thrust penalty and the surfing reward).  Each term is returned
+training probe), ``khalasi`` (shipped), ``khalasi_linear`` (the first shipped
+policy's), ``naive`` (the RL baseline: khalasi's without the thrust penalty and
+the surfing reward).  Each term is returned
 separately so it can be summed per episode and logged.
 """
 from __future__ import annotations
@@ -73,7 +74,12 @@ PRESETS = {
     "paper": RewardConfig(progress_mode="sign", progress_weight=1.0, thrust_on="action", thrust_weight=0.2,
                           surf_weight=1.0, surf_r_max=0.5, surf_r_min=0.0, surf_u_max=1.0,
                           surf_needs_progress=False, surf_needs_speed=True, jitter_weight=0.1, failure_penalty=0.0),
-    "khalasi": RewardConfig(thrust_weight=0.5, failure_penalty=200.0),
+    # Shipped: electrical (duty-squared) thrust charge at weight 1.4, an interior optimum
+    # duty of about 0.2 against the residual policy's 0.35 go-to-goal prior.
+    "khalasi": RewardConfig(thrust_on="electrical", thrust_weight=1.4, failure_penalty=200.0),
+    # The first shipped policy's reward (linear thrust charge at 0.5, below the 0.6
+    # break-even, so it thrusts at full power; kept to reproduce docs/training/khalasi_v1).
+    "khalasi_linear": RewardConfig(thrust_weight=0.5, failure_penalty=200.0),
     # The RL baseline: no thrust penalty, no surfing reward.  Its failure penalty
     # (50) is the one it was trained with; khalasi's was raised to 200 after the
     # first 100k steps showed that drifting out after collecting the progress
