@@ -106,7 +106,10 @@ def test_reward_presets():
     ours = reward_terms(PRESETS["khalasi"], **kw)
     np.testing.assert_allclose(ours["progress"], [1.0, -1.0])
     w = PRESETS["khalasi"].thrust_weight
-    np.testing.assert_allclose(ours["thrust"], [-0.25 * w, -0.25 * w])  # charged on thrust spent (5 of 20 N)
+    # charged on the electrical energy: duty 0.25 on both motors, (0.25^2 + 0.25^2) / 2
+    np.testing.assert_allclose(ours["thrust"], [-0.0625 * w, -0.0625 * w])
+    linear = reward_terms(PRESETS["khalasi_linear"], **kw)
+    np.testing.assert_allclose(linear["thrust"], [-0.25 * 0.5, -0.25 * 0.5])  # thrust spent: 5 of 20 N
     assert ours["failure"][1] == -200.0 and ours["surf"][1] == 0.0 and ours["surf"][0] > 0
     naive = reward_terms(PRESETS["naive"], **kw)
     np.testing.assert_allclose(naive["thrust"], 0.0)
