@@ -67,6 +67,11 @@ def test_cli_quick_writes_records_summary_and_markdown(tmp_path, capsys):
     out2 = tmp_path / "ev2"
     assert evaluate_main(args[:-1] + [str(out2), "--workers", "2", "--chunk", "1"]) == 0
     assert read(out2)[0]["records"] == recs
+    # a held-out slice: episode 1 of seed 3 alone is the second episode of the run above
+    out3 = tmp_path / "ev3"
+    assert evaluate_main(args[:-1] + [str(out3), "--first-episode", "1"]) == 0
+    later = [r for r in read(out3)[0]["records"] if r["episode_index"] == 1]
+    assert later and later == [r for r in recs if r["episode_index"] == 1]
 
 
 def test_cli_rejects_unknown_controller_and_flow(tmp_path, capsys):

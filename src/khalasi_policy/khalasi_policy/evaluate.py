@@ -258,6 +258,8 @@ def main(argv=None) -> int:
                     help="vertical, l_shaped, grid (10 x 10 spawn points, target (290, 50)) or random")
     ap.add_argument("--episodes", type=int, default=20)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--first-episode", type=int, default=0,
+                    help="evaluate episodes FIRST .. FIRST + episodes - 1 of the seed (held-out sets)")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--chunk", type=int, default=10,
                     help="episodes per worker task, stepped together (a chunk runs until its longest episode ends)")
@@ -270,6 +272,8 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.episodes < 1 or a.workers < 1 or a.chunk < 1 or (a.max_steps is not None and a.max_steps < 1):
         ap.error("--episodes, --workers, --chunk and --max-steps must be >= 1")
+    if a.first_episode < 0:
+        ap.error("--first-episode must be >= 0")
     episodes = 2 if a.quick else a.episodes
     from khalasi_flow_sim import FlowError
     from .policy import PolicyLoadError
@@ -285,10 +289,10 @@ def main(argv=None) -> int:
     jobs = [(c, f, l) for c in a.controllers for f in a.flows for l in a.layouts]
     t0 = time.perf_counter()
     records, timing = run_jobs(jobs, episodes, a.seed, a.workers, a.chunk, a.trajectories, a.ocean_native,
-                               max_steps=a.max_steps)
+                               max_steps=a.max_steps, first_episode=a.first_episode)
     timing["wall_s"] = time.perf_counter() - t0
     meta = {"controllers": a.controllers, "flows": a.flows, "layouts": a.layouts, "episodes": episodes,
-            "seed": a.seed, "workers": a.workers, "max_steps": a.max_steps or EnvConfig().max_steps}
+            "seed": a.seed, "first_episode": a.first_episode, "workers": a.workers, "max_steps": a.max_steps or EnvConfig().max_steps}
     rows = write_outputs(a.out, records, timing, meta)
     print(summary_markdown(rows))
     print(f"wrote {a.out}/records.json, summary.csv, summary.md in {timing['wall_s']:.1f} s")
