@@ -33,6 +33,7 @@ separately so it can be summed per episode and logged.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 
@@ -98,6 +99,12 @@ def make_reward(name_or_config) -> RewardConfig:
     return PRESETS[name_or_config]
 
 
+@lru_cache(maxsize=8)
+def _vessel_with(max_thrust: float) -> VesselParams:
+    """The duty map's parameters, built once per thrust limit (reward_terms runs every env step)."""
+    return VesselParams(max_thrust=max_thrust)
+
+
 def reward_terms(cfg: RewardConfig, *, d_prev, d_now, reached, failed, action, prev_action,
                  thrust_left, thrust_right, max_thrust, ground_speed, flow_speed) -> dict:
     """Each reward term as an array of shape (B,) (see module docstring)."""
@@ -113,7 +120,7 @@ def reward_terms(cfg: RewardConfig, *, d_prev, d_now, reached, failed, action, p
     if cfg.thrust_on == "action":
         u = np.abs(a).sum(-1)
     elif cfg.thrust_on == "electrical":
-        vessel = VesselParams(max_thrust=max_thrust)
+        vessel = _vessel_with(float(max_thrust))
         u = 0.5 * (thrust_to_duty(thrust_left, vessel) ** 2 + thrust_to_duty(thrust_right, vessel) ** 2)
     else:
         u = (np.abs(thrust_left) + np.abs(thrust_right)) / (2.0 * max_thrust)
