@@ -18,6 +18,7 @@ import torch
 from khalasi_gpr import GPRConfig
 from khalasi_thrusters import VesselParams
 
+from .controllers import GoToGoalController
 from .env import EnvConfig
 from .observation import ObservationConfig
 from .sac import SAC, SACConfig
@@ -57,7 +58,6 @@ def apply_prior(residual, state, sac_cfg: SACConfig) -> np.ndarray:
     residual = np.asarray(residual, dtype=np.float32)
     if not sac_cfg.prior_cruise:
         return residual
-    from .controllers import GoToGoalController
     prior = GoToGoalController(cruise=sac_cfg.prior_cruise, gain=sac_cfg.prior_gain).act({"state": state})
     return np.clip(prior + residual, -1.0, 1.0).astype(np.float32)
 
