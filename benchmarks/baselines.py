@@ -11,8 +11,9 @@
   checked).  Then the per-step replan time the controller itself measures
   over ``--episodes`` vertical-layout episodes (flow sampling batched over the
   episodes).
-* ``--oracle``: seconds of one dynamic programme at the default OracleConfig
-  for a vertical-layout episode; ``--converge`` prints the refinement table
+* ``--oracle``: seconds and value of one dynamic programme at the default
+  OracleConfig for a vertical-layout episode, with our Catmull-Rom sweep
+  (``interpolation="bicubic"``) next to torch's bilinear ``grid_sample``; ``--converge`` prints the refinement table
   of :func:`khalasi_policy.baselines.converge_oracle` (each level's cost
   capped by ``--max-seconds``).
 """
@@ -93,10 +94,12 @@ def main() -> None:
     if a.oracle or a.converge:
         start, goal, t0_ep = (25.0, 30.0), (275.0, 60.0), 100.0
         horizon = EnvConfig().max_steps * EnvConfig().dt
-        cfg = OracleConfig()
-        val, sol = oracle_value(flow, start, goal, t0_ep, horizon, cfg)
-        print(f"\noracle, default {cfg}: value {val:.1f} N s in {sol.seconds:.1f} s "
-              f"({sol.stats['interpolations'] / sol.seconds / 1e6:.1f} M interpolations/s)")
+        # our Catmull-Rom sweep next to torch's bilinear grid_sample on the same discretisation
+        for interp in ("bicubic", "bilinear"):
+            cfg = OracleConfig(interpolation=interp)
+            val, sol = oracle_value(flow, start, goal, t0_ep, horizon, cfg)
+            print(f"\noracle, {cfg}: value {val:.1f} N s in {sol.seconds:.1f} s "
+                  f"({sol.stats['interpolations'] / sol.seconds / 1e6:.1f} M interpolations/s)")
         if a.converge:
             rows, _ = converge_oracle(flow, start, goal, t0_ep, horizon, max_seconds=a.max_seconds, progress=True)
             print("\n| level | refined | cell (m) | step (s) | value (N s) | change | seconds |")

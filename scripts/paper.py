@@ -266,7 +266,9 @@ def run_oracle(flows, cylinders, S, seed: int, quick: bool):
     from khalasi_policy.evaluation import evaluate
 
     ocfg = rollout_oracle_config(quick)
-    start_cfg = OracleConfig(cell=5.0, time_step=5.0) if not quick else OracleConfig(cell=10.0, time_step=5.0)
+    # Full scale starts at the env's own time step (0.5 s), so only the cell is refined (5 -> 2.5 ->
+    # 1.25 m) and there is no time-step error left to converge.
+    start_cfg = OracleConfig(cell=5.0, time_step=0.5) if not quick else OracleConfig(cell=10.0, time_step=5.0)
     horizon = EnvConfig().max_steps * EnvConfig().dt
     oracle, conv = {}, {}
     for f in cylinders:

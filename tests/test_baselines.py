@@ -6,6 +6,7 @@ from flows_for_tests import UniformFlow, VortexStreet
 from khalasi_flow_sim import make_flow
 from khalasi_policy import GoToGoalController
 from khalasi_policy.baselines import (AStarConfig, AStarController, GridGraph, OracleConfig, OracleController,
+                                      _bilinear, _interpolate,
                                       astar, converge_oracle, crab_water_velocity, leg_energy,
                                       shortest_path_csgraph, track_water_velocity)
 from khalasi_policy.evaluation import evaluate
@@ -122,10 +123,30 @@ def test_astar_needs_reset_and_rejects_bad_config():
 ANALYTIC = 35.0 * C_S * 1.2 / 0.9   # 35 m against 0.3 m/s at full speed (0.9 m/s over ground)
 
 
-def test_oracle_converges_to_the_analytic_upstream_value():
+def test_bicubic_lookup_is_exact_for_quadratics_inside_and_linear_functions_to_the_border():
+    xs, ys = np.linspace(0.0, 10.0, 11), np.linspace(0.0, 5.0, 6)
+    X, Y = np.meshgrid(xs, ys)
+    x = np.array([3.3, 5.5, 7.25, 0.0, 10.0, 0.4, 9.9])
+    y = np.array([2.2, 3.3, 1.5, 0.0, 5.0, 4.7, 0.2])
+    inner = slice(0, 3)                     # at least one node from every edge
+    quad = lambda x, y: 0.5 * x ** 2 - x * y + 2.0 * y ** 2 + 3.0  # noqa: E731
+    lin = lambda x, y: 2.0 * x - 3.0 * y + 1.0  # noqa: E731
+    got = _interpolate(quad(X, Y), xs, ys, x, y, "bicubic")
+    np.testing.assert_allclose(got[inner], quad(x, y)[inner], rtol=1e-12)
+    # bilinear is not exact for a quadratic: this is what piles up in the DP
+    assert np.max(np.abs(_bilinear(quad(X, Y), xs, ys, x, y)[inner] - quad(x, y)[inner])) > 0.05
+    np.testing.assert_allclose(_interpolate(lin(X, Y), xs, ys, x, y, "bicubic"), lin(x, y), rtol=1e-12)
+    assert np.isnan(_interpolate(lin(X, Y), xs, ys, np.array([10.5]), np.array([1.0]), "bicubic")).all()
+    with pytest.raises(ValueError, match="interpolation"):
+        OracleConfig(interpolation="nearest")
+
+
+@pytest.mark.parametrize("interpolation", ["bicubic", "bilinear"])
+def test_oracle_converges_to_the_analytic_upstream_value(interpolation):
     flow = UniformFlow(0.3, 0.0, (0.0, 100.0, 0.0, 40.0))
     rows, sol = converge_oracle(flow, (70.0, 20.0), (30.0, 20.0), 0.0, 300.0,
-                                OracleConfig(cell=10.0, time_step=5.0, headings=8), tol=0.02)
+                                OracleConfig(cell=10.0, time_step=5.0, headings=8, interpolation=interpolation),
+                                tol=0.02)
     assert rows[-1].get("converged") and len(rows) >= 2
     assert rows[-1]["change"] < 0.02
     assert rows[-1]["value_Ns"] == pytest.approx(ANALYTIC, rel=0.03)
@@ -133,10 +154,13 @@ def test_oracle_converges_to_the_analytic_upstream_value():
     assert roll["reached"] and roll["cost"] == pytest.approx(rows[-1]["value_Ns"], rel=0.05)
 
 
-def test_oracle_value_is_below_every_feasible_rollout():
+@pytest.mark.parametrize("oracle_cfg", [OracleConfig(cell=5.0, time_step=0.5, headings=16),
+                                        OracleConfig(cell=5.0, time_step=2.5, headings=16, interpolation="bilinear")],
+                         ids=["bicubic", "bilinear"])
+def test_oracle_value_is_below_every_feasible_rollout(oracle_cfg):
     flow = make_flow("quad_gyre")
     layout = Region(start=(Box(20.0, 30.0, 20.0, 30.0),), goal=(Box(120.0, 130.0, 110.0, 130.0),), absolute=True)
-    horizon_cfg = OracleConfig(cell=5.0, time_step=2.5, headings=16)
+    horizon_cfg = oracle_cfg
     oracle = OracleController(horizon_cfg)
     rec_o = evaluate(oracle, flow, layout, episodes=2, seed=4)
     rec_g = evaluate(GoToGoalController(), flow, layout, episodes=2, seed=4)

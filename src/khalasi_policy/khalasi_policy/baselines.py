@@ -468,13 +468,22 @@ class AStarController:
 class OracleConfig:
     """Discretisation of the oracle's dynamic programme (see :func:`solve_oracle`)."""
 
-    cell: float = 1.25                   # m, value-grid spacing
-    time_step: float = 2.5               # s, DP time step (a multiple of the env's dt)
+    cell: float = 2.5                    # m, value-grid spacing (within 0.7 % of 1.25 m at 0.5 s, README)
+    time_step: float = 0.5               # s, DP time step (a multiple of the env's dt; 0.5 s = the env's own)
     headings: int = 16                   # water-velocity directions
     speeds: tuple = (0.4, 0.8, 1.2)      # m/s water speed levels (drift, 0, is always included)
     rollout_margin: float = 0.1          # fraction of the step limit kept in reserve by the rollout policy
     rollout_headings: int = 64           # finer heading set for the rollout's greedy choice
     shortfall_penalty: float = 5.0       # stopping cost per metre short of the goal, in units of c_s
+    # How V is read between nodes.  "bicubic" (Catmull-Rom) is the default: bilinear
+    # interpolation overestimates a convex value and the error piles up over every DP step, so a
+    # finer time step *raised* the bilinear value (1.25 m: 306 N s at 2.5 s, 366 N s at 1 s, single
+    # cylinder episode 0) while the bicubic one falls slightly (226, 218 N s); see README "Energy oracle".
+    interpolation: str = "bicubic"       # "bicubic" | "bilinear"
+
+    def __post_init__(self):
+        if self.interpolation not in ("bicubic", "bilinear"):
+            raise ValueError(f"OracleConfig.interpolation must be 'bicubic' or 'bilinear', got {self.interpolation!r}")
 
 
 @dataclass
@@ -503,7 +512,8 @@ class OracleSolution:
         a = float(np.clip(s - m0, 0.0, 1.0))
         x = np.asarray(x, dtype=np.float64)
         y = np.asarray(y, dtype=np.float64)
-        look = lambda m: _lookup(self.V[m], self.xs, self.ys, x, y, self.goal, self.goal_radius, self.penalty)  # noqa: E731
+        look = lambda m: _lookup(self.V[m], self.xs, self.ys, x, y, self.goal, self.goal_radius,  # noqa: E731
+                                 self.penalty, self.config.interpolation)
         return (1 - a) * look(m0) + a * look(m1)
 
     def best_water_velocity(self, x: float, y: float, t: float, w, headings: int | None = None,
@@ -573,9 +583,59 @@ def _shortfall(x, y, goal, goal_radius, penalty):
     return penalty * np.maximum(np.hypot(x - goal[0], y - goal[1]) - goal_radius, 0.0)
 
 
-def _lookup(V, xs, ys, x, y, goal, goal_radius, penalty):
-    """V at arrival points: 0 in the goal ball, the stopping cost outside the bounds, else bilinear."""
-    v = _bilinear(V, xs, ys, x, y)
+def _catmull_rom_weights(t):
+    """The four Catmull-Rom (Keys a = -1/2) weights for fractional offset t in [0, 1]."""
+    t2, t3 = t * t, t * t * t
+    return (0.5 * (-t3 + 2 * t2 - t), 0.5 * (3 * t3 - 5 * t2 + 2), 0.5 * (-3 * t3 + 4 * t2 + t), 0.5 * (t3 - t2))
+
+
+def _catmull_rom(grid, fi, fj):
+    """Catmull-Rom interpolation of ``grid[j, i]`` (torch, 2-D) at fractional node indices (fi, fj).
+
+    Third-order accurate and exact for quadratics in the interior, unlike
+    torch's bicubic ``grid_sample`` (a = -0.75, which is not even exact for a
+    linear function: measured 3.342 for x at 3.3).  The taps beyond the edge
+    are ghost nodes extrapolated linearly, so a linear function stays exact up
+    to the border; points outside the grid are clamped onto it (the caller
+    corrects them).
+    """
+    ny, nx = grid.shape
+    ghost_x = torch.cat([2 * grid[:, :1] - grid[:, 1:2], grid, 2 * grid[:, -1:] - grid[:, -2:-1]], dim=1)
+    padded = torch.cat([2 * ghost_x[:1] - ghost_x[1:2], ghost_x, 2 * ghost_x[-1:] - ghost_x[-2:-1]], dim=0)
+    fi = fi.clamp(0.0, nx - 1.0)
+    fj = fj.clamp(0.0, ny - 1.0)
+    i0 = fi.floor().clamp(max=nx - 2)
+    j0 = fj.floor().clamp(max=ny - 2)
+    wx = _catmull_rom_weights(fi - i0)
+    wy = _catmull_rom_weights(fj - j0)
+    i0, j0 = i0.long(), j0.long()           # tap k of node i0 is padded column i0 + k (k = 0..3)
+    flat = padded.reshape(-1)
+    stride = nx + 2
+    out = torch.zeros_like(fi)
+    for b in range(4):
+        row = (j0 + b) * stride + i0
+        out += wy[b] * (wx[0] * flat[row] + wx[1] * flat[row + 1] + wx[2] * flat[row + 2] + wx[3] * flat[row + 3])
+    return out
+
+
+def _interpolate(grid, xs, ys, x, y, mode: str = "bilinear"):
+    """``grid[j, i]`` at (x, y) on the node axes, bilinear or bicubic (Catmull-Rom); NaN outside the axes."""
+    if mode == "bilinear":
+        return _bilinear(grid, xs, ys, x, y)
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    fi = (x - xs[0]) / (xs[1] - xs[0])
+    fj = (y - ys[0]) / (ys[1] - ys[0])
+    outside = (fi < -1e-9) | (fi > len(xs) - 1 + 1e-9) | (fj < -1e-9) | (fj > len(ys) - 1 + 1e-9) | ~np.isfinite(fi + fj)
+    v = _catmull_rom(torch.as_tensor(np.asarray(grid), dtype=torch.float64),
+                     torch.as_tensor(np.nan_to_num(fi), dtype=torch.float64),
+                     torch.as_tensor(np.nan_to_num(fj), dtype=torch.float64)).numpy()
+    return np.where(outside, np.nan, v)
+
+
+def _lookup(V, xs, ys, x, y, goal, goal_radius, penalty, mode: str = "bilinear"):
+    """V at arrival points: 0 in the goal ball, the stopping cost outside the bounds, else interpolated."""
+    v = _interpolate(V, xs, ys, x, y, mode)
     v = np.where(np.isnan(v), _shortfall(x, y, goal, goal_radius, penalty), v)
     return np.where(np.hypot(x - goal[0], y - goal[1]) < goal_radius, 0.0, v)
 
@@ -606,9 +666,11 @@ def solve_oracle(flow, goal, t0: float, horizon: float, config: OracleConfig = O
     Scheme: nodes every ``cell`` metres including the bounds; backward in time
     from the stopping cost at the deadline,
     ``V_m(x) = min_a [c_s |u_a| tau + V_{m+1}(x + (u_a + w(x, t_m)) tau)]`` over
-    drift and ``headings x speeds`` water velocities, ``V_{m+1}`` bilinear
-    (exactly 0 when the arrival point is in the goal ball); dry nodes take the
-    stopping cost.  Cost: ``(horizon / tau) x nodes x actions`` interpolations
+    drift and ``headings x speeds`` water velocities, ``V_{m+1}`` interpolated
+    bicubic (``config.interpolation``; exactly 0 when the arrival point is in
+    the goal ball); dry nodes take the stopping cost.  At ``time_step`` = the
+    env's dt (0.5 s) the scheme holds the action and the flow over each step
+    exactly as the env does, so only the cell is left to converge.  Cost: ``(horizon / tau) x nodes x actions`` interpolations
     (``converge_oracle`` reports measured seconds).
     """
     t_start = time.perf_counter()
@@ -629,7 +691,8 @@ def solve_oracle(flow, goal, t0: float, horizon: float, config: OracleConfig = O
     V = np.empty((M + 1, nyc + 1, nxc + 1), dtype=np.float32)
     V[M] = stop
     # The backward sweep runs in torch (float32): grid_sample is a fast bilinear gather and with
-    # align_corners=True it interpolates between nodes exactly like _bilinear.  Only nodes that can
+    # align_corners=True it interpolates between nodes exactly like _bilinear; the bicubic sweep
+    # calls _catmull_rom, as _interpolate does.  Only nodes that can
     # reach the bounds or the goal ball within one step need the exact arrival-point corrections.
     f32 = torch.float32
     W, H = x1 - x0, y1 - y0
@@ -652,9 +715,12 @@ def solve_oracle(flow, goal, t0: float, horizon: float, config: OracleConfig = O
         wu, wv = np.nan_to_num(wu), np.nan_to_num(wv)
         gx = Xn + uxn + torch.as_tensor(wu * tau / W * 2, dtype=f32)[:, None]
         gy = Yn + uyn + torch.as_tensor(wv * tau / H * 2, dtype=f32)[:, None]
-        val = torch.nn.functional.grid_sample(nxt_v[None, None], torch.stack([gx, gy], -1)[None],
-                                              mode="bilinear", padding_mode="border",
-                                              align_corners=True)[0, 0]
+        if cfg.interpolation == "bicubic":
+            val = _catmull_rom(nxt_v, (gx + 1) * (0.5 * nxc), (gy + 1) * (0.5 * nyc))
+        else:
+            val = torch.nn.functional.grid_sample(nxt_v[None, None], torch.stack([gx, gy], -1)[None],
+                                                  mode="bilinear", padding_mode="border",
+                                                  align_corners=True)[0, 0]
         reach = (u_max + float(np.max(np.hypot(wu, wv)))) * tau + 1e-6
         fix = np.flatnonzero((to_edge < reach) | (to_goal < reach))
         if len(fix):
@@ -703,7 +769,7 @@ def _coarser_steps(time_step: float, dt: float) -> float | None:
 
 
 def converge_oracle(flow, start, goal, t0: float, horizon: float,
-                    config: OracleConfig = OracleConfig(cell=5.0, time_step=5.0), params: VesselParams = VesselParams(),
+                    config: OracleConfig = OracleConfig(cell=5.0, time_step=0.5), params: VesselParams = VesselParams(),
                     goal_radius: float = 5.0, tol: float = 0.02, max_levels: int = 8,
                     max_seconds: float = float("inf"), dt: float = 0.5, progress: bool = False):
     """Refine the grid and the time step until neither changes the value by ``tol`` or more.
@@ -713,7 +779,9 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
     0.5 s); if that changes the value by ``tol`` or more, go back to refining
     the cell at the new time step.  Converged when a cell refinement and the
     time-step refinement after it both change the value by less than ``tol``
-    (or the time step is already ``dt``).  A level is skipped (and the table
+    (or the time step is already ``dt``).  The default start is at ``dt``
+    itself, where the DP holds action and flow over each step exactly as the
+    env does, so only the cell is refined.  A level is skipped (and the table
     ends unconverged) when its predicted cost (4x the last solve for a cell
     refinement, 2x for a time step) exceeds ``max_seconds``, or after
     ``max_levels`` solves.
