@@ -68,7 +68,7 @@ PAPER_TABLE2 = {"oscillating_cylinder": ((111.38, 28.48), (164.79, 8.54), (183.6
 SCALES = {
     # episodes per job; grid = 100 points x 5 flow initialisations at full scale
     "full": {"vertical": 100, "l_shaped": 100, "grid": 500, "energy": 50, "general": 100, "traj": 3,
-             "traj_general": 8, "oracle": 3, "chunk": 10, "converge_seconds": 300.0, "converge_levels": 7},
+             "traj_general": 8, "oracle": 3, "chunk": 10, "converge_seconds": 900.0, "converge_levels": 7},
     # what one session's leftover CPU affords: 20 episodes per table cell, the grid's
     # 100 points once, the same seeds and code as full (results/ says which scale made it)
     "medium": {"vertical": 20, "l_shaped": 20, "grid": 100, "energy": 20, "general": 20, "traj": 3,
@@ -304,9 +304,12 @@ def convergence_section(oracle, conv, ocfg, cylinders, S):
           "Semi-Lagrangian dynamic programme on a time-expanded grid (`khalasi_policy.baselines.solve_oracle`): "
           "the value is the minimum thrust impulse of the relaxed problem (kinematic vessel, free turning, "
           "|u| <= 1.2 m/s, full knowledge of the future flow), a lower bound on any controller's impulse in "
-          "the same episode once converged (coarse grids over-estimate it: numerical diffusion). The cell is "
-          "halved until the value changes by < 2 %, then the time step; each level's predicted cost is capped "
-          f"at {S['converge_seconds']:.0f} s.", ""]
+          "the same episode once converged. V is read between nodes by Catmull-Rom interpolation "
+          f"(`interpolation=\"{ocfg.interpolation}\"`; bilinear over-estimates the convex value and the "
+          "error piles up step by step). The cell is halved until the value changes by < 2 %, then the time "
+          "step, down to the env's own 0.5 s (at which the DP holds action and flow over a step exactly as "
+          "the env does; the full scale starts there, so only the cell is refined); each level's predicted "
+          f"cost is capped at {S['converge_seconds']:.0f} s.", ""]
     for f, rows in conv.items():
         r0 = oracle[f][0]
         md += [f"**{PRETTY[f]}**, episode 0 (start ({r0['start'][0]:.1f}, {r0['start'][1]:.1f}), goal "
@@ -318,7 +321,8 @@ def convergence_section(oracle, conv, ocfg, cylinders, S):
             md.append(f"| {r['level']} | {r['refined']} | {r['cell_m']:g} | {r['time_step_s']:g} | "
                       f"{r['headings']} | {r['value_Ns']:.1f} | {_change(r['change'])} | {r['seconds']:.1f} |")
         md.append("")
-    md += [f"Oracle rollouts use `OracleConfig(cell={ocfg.cell:g}, time_step={ocfg.time_step:g})` with a "
+    md += [f"Oracle rollouts use `OracleConfig(cell={ocfg.cell:g}, time_step={ocfg.time_step:g}, "
+           f"interpolation={ocfg.interpolation!r})` with a "
            f"{100 * ocfg.rollout_margin:.0f} % deadline reserve; mean DP solve "
            + ", ".join(f"{PRETTY[f]} {np.mean([r['oracle_solve_s'] for r in oracle[f]]):.1f} s"
                        for f in cylinders) + " per episode.", ""]

@@ -114,10 +114,15 @@ def test_train_smoke_and_resume(tmp_path, monkeypatch):
     state = torch.load(out / "checkpoint.pt", weights_only=True)
     assert state["env_steps"] >= 240
     assert not (out / "snapshots").exists()
+    assert state["q_opt"]["param_groups"][0]["lr"] == pytest.approx(3e-4)
     cfg["train"]["keep_eval_snapshots"] = True
+    cfg["sac"]["lr"] = 1e-4                 # a lower rate late in training: the config wins over the saved Adam state
     path.write_text(yaml.safe_dump(cfg))
     train_mod.main(["--config", str(path), "--out", str(out), "--resume", "--total-env-steps", "320"])
-    assert torch.load(out / "checkpoint.pt", weights_only=True)["env_steps"] >= 320
+    state = torch.load(out / "checkpoint.pt", weights_only=True)
+    assert state["env_steps"] >= 320
+    assert [g["lr"] for k in ("q_opt", "pi_opt", "a_opt") for g in state[k]["param_groups"]] == [pytest.approx(1e-4)] * 3
+    del cfg["sac"]["lr"]
     (snap,) = (out / "snapshots").glob("policy_*.pt")          # the evaluation at 320 steps
     assert load_policy(snap).extra["env_steps"] >= 320
     cfg["train"]["keep_eval_snapshots"] = False

@@ -112,6 +112,7 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
         agent.load_state_dict(state["agent"])
         for k in ("q_opt", "pi_opt", "a_opt"):
             getattr(agent, k).load_state_dict(state[k])
+        _use_config_lr(agent, sac_cfg)
         env_steps, updates = int(state["env_steps"]), int(state["updates"])
         best_key = tuple(state["best_key"]) if state.get("best_key") else None
         print(f"resumed from {ckpt} at {env_steps} env steps", flush=True)
@@ -122,6 +123,7 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
         agent.load_state_dict(state["agent"])
         for k in ("q_opt", "pi_opt", "a_opt"):
             getattr(agent, k).load_state_dict(state[k])
+        _use_config_lr(agent, sac_cfg)
         print(f"initialised from {tc['init_from']} ({state['env_steps']} env steps there)", flush=True)
     elif tc.get("init_policy_from"):
         _load_policy_weights(agent, tc["init_policy_from"], sac_cfg)
@@ -258,6 +260,13 @@ def _load_policy_weights(agent: SAC, name_or_path, sac_cfg: SACConfig) -> None:
     agent.encoder.load_state_dict(pol.agent.encoder.state_dict())
     agent.actor.load_state_dict(pol.agent.actor.state_dict())
     agent.encoder_target.load_state_dict(pol.agent.encoder.state_dict())
+
+
+def _use_config_lr(agent: SAC, sac_cfg: SACConfig) -> None:
+    """Set every optimiser's learning rate to the config's (a loaded Adam state brings its own lr)."""
+    for k in ("q_opt", "pi_opt", "a_opt"):
+        for group in getattr(agent, k).param_groups:
+            group["lr"] = float(sac_cfg.lr)
 
 
 def _checkpoint(agent, path, env_steps, updates, best_key):
