@@ -1,33 +1,37 @@
-name: khalasi_residual_r14
+name: khalasi_g995L
 seed: 0
-flows: [single_cylinder, double_cylinder, oscillating_cylinder]
+flows:
+- single_cylinder
+- double_cylinder
+- oscillating_cylinder
 env:
   layout: vertical
-  reward:
-    thrust_on: electrical
-    thrust_weight: 1.4
-    failure_penalty: 200.0
+  reward: khalasi
   grid_size: 16
   extent: 64.0
   t_limit: 55
 sac:
-  channels: [16, 32]
+  channels:
+  - 16
+  - 32
   feature_dim: 64
   hidden: 256
-  gamma: 0.99
+  gamma: 0.995
   batch_size: 256
   buffer_size: 300000
   prior_cruise: 0.35
   prior_gain: 1.0
+  lr: 0.0001
 train:
-  total_env_steps: 3000000
+  total_env_steps: 120000
   num_envs: 12
   warmup_steps: 12000
   updates_per_vector_step: 2
-  eval_every: 30000
+  eval_every: 20000
   eval_episodes_per_flow: 10
   checkpoint_every: 20000
-  max_wall_minutes: 72
+  max_wall_minutes: 150
   threads: 1
   log_every: 2000
   keep_eval_snapshots: true
+  init_from: runs/g995f/checkpoint.pt

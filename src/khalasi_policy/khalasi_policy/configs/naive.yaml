@@ -1,6 +1,6 @@
-# The naive-RL baseline: the shipped khalasi.yaml (the same residual CNN + SAC policy, go-to-goal
-# prior at cruise 0.35, the same budget or less) under the naive reward: no thrust penalty, no
-# surfing reward.  One command from scratch:
+# The naive-RL baseline: khalasi_stage1.yaml (the same residual CNN + SAC policy, go-to-goal
+# prior at cruise 0.35, gamma 0.99, less budget; no fine-tuning stages) under the naive reward:
+# no thrust penalty, no surfing reward.  One command from scratch:
 #   python -m khalasi_policy.train --config src/khalasi_policy/khalasi_policy/configs/naive.yaml --out runs/naive
 # The shipped file is the 120k-step policy (= last.pt with this total): the run's best.pt (best
 # evaluation success, then energy) of the same run continued to 200k (15 min on one core).
