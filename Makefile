@@ -17,14 +17,13 @@ $(STAMP): pyproject.toml
 test: $(STAMP)
 	ROS_LOG_DIR=$${ROS_LOG_DIR:-$$(mktemp -d)} $(VPY) -m pytest -q tests
 
-# One whole mission through the ROS node graph (default flow, shipped policy, seed 1; seed 0's
-# single-cylinder episode is one of the shipped policy's failures, it leaves the domain: DEMO_ARGS=--seed 0):
+# One whole mission through the ROS node graph (default flow, shipped policy, seed 0):
 # bag, trajectory picture and summary in $(DEMO_OUT). DEMO_ARGS e.g. --seed 3 --flow double_gyre.
 ifndef DEMO_OUT
 DEMO_OUT := runs/demo-$(shell date +%Y%m%d-%H%M%S)
 endif
 demo: $(STAMP)
-	$(VPY) -m khalasi_bringup mission --flow single_cylinder --seed 1 --out $(DEMO_OUT) $(DEMO_ARGS)
+	$(VPY) -m khalasi_bringup mission --flow single_cylinder --seed 0 --out $(DEMO_OUT) $(DEMO_ARGS)
 	@echo "bag:     $(DEMO_OUT)/bag   (python -m khalasi_bringup info $(DEMO_OUT)/bag; Foxglove opens $(DEMO_OUT)/bag/bag.mcap)"
 	@echo "picture: $(DEMO_OUT)/trajectory.png"
 

@@ -1,6 +1,10 @@
 """Plot a training run's curves (progress.csv + eval.csv) into one PNG.
 
     python scripts/plot_training.py runs/khalasi [runs/naive ...] --out docs/figures/training.png
+
+A run given as ``FOLDER:OFFSET`` is drawn shifted by OFFSET env steps, so the
+stages of a chained run (``train.init_from``) line up on one axis, e.g.
+``docs/training/khalasi_stage1 docs/training/khalasi_stage2:420000 docs/training/khalasi:720000``.
 """
 import argparse
 import csv
@@ -21,15 +25,17 @@ def read(path):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("runs", nargs="+")
+    ap.add_argument("runs", nargs="+", help="run folders, each optionally FOLDER:OFFSET (env steps)")
     ap.add_argument("--out", required=True)
     args = ap.parse_args()
     fig, ax = plt.subplots(1, 3, figsize=(15, 4))
-    for run in args.runs:
-        run = Path(run)
+    for spec in args.runs:
+        folder, _, off = spec.rpartition(":") if spec.rpartition(":")[2].isdigit() else (spec, "", "0")
+        run, offset = Path(folder), int(off)
         name = run.name
         prog = read(run / "progress.csv")
         if prog:
+            prog["env_steps"] = prog["env_steps"] + offset
             ax[0].plot(prog["env_steps"], prog["success"], label=f"{name} (training episodes)", alpha=0.6)
             ax[2].plot(prog["env_steps"], prog["return"], label=name, alpha=0.8)
         if (run / "eval.csv").exists():
@@ -39,6 +45,7 @@ def main():
             succ = [np.mean([float(r["success"]) for r in rows if int(r["env_steps"]) == s]) for s in steps]
             en = [np.nanmean([float(r["thrust_impulse_mean"]) for r in rows if int(r["env_steps"]) == s])
                   for s in steps]
+            steps = [s + offset for s in steps]
             ax[0].plot(steps, succ, "o-", label=f"{name} (evaluation, 3 flows)")
             ax[1].plot(steps, en, "o-", label=name)
     ax[0].set(xlabel="env steps", ylabel="success rate", title="success (vertical spawn)", ylim=(0, 1.02))
