@@ -143,7 +143,33 @@ def _runner(tmp_path, *extra):
                              "--policy", "go_to_goal", "--out", str(tmp_path / "run"), "--no-progress",
                              "--set", "thrusters.max_steps=20000", "--set", "thrusters.markers_every=0",
                              *extra], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=_interactive_sigint)
+
+
+def _interactive_sigint() -> None:
+    """Give the runner the SIGINT of a terminal's foreground job (Ctrl-C raises KeyboardInterrupt).
+
+    A test run started in the background of a non-interactive shell (``make test &``)
+    inherits SIGINT ignored, and Python then never installs its handler: the
+    runner would sit through the test's SIGINT (seen: three CI runs timed out).
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def _kill_leftovers(run_dir: Path) -> list[int]:
+    """SIGKILL any process of this run still alive (returned), so a failed test leaves no graph running.
+
+    The nodes run in their own sessions, so killing the runner's process group
+    misses them; a graph left stepping (seen once, max_steps 20000) loads the
+    machine and can share a domain id with a later test.
+    """
+    pids = _our_processes(str(run_dir))
+    for pid in pids:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    return pids
 
 
 def _our_processes(marker: str) -> list[int]:
@@ -185,9 +211,10 @@ def test_ctrl_c_stops_every_node_and_finalises_the_bag(tmp_path):
         finally:
             if proc.poll() is None:
                 os.killpg(proc.pid, signal.SIGKILL)
+            leftovers = _kill_leftovers(tmp_path / "run")
     assert proc.returncode == 130, out
     assert "interrupted" in out
-    assert _our_processes(str(tmp_path / "run")) == []
+    assert leftovers == []                    # every node had stopped by itself
     assert is_finalised(tmp_path / "run" / "bag")
     assert bag_info(tmp_path / "run" / "bag").topics["/odom"]["count"] >= 30
 
@@ -205,6 +232,7 @@ def test_a_dead_node_is_reported_by_name_with_its_log(tmp_path):
         finally:
             if proc.poll() is None:
                 os.killpg(proc.pid, signal.SIGKILL)
+            _kill_leftovers(tmp_path / "run")
     assert proc.returncode == 1, out
     assert "node gpr (python -m khalasi_gpr.node" in out and "died with exit code -9" in out
     assert "GPR ready" in out                     # its last log lines are shown
