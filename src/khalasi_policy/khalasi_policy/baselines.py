@@ -478,7 +478,8 @@ class OracleConfig:
     # How V is read between nodes.  "bicubic" (Catmull-Rom) is the default: bilinear
     # interpolation overestimates a convex value and the error piles up over every DP step, so a
     # finer time step *raised* the bilinear value (1.25 m: 306 N s at 2.5 s, 366 N s at 1 s, single
-    # cylinder episode 0) while the bicubic one falls slightly (226, 218 N s); see README "Energy oracle".
+    # cylinder episode 0) while the Catmull-Rom one falls, as more control freedom must (261 / 255 /
+    # 253 / 250 N s at 5 / 2.5 / 1 / 0.5 s); see README "Energy oracle".
     interpolation: str = "bicubic"       # "bicubic" | "bilinear"
 
     def __post_init__(self):
