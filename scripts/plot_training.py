@@ -30,8 +30,8 @@ def main():
     args = ap.parse_args()
     fig, ax = plt.subplots(1, 3, figsize=(15, 4))
     for spec in args.runs:
-        folder, _, off = spec.rpartition(":") if spec.rpartition(":")[2].isdigit() else (spec, "", "0")
-        run, offset = Path(folder), int(off)
+        folder, _, off = spec.rpartition(":")
+        run, offset = (Path(folder), int(off)) if off.isdigit() else (Path(spec), 0)
         name = run.name
         prog = read(run / "progress.csv")
         if prog:
