@@ -68,6 +68,25 @@ def test_graph_reproduces_the_env_episode(run):
     assert np.allclose(np.diff(en[:, 1]), cfg.dt * np.abs(traj[1:, 2:]).sum(1), rtol=1e-5, atol=1e-7)
 
 
+def test_sensor_waits_are_long_only_where_no_sample_can_be_lost():
+    base = mission.load_params(None)
+    lossless = mission.sensor_waits(base)
+    assert lossless["gpr"]["measurement_wait"] == mission.LOSSLESS_MEASUREMENT_WAIT_S
+    # the policy's timeout outlasts both waits of a pose without a sample, so it is not zeroed first
+    assert lossless["policy"]["input_timeout"] > 2 * lossless["policy"]["measurement_wait"]
+    for lossy in ({"flow_sim": {"dropout": 0.1}}, {"thrusters": {"mode": "realtime"}}):
+        w = mission.sensor_waits(base, lossy)
+        assert w["gpr"]["measurement_wait"] == w["policy"]["measurement_wait"] == mission.LOSSY_MEASUREMENT_WAIT_S
+    # a value in the parameters file or on the command line wins over the derived one
+    flow, cfg = make_flow(FLOW), load_controller("go_to_goal")[1]
+    derived = mission.derived_params(FLOW, flow, cfg, mission.episode_setup(flow, cfg, 0))
+    for node, vals in lossless.items():
+        derived.setdefault(node, {}).update(vals)
+    merged = mission.merge_params(base, derived, {"gpr": {"measurement_wait": 0.5}})
+    assert merged["gpr"]["ros__parameters"]["measurement_wait"] == 0.5
+    assert merged["policy"]["ros__parameters"]["measurement_wait"] == mission.LOSSLESS_MEASUREMENT_WAIT_S
+
+
 def test_go_to_goal_is_bit_identical_to_the_env(tmp_path):
     """A controller that reads only the state vector sees no float32 grid: the graph equals the env exactly."""
     controller, cfg, _ = load_controller("go_to_goal")
@@ -109,12 +128,13 @@ def test_mission_summary_bag_and_picture(run):
 def test_driver_swap_a_bag_replaces_the_flow_sim_and_gpr_policy_run_unchanged(run, tmp_path):
     """The flow sim node is replaced by an external publisher of the flow - the recorded bag, replayed as a
     lockstep sensor driver (``replay --trigger odom``) - and GPR, policy and thrusters run unchanged: the
-    same episode, pose for pose, command for command."""
+    same episode, pose for pose, command for command.  The driver holds every 12th measured sample 0.8 s
+    (a slow sensor, a loaded machine): the graph's waits must absorb that, not fly without the sample."""
     res, pfile, out = run
     controller, cfg, _ = load_controller(str(pfile))
     setup = mission.episode_setup(make_flow(FLOW), cfg, SEED, 0)
     driver = [sys.executable, "-m", "khalasi_bringup", "replay", res.bag, "--topics", c.FLOW_TRUE, c.FLOW_MEASURED,
-              "--trigger", c.ODOM]
+              "--trigger", c.ODOM, "--delay", "0.8", "--delay-every", "12", "--delay-topics", c.FLOW_MEASURED]
     with isolated_ros_env(log_dir=tmp_path / "roslog"):
         swapped = mission.run_episode(flow_name=FLOW, flow=make_flow(FLOW), controller_spec=str(pfile), env_cfg=cfg,
                                       setup=setup, base_params=mission.load_params(None), out=tmp_path / "run",

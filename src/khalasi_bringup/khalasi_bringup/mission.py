@@ -23,7 +23,9 @@ policy decide, so that the graph runs the same episode as the gymnasium env:
   flow sim as ``time_offset``;
 * domain bounds from the flow; control step, step limit, goal radius and the
   vessel from the policy's env config (thrusters); the GPR window and grid
-  from ``env_config.gpr`` (GPR).
+  from ``env_config.gpr`` (GPR);
+* the sensor waits (GPR and policy ``measurement_wait``, policy
+  ``input_timeout``): see :func:`sensor_waits`.
 
 A value already in the parameters file wins over the derived one.  The runner
 starts the thrusters node (the clock owner) last, once the recorder has a
@@ -150,6 +152,26 @@ def episode_setup(flow, env_cfg, seed: int, index: int = 0) -> EpisodeSetup:
     return EpisodeSetup(int(index), int(seed), (float(core.start[0, 0]), float(core.start[0, 1])),
                         (float(core.goal[0, 0]), float(core.goal[0, 1])), float(core.t0[0]),
                         float(core.state.yaw[0]))
+
+
+# Wall seconds the GPR and policy nodes wait for a pose's measured sample before going on without it.
+# In a lockstep graph whose sensor drops nothing, every wet pose's sample does come, so waiting long costs
+# nothing (only a final pose off the water waits it out, twice) and a loaded machine cannot make a node
+# fly without a late sample: with 0.25 s a CI run's graph once left the domain a step after the env did.
+# A sensor that drops samples keeps the short wait, or every dropout would stall the graph.
+LOSSLESS_MEASUREMENT_WAIT_S = 2.0
+LOSSY_MEASUREMENT_WAIT_S = 0.25
+
+
+def sensor_waits(base: dict, overrides: dict | None = None) -> dict:
+    """The waits for the measured sample, chosen by whether the graph can lose one (see above)."""
+    merged = merge_params(base, {}, overrides)
+    lockstep = str(_get(merged, "thrusters", "mode", "lockstep")) == "lockstep"
+    lossless = lockstep and not float(_get(merged, "flow_sim", "dropout", 0.0) or 0.0) > 0
+    wait = LOSSLESS_MEASUREMENT_WAIT_S if lossless else LOSSY_MEASUREMENT_WAIT_S
+    # the policy hears of a dry pose's grid only after the GPR's wait, then waits its own
+    return {"gpr": {"measurement_wait": wait},
+            "policy": {"measurement_wait": wait, "input_timeout": 2 * wait + 2.0}}
 
 
 def derived_params(flow_name: str, flow, env_cfg, setup: EpisodeSetup, odom_listeners: int = 4) -> dict:
@@ -288,7 +310,10 @@ def run_episode(*, flow_name: str, flow, controller_spec: str, env_cfg, setup: E
     bag = out / "bag"
     if bag.exists():
         raise MissionError(f"{bag} exists already: choose a new --out folder")
-    params = merge_params(base_params, derived_params(flow_name, flow, env_cfg, setup), overrides)
+    derived = derived_params(flow_name, flow, env_cfg, setup)
+    for node, vals in sensor_waits(base_params, overrides).items():
+        derived.setdefault(node, {}).update(vals)
+    params = merge_params(base_params, derived, overrides)
     params.setdefault("policy", {}).setdefault("ros__parameters", {})["policy"] = controller_spec
     params_file = out / "params.yaml"
     params_file.write_text("# written by python -m khalasi_bringup mission\n"

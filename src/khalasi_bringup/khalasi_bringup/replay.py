@@ -20,7 +20,10 @@ they come due, and never backwards), else the bag's log time (as
 ``--trigger odom`` turns the bag into a lockstep sensor driver: the recorded
 messages stamped t (e.g. ``flow/true`` and ``flow/measured``) go out when an
 ``odom`` stamped t arrives, so a bag stands in for the flow sim node in a
-live lockstep graph.
+live lockstep graph.  ``--delay S --delay-every N [--delay-topics T ...]``
+holds every N-th answered stamp's messages (of those topics; default all) S
+wall seconds before they go out: a slow sensor, or a loaded machine, made
+reproducible (the tests use it to show the graph's waits absorb a late sample).
 
 ``--wait-for TOPIC ...`` waits (up to ``--wait-timeout`` s) until each of those
 topics has ``--wait-count`` subscribers (default 1) before the first message goes out, so a freshly
@@ -91,7 +94,8 @@ class Replayer(Node):
 
     def __init__(self, path, topics=None, rate: float = 1.0, clock: str = "auto", clock_hz: float = 50.0,
                  loop: bool = False, wait_for=(), wait_timeout: float = 30.0, wait_count: int = 1,
-                 trigger: str | None = None, **kwargs):
+                 trigger: str | None = None, delay: float = 0.0, delay_every: int = 1,
+                 delay_topics=None, **kwargs):
         super().__init__("khalasi_replay", **kwargs)
         if not rate > 0:
             raise ValueError(f"--rate must be > 0, got {rate}")
@@ -102,6 +106,14 @@ class Replayer(Node):
             if any(t == self.trigger for _, t, _ in self.messages):
                 raise ValueError(f"--trigger {trigger} cannot also be replayed; pass --topics without it")
             clock = "none"                    # the graph being driven owns its clock
+        if not (delay >= 0 and delay_every >= 1):
+            raise ValueError(f"--delay must be >= 0 and --delay-every >= 1, got {delay}, {delay_every}")
+        if delay > 0 and self.trigger is None:
+            raise ValueError("--delay needs --trigger (it holds a triggered stamp's messages)")
+        self.delay_s = float(delay)
+        self.delay_every = int(delay_every)
+        self.delay_topics = {_topic(t) for t in delay_topics} if delay_topics else None
+        self._held: list[tuple[float, str, bytes]] = []     # (wall due time, topic, data)
         self.rate = float(rate)
         self.loop = bool(loop)
         self.pubs = {}
@@ -174,11 +186,29 @@ class Replayer(Node):
                                       throttle_duration_sec=5.0)
             return
         self._answered.add(stamp)
+        hold = self.delay_s > 0 and len(self._answered) % self.delay_every == 0
+        due = time.monotonic() + self.delay_s
         for topic, data in batch:
+            if hold and (self.delay_topics is None or topic in self.delay_topics):
+                self._held.append((due, topic, data))
+                continue
             self.pubs[topic].publish(data)
             self.published[topic] += 1
-        if len(self._answered) == len(self._by_stamp):
+        self._check_done()
+
+    def _check_done(self) -> None:
+        if len(self._answered) == len(self._by_stamp) and not self._held:
             self.done = True
+
+    def _release_held(self) -> float:
+        """Publish the held messages that are due; returns the wall seconds until the next one."""
+        now = time.monotonic()
+        for item in [h for h in self._held if h[0] <= now]:
+            self._held.remove(item)
+            self.pubs[item[1]].publish(item[2])
+            self.published[item[1]] += 1
+        self._check_done()
+        return min((h[0] - now for h in self._held), default=0.05)
 
     # ---- clock --------------------------------------------------------------------
     def _publish_clock(self, ns: int) -> None:
@@ -213,7 +243,9 @@ class Replayer(Node):
 
     def pump(self) -> float:
         """Publish every message that is due; returns the wall seconds until the next one."""
-        if self.done or self.trigger is not None:
+        if self.trigger is not None:
+            return max(0.0, self._release_held())
+        if self.done:
             return 0.05
         if not self._started:
             if not self._ready():
@@ -260,6 +292,11 @@ def main(argv=None) -> int:
     ap.add_argument("--trigger", default=None, metavar="TOPIC",
                     help="lockstep driver mode: publish the bag's messages stamped t when TOPIC (e.g. odom) "
                          "brings stamp t, instead of at their recorded time")
+    ap.add_argument("--delay", type=float, default=0.0, metavar="S",
+                    help="with --trigger: hold every --delay-every-th stamp's messages S wall seconds")
+    ap.add_argument("--delay-every", type=int, default=1, metavar="N", help="which stamps --delay holds (default 1: all)")
+    ap.add_argument("--delay-topics", nargs="+", default=None, metavar="TOPIC",
+                    help="only these topics' messages are held (default: all)")
     ap.add_argument("--wait-for", nargs="+", default=[], metavar="TOPIC",
                     help="wait until these topics have a subscriber before starting")
     ap.add_argument("--wait-count", type=int, default=1, help="subscribers each --wait-for topic needs (default 1)")
@@ -272,7 +309,8 @@ def main(argv=None) -> int:
     code = 0
     try:
         node = Replayer(args.bag, args.topics, args.rate, args.clock, args.clock_hz, args.loop, args.wait_for,
-                        args.wait_timeout, args.wait_count, args.trigger)
+                        args.wait_timeout, args.wait_count, args.trigger, args.delay, args.delay_every,
+                        args.delay_topics)
         ex = SingleThreadedExecutor()
         ex.add_node(node)
         while rclpy.ok():

@@ -33,7 +33,7 @@ policy:
   ros__parameters:
     use_sim_time: true
     policy: khalasi             # shipped name, a .pt file, or go_to_goal / drift
-    input_timeout: 2.0          # wall s before a step's missing inputs are answered with zero thrust
-    measurement_wait: 0.25
+    # input_timeout / measurement_wait (and gpr's measurement_wait) are derived: long in a lockstep graph
+    # whose sensor drops nothing, 0.25 s when it can (mission.sensor_waits); a value here wins
     max_age: 1.0
     torch_threads: 1
