@@ -154,6 +154,23 @@ def test_oracle_converges_to_the_analytic_upstream_value(interpolation):
     assert roll["reached"] and roll["cost"] == pytest.approx(rows[-1]["value_Ns"], rel=0.05)
 
 
+def test_converge_oracle_resumes_a_capped_refinement_where_it_stopped():
+    flow = UniformFlow(0.3, 0.0, (0.0, 100.0, 0.0, 40.0))
+    args = (flow, (70.0, 20.0), (30.0, 20.0), 0.0, 300.0, OracleConfig(cell=10.0, time_step=5.0, headings=8))
+    full, _ = converge_oracle(*args, tol=0.02)
+    saved = []
+    capped, _ = converge_oracle(*args, tol=0.02, max_levels=2, on_row=lambda rs: saved.append(len(rs)))
+    assert saved == [1, 2] and not capped[-1]["converged"]
+    resumed, sol = converge_oracle(*args, tol=0.02, resume=capped)
+    assert sol is not None and len(resumed) == len(full)
+    for a, b in zip(resumed, full):
+        assert (a["refined"], a["cell_m"], a["time_step_s"], a["converged"]) == \
+            (b["refined"], b["cell_m"], b["time_step_s"], b["converged"])
+        assert a["value_Ns"] == pytest.approx(b["value_Ns"], rel=1e-6)
+    again, none = converge_oracle(*args, tol=0.02, resume=resumed)       # done already: nothing solved
+    assert none is None and again == resumed
+
+
 @pytest.mark.parametrize("oracle_cfg", [OracleConfig(cell=5.0, time_step=0.5, headings=16),
                                         OracleConfig(cell=5.0, time_step=2.5, headings=16, interpolation="bilinear")],
                          ids=["bicubic", "bilinear"])

@@ -772,7 +772,8 @@ def _coarser_steps(time_step: float, dt: float) -> float | None:
 def converge_oracle(flow, start, goal, t0: float, horizon: float,
                     config: OracleConfig = OracleConfig(cell=5.0, time_step=0.5), params: VesselParams = VesselParams(),
                     goal_radius: float = 5.0, tol: float = 0.02, max_levels: int = 8,
-                    max_seconds: float = float("inf"), dt: float = 0.5, progress: bool = False):
+                    max_seconds: float = float("inf"), dt: float = 0.5, progress: bool = False,
+                    resume: list | None = None, on_row=None):
     """Refine the grid and the time step until neither changes the value by ``tol`` or more.
 
     Schedule: halve ``cell`` until the value changes by less than ``tol``,
@@ -789,11 +790,15 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
 
     Returns ``(rows, finest solution)``; each row has the discretisation, the
     value (N s), its relative change from the previous row, what was refined,
-    the solve seconds and ``converged`` on the last row.
+    the solve seconds and ``converged`` on the last row.  ``resume`` (the rows
+    of an earlier, capped call on the same episode) goes on from its last
+    level without solving the earlier ones again (the solution returned is
+    then None unless a level is solved); ``on_row(rows)`` is called after
+    every level, e.g. to save them, so a long refinement can be resumed.
     """
-    rows = []
+    rows = [dict(r) for r in resume] if resume else []
     cfg = config
-    val, sol = oracle_value(flow, start, goal, t0, horizon, cfg, params, goal_radius)
+    sol = None
 
     def row(refined, change):
         rows.append({"level": len(rows), "refined": refined, "cell_m": cfg.cell, "time_step_s": cfg.time_step,
@@ -802,9 +807,26 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
         if progress:
             print(f"oracle level {len(rows) - 1}: cell {cfg.cell:g} m, step {cfg.time_step:g} s -> "
                   f"{val:.1f} N s (change {change:.1%}, {sol.seconds:.1f} s)", flush=True)
+        if on_row is not None:
+            on_row(rows)
 
-    row("start", float("nan"))
-    mode = "cell"
+    if rows:
+        last = rows[-1]
+        if last["converged"]:
+            return rows, None
+        cfg = replace(cfg, cell=float(last["cell_m"]), time_step=float(last["time_step_s"]),
+                      headings=int(last["headings"]), speeds=tuple(last["speeds"]))
+        val, seconds = float(last["value_Ns"]), float(last["seconds"])
+        # the schedule's state after that row (the same rule as the loop below)
+        if last["refined"] == "time" and last["change"] < tol:
+            rows[-1]["converged"] = True
+            return rows, None
+        mode = "time" if last["refined"] == "cell" and last["change"] < tol else "cell"
+    else:
+        val, sol = oracle_value(flow, start, goal, t0, horizon, cfg, params, goal_radius)
+        seconds = sol.seconds
+        row("start", float("nan"))
+        mode = "cell"
     while len(rows) < max_levels:
         if mode == "cell":
             nxt, factor = replace(cfg, cell=cfg.cell / 2), 4.0
@@ -814,11 +836,12 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
                 rows[-1]["converged"] = True
                 break
             nxt, factor = replace(cfg, time_step=ts), cfg.time_step / ts
-        if sol.seconds * factor > max_seconds:
+        if seconds * factor > max_seconds:
             break
         prev = val
         cfg = nxt
         val, sol = oracle_value(flow, start, goal, t0, horizon, cfg, params, goal_radius)
+        seconds = sol.seconds
         change = abs(val - prev) / max(abs(val), 1e-9)
         row(mode, change)
         if mode == "cell":

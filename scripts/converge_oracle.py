@@ -1,0 +1,95 @@
+"""Refine the oracle's convergence tables further than ``make paper`` does, resumably.
+
+    .venv/bin/python scripts/converge_oracle.py [--records results/oracle_records.json]
+        [--flows double_cylinder oscillating_cylinder] [--max-seconds 4000] [--state runs/converge_oracle]
+
+``scripts/paper.py --oracle-only`` stops refining an episode's cell when the
+next level's predicted cost passes its cap (900 s at full scale).  This script
+goes on from the rows already in ``oracle_records.json`` (episode 0 of each
+flow, the same start, goal and start phase), one process per flow, with a
+larger cap per level.  Every finished level is saved to ``--state``/FLOW.json
+at once, so an interrupted run resumes from its last level; when all flows are
+done, their rows replace ``oracle_convergence`` in the records file (each row
+notes the cap it ran under), and
+
+    .venv/bin/python scripts/paper.py --oracle-only --reuse-oracle
+
+re-renders ``results/oracle.md`` from them.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+
+def _converge(flow_name: str, episode: dict, rows: list, max_seconds: float, state: Path, levels: int) -> list:
+    import torch
+
+    from khalasi_policy.baselines import OracleConfig, converge_oracle
+    from khalasi_policy.env import EnvConfig
+    from khalasi_policy.evaluate import load_flow
+
+    torch.set_num_threads(1)                   # one core per flow
+    flow = load_flow(flow_name)
+    horizon = EnvConfig().max_steps * EnvConfig().dt
+
+    def save(rs):
+        for r in rs:
+            r.setdefault("cap_s", max_seconds)
+        state.write_text(json.dumps(rs, indent=1, default=float))
+        print(f"{flow_name}: level {len(rs) - 1} saved ({rs[-1]['value_Ns']:.1f} N s at {rs[-1]['cell_m']:g} m)",
+              flush=True)
+
+    out, _ = converge_oracle(flow, episode["start"], episode["goal"], episode["t0"], horizon,
+                             OracleConfig(cell=5.0, time_step=0.5), max_seconds=max_seconds, max_levels=levels,
+                             progress=True, resume=rows, on_row=save)
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--records", type=Path, default=Path("results/oracle_records.json"))
+    ap.add_argument("--flows", nargs="+", default=None, help="default: every flow in the records")
+    ap.add_argument("--max-seconds", type=float, default=4000.0, help="cap on a level's predicted solve seconds")
+    ap.add_argument("--levels", type=int, default=7, help="at most this many rows per table")
+    ap.add_argument("--state", type=Path, default=Path("runs/converge_oracle"))
+    a = ap.parse_args(argv)
+    try:
+        blob = json.loads(a.records.read_text())
+        conv, oracle = blob["oracle_convergence"], blob["oracle"]
+    except (OSError, ValueError, KeyError) as e:
+        print(f"{a.records}: not an oracle_records.json of scripts/paper.py --oracle-only ({e})", file=sys.stderr)
+        return 1
+    flows = a.flows or list(conv)
+    missing = [f for f in flows if f not in oracle or not oracle[f]]
+    if missing:
+        print(f"{a.records} has no oracle episode for {missing}", file=sys.stderr)
+        return 1
+    a.state.mkdir(parents=True, exist_ok=True)
+    jobs = {}
+    with ProcessPoolExecutor(max_workers=len(flows)) as pool:
+        for f in flows:
+            state = a.state / f"{f}.json"
+            rows = conv.get(f, [])
+            if state.exists():
+                saved = json.loads(state.read_text())
+                rows = saved if len(saved) >= len(rows) else rows
+            ep = {k: oracle[f][0][k] for k in ("start", "goal", "t0")}
+            jobs[f] = pool.submit(_converge, f, ep, rows, a.max_seconds, state, a.levels)
+        results = {f: j.result() for f, j in jobs.items()}
+    blob = json.loads(a.records.read_text())            # re-read: another run may have written it meanwhile
+    blob["oracle_convergence"].update(results)
+    a.records.write_text(json.dumps(blob, default=float))
+    for f, rows in results.items():
+        last = rows[-1]
+        print(f"{f}: {'converged' if last['converged'] else 'not converged'} at {last['cell_m']:g} m, "
+              f"{last['value_Ns']:.1f} N s (change {last['change']:.1%})")
+    print(f"wrote {a.records}; re-render with: scripts/paper.py --oracle-only --reuse-oracle")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
