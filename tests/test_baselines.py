@@ -157,17 +157,17 @@ def test_oracle_converges_to_the_analytic_upstream_value(interpolation):
 def test_converge_oracle_resumes_a_capped_refinement_where_it_stopped():
     flow = UniformFlow(0.3, 0.0, (0.0, 100.0, 0.0, 40.0))
     args = (flow, (70.0, 20.0), (30.0, 20.0), 0.0, 300.0, OracleConfig(cell=10.0, time_step=5.0, headings=8))
-    full, _ = converge_oracle(*args, tol=0.02)
+    full, _ = converge_oracle(*args, tol=0.05)
     saved = []
-    capped, _ = converge_oracle(*args, tol=0.02, max_levels=2, on_row=lambda rs: saved.append(len(rs)))
+    capped, _ = converge_oracle(*args, tol=0.05, max_levels=2, on_row=lambda rs: saved.append(len(rs)))
     assert saved == [1, 2] and not capped[-1]["converged"]
-    resumed, sol = converge_oracle(*args, tol=0.02, resume=capped)
+    resumed, sol = converge_oracle(*args, tol=0.05, resume=capped)
     assert sol is not None and len(resumed) == len(full)
     for a, b in zip(resumed, full):
         assert (a["refined"], a["cell_m"], a["time_step_s"], a["converged"]) == \
             (b["refined"], b["cell_m"], b["time_step_s"], b["converged"])
         assert a["value_Ns"] == pytest.approx(b["value_Ns"], rel=1e-6)
-    again, none = converge_oracle(*args, tol=0.02, resume=resumed)       # done already: nothing solved
+    again, none = converge_oracle(*args, tol=0.05, resume=resumed)       # done already: nothing solved
     assert none is None and again == resumed
 
 
