@@ -25,7 +25,8 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 
-def _converge(flow_name: str, episode: dict, rows: list, max_seconds: float, state: Path, levels: int) -> list:
+def _converge(flow_name: str, episode: dict, rows: list, max_seconds: float, state: Path, levels: int,
+              interpolation: str) -> list:
     import torch
 
     from khalasi_policy.baselines import OracleConfig, converge_oracle
@@ -39,12 +40,13 @@ def _converge(flow_name: str, episode: dict, rows: list, max_seconds: float, sta
     def save(rs):
         for r in rs:
             r.setdefault("cap_s", max_seconds)
+            r.setdefault("interpolation", interpolation)
         state.write_text(json.dumps(rs, indent=1, default=float))
         print(f"{flow_name}: level {len(rs) - 1} saved ({rs[-1]['value_Ns']:.1f} N s at {rs[-1]['cell_m']:g} m)",
               flush=True)
 
     out, _ = converge_oracle(flow, episode["start"], episode["goal"], episode["t0"], horizon,
-                             OracleConfig(cell=5.0, time_step=0.5), max_seconds=max_seconds, max_levels=levels,
+                             OracleConfig(cell=5.0, time_step=0.5, interpolation=interpolation), max_seconds=max_seconds, max_levels=levels,
                              progress=True, resume=rows, on_row=save)
     return out
 
@@ -56,6 +58,10 @@ def main(argv=None) -> int:
     ap.add_argument("--max-seconds", type=float, default=4000.0, help="cap on a level's predicted solve seconds")
     ap.add_argument("--levels", type=int, default=7, help="at most this many rows per table")
     ap.add_argument("--state", type=Path, default=Path("runs/converge_oracle"))
+    ap.add_argument("--interpolation", choices=("bicubic", "monotone", "bilinear"), default="bicubic",
+                    help="the DP's scheme (default the records' bicubic); another one starts a table of its own")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="where the tables go (default: --records itself; another file for another scheme)")
     a = ap.parse_args(argv)
     try:
         blob = json.loads(a.records.read_text())
@@ -72,22 +78,23 @@ def main(argv=None) -> int:
     jobs = {}
     with ProcessPoolExecutor(max_workers=len(flows)) as pool:
         for f in flows:
-            state = a.state / f"{f}.json"
-            rows = conv.get(f, [])
+            state = a.state / f"{f}_{a.interpolation}.json"
+            rows = [r for r in conv.get(f, []) if r.get("interpolation", "bicubic") == a.interpolation]
             if state.exists():
                 saved = json.loads(state.read_text())
                 rows = saved if len(saved) >= len(rows) else rows
             ep = {k: oracle[f][0][k] for k in ("start", "goal", "t0")}
-            jobs[f] = pool.submit(_converge, f, ep, rows, a.max_seconds, state, a.levels)
+            jobs[f] = pool.submit(_converge, f, ep, rows, a.max_seconds, state, a.levels, a.interpolation)
         results = {f: j.result() for f, j in jobs.items()}
-    blob = json.loads(a.records.read_text())            # re-read: another run may have written it meanwhile
+    out = a.out or a.records
+    blob = json.loads((out if out.exists() else a.records).read_text())   # re-read: it may have changed meanwhile
     blob["oracle_convergence"].update(results)
-    a.records.write_text(json.dumps(blob, default=float))
+    out.write_text(json.dumps(blob, default=float))
     for f, rows in results.items():
         last = rows[-1]
         print(f"{f}: {'converged' if last['converged'] else 'not converged'} at {last['cell_m']:g} m, "
               f"{last['value_Ns']:.1f} N s (change {last['change']:.1%})")
-    print(f"wrote {a.records}; re-render with: scripts/paper.py --oracle-only --reuse-oracle")
+    print(f"wrote {out}; re-render with: scripts/paper.py --oracle-only --reuse-oracle")
     return 0
 
 

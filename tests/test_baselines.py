@@ -120,6 +120,25 @@ def test_astar_needs_reset_and_rejects_bad_config():
         AStarConfig(speeds=(0.0,))
 
 
+def test_monotone_lookup_stays_within_its_cells_nodes_and_keeps_linear_functions_exact():
+    xs, ys = np.linspace(0.0, 10.0, 11), np.linspace(0.0, 5.0, 6)
+    X, Y = np.meshgrid(xs, ys)
+    spike = np.where((X == 5.0) & (Y == 2.0), 1.0, 0.0)       # Catmull-Rom rings around it: negative lobes
+    rng = np.random.default_rng(0)
+    x, y = rng.uniform(0.0, 10.0, 2000), rng.uniform(0.0, 5.0, 2000)
+    cr, mono = (_interpolate(spike, xs, ys, x, y, m) for m in ("bicubic", "monotone"))
+    assert cr.min() < -0.01                                  # the undershoot a DP's min would pick up
+    assert mono.min() >= 0.0 and mono.max() <= 1.0
+    i, j = np.minimum(x.astype(int), 9), np.minimum(y.astype(int), 4)
+    lo = np.minimum.reduce([spike[j, i], spike[j, i + 1], spike[j + 1, i], spike[j + 1, i + 1]])
+    hi = np.maximum.reduce([spike[j, i], spike[j, i + 1], spike[j + 1, i], spike[j + 1, i + 1]])
+    assert np.all((mono >= lo - 1e-12) & (mono <= hi + 1e-12))
+    inside = (cr >= lo) & (cr <= hi)
+    np.testing.assert_allclose(mono[inside], cr[inside], rtol=1e-12)   # clipped only where it overshoots
+    lin = 2.0 * X - 3.0 * Y + 1.0
+    np.testing.assert_allclose(_interpolate(lin, xs, ys, x, y, "monotone"), 2.0 * x - 3.0 * y + 1.0, atol=1e-9)
+
+
 ANALYTIC = 35.0 * C_S * 1.2 / 0.9   # 35 m against 0.3 m/s at full speed (0.9 m/s over ground)
 
 
@@ -141,7 +160,7 @@ def test_bicubic_lookup_is_exact_for_quadratics_inside_and_linear_functions_to_t
         OracleConfig(interpolation="nearest")
 
 
-@pytest.mark.parametrize("interpolation", ["bicubic", "bilinear"])
+@pytest.mark.parametrize("interpolation", ["bicubic", "monotone", "bilinear"])
 def test_oracle_converges_to_the_analytic_upstream_value(interpolation):
     flow = UniformFlow(0.3, 0.0, (0.0, 100.0, 0.0, 40.0))
     rows, sol = converge_oracle(flow, (70.0, 20.0), (30.0, 20.0), 0.0, 300.0,

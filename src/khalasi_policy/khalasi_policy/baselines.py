@@ -480,11 +480,14 @@ class OracleConfig:
     # finer time step *raised* the bilinear value (1.25 m: 306 N s at 2.5 s, 366 N s at 1 s, single
     # cylinder episode 0) while the Catmull-Rom one falls, as more control freedom must (261 / 255 /
     # 253 / 250 N s at 5 / 2.5 / 1 / 0.5 s); see README "Energy oracle".
-    interpolation: str = "bicubic"       # "bicubic" | "bilinear"
+    # "monotone" is Catmull-Rom clipped to the range of the four nodes of its cell (quasi-monotone,
+    # Bermejo & Staniforth 1992): no new minima for the DP's min over actions to pick.
+    interpolation: str = "bicubic"       # "bicubic" | "monotone" | "bilinear"
 
     def __post_init__(self):
-        if self.interpolation not in ("bicubic", "bilinear"):
-            raise ValueError(f"OracleConfig.interpolation must be 'bicubic' or 'bilinear', got {self.interpolation!r}")
+        if self.interpolation not in ("bicubic", "monotone", "bilinear"):
+            raise ValueError("OracleConfig.interpolation must be 'bicubic', 'monotone' or 'bilinear', got "
+                             f"{self.interpolation!r}")
 
 
 @dataclass
@@ -590,7 +593,7 @@ def _catmull_rom_weights(t):
     return (0.5 * (-t3 + 2 * t2 - t), 0.5 * (3 * t3 - 5 * t2 + 2), 0.5 * (-3 * t3 + 4 * t2 + t), 0.5 * (t3 - t2))
 
 
-def _catmull_rom(grid, fi, fj):
+def _catmull_rom(grid, fi, fj, monotone: bool = False):
     """Catmull-Rom interpolation of ``grid[j, i]`` (torch, 2-D) at fractional node indices (fi, fj).
 
     Third-order accurate and exact for quadratics in the interior, unlike
@@ -598,7 +601,8 @@ def _catmull_rom(grid, fi, fj):
     linear function: measured 3.342 for x at 3.3).  The taps beyond the edge
     are ghost nodes extrapolated linearly, so a linear function stays exact up
     to the border; points outside the grid are clamped onto it (the caller
-    corrects them).
+    corrects them).  ``monotone`` clips the result to the range of the
+    cell's four nodes.
     """
     ny, nx = grid.shape
     ghost_x = torch.cat([2 * grid[:, :1] - grid[:, 1:2], grid, 2 * grid[:, -1:] - grid[:, -2:-1]], dim=1)
@@ -616,11 +620,16 @@ def _catmull_rom(grid, fi, fj):
     for b in range(4):
         row = (j0 + b) * stride + i0
         out += wy[b] * (wx[0] * flat[row] + wx[1] * flat[row + 1] + wx[2] * flat[row + 2] + wx[3] * flat[row + 3])
+    if monotone:
+        corner = grid.reshape(-1)
+        r0 = j0 * nx + i0
+        c = torch.stack([corner[r0], corner[r0 + 1], corner[r0 + nx], corner[r0 + nx + 1]])
+        out = torch.minimum(torch.maximum(out, c.min(dim=0).values), c.max(dim=0).values)
     return out
 
 
 def _interpolate(grid, xs, ys, x, y, mode: str = "bilinear"):
-    """``grid[j, i]`` at (x, y) on the node axes, bilinear or bicubic (Catmull-Rom); NaN outside the axes."""
+    """``grid[j, i]`` at (x, y) on the node axes, bilinear or (monotone) Catmull-Rom; NaN outside the axes."""
     if mode == "bilinear":
         return _bilinear(grid, xs, ys, x, y)
     x = np.asarray(x, dtype=np.float64)
@@ -630,7 +639,7 @@ def _interpolate(grid, xs, ys, x, y, mode: str = "bilinear"):
     outside = (fi < -1e-9) | (fi > len(xs) - 1 + 1e-9) | (fj < -1e-9) | (fj > len(ys) - 1 + 1e-9) | ~np.isfinite(fi + fj)
     v = _catmull_rom(torch.as_tensor(np.asarray(grid), dtype=torch.float64),
                      torch.as_tensor(np.nan_to_num(fi), dtype=torch.float64),
-                     torch.as_tensor(np.nan_to_num(fj), dtype=torch.float64)).numpy()
+                     torch.as_tensor(np.nan_to_num(fj), dtype=torch.float64), mode == "monotone").numpy()
     return np.where(outside, np.nan, v)
 
 
@@ -716,8 +725,8 @@ def solve_oracle(flow, goal, t0: float, horizon: float, config: OracleConfig = O
         wu, wv = np.nan_to_num(wu), np.nan_to_num(wv)
         gx = Xn + uxn + torch.as_tensor(wu * tau / W * 2, dtype=f32)[:, None]
         gy = Yn + uyn + torch.as_tensor(wv * tau / H * 2, dtype=f32)[:, None]
-        if cfg.interpolation == "bicubic":
-            val = _catmull_rom(nxt_v, (gx + 1) * (0.5 * nxc), (gy + 1) * (0.5 * nyc))
+        if cfg.interpolation != "bilinear":
+            val = _catmull_rom(nxt_v, (gx + 1) * (0.5 * nxc), (gy + 1) * (0.5 * nyc), cfg.interpolation == "monotone")
         else:
             val = torch.nn.functional.grid_sample(nxt_v[None, None], torch.stack([gx, gy], -1)[None],
                                                   mode="bilinear", padding_mode="border",
