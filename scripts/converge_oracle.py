@@ -26,7 +26,7 @@ from pathlib import Path
 
 
 def _converge(flow_name: str, episode: dict, rows: list, max_seconds: float, state: Path, levels: int,
-              interpolation: str) -> list:
+              interpolation: str, tol: float) -> list:
     import torch
 
     from khalasi_policy.baselines import OracleConfig, converge_oracle
@@ -41,13 +41,14 @@ def _converge(flow_name: str, episode: dict, rows: list, max_seconds: float, sta
         for r in rs:
             r.setdefault("cap_s", max_seconds)
             r.setdefault("interpolation", interpolation)
+            r.setdefault("tol", tol)
         state.write_text(json.dumps(rs, indent=1, default=float))
         print(f"{flow_name}: level {len(rs) - 1} saved ({rs[-1]['value_Ns']:.1f} N s at {rs[-1]['cell_m']:g} m)",
               flush=True)
 
     out, _ = converge_oracle(flow, episode["start"], episode["goal"], episode["t0"], horizon,
                              OracleConfig(cell=5.0, time_step=0.5, interpolation=interpolation), max_seconds=max_seconds, max_levels=levels,
-                             progress=True, resume=rows, on_row=save)
+                             tol=tol, progress=True, resume=rows, on_row=save)
     return out
 
 
@@ -56,6 +57,8 @@ def main(argv=None) -> int:
     ap.add_argument("--records", type=Path, default=Path("results/oracle_records.json"))
     ap.add_argument("--flows", nargs="+", default=None, help="default: every flow in the records")
     ap.add_argument("--max-seconds", type=float, default=4000.0, help="cap on a level's predicted solve seconds")
+    ap.add_argument("--tol", type=float, default=0.02,
+                    help="relative change that counts as converged (default 0.02; stricter refines a converged table)")
     ap.add_argument("--levels", type=int, default=7, help="at most this many rows per table")
     ap.add_argument("--state", type=Path, default=Path("runs/converge_oracle"))
     ap.add_argument("--interpolation", choices=("bicubic", "monotone", "bilinear"), default="bicubic",
@@ -84,7 +87,7 @@ def main(argv=None) -> int:
                 saved = json.loads(state.read_text())
                 rows = saved if len(saved) >= len(rows) else rows
             ep = {k: oracle[f][0][k] for k in ("start", "goal", "t0")}
-            jobs[f] = pool.submit(_converge, f, ep, rows, a.max_seconds, state, a.levels, a.interpolation)
+            jobs[f] = pool.submit(_converge, f, ep, rows, a.max_seconds, state, a.levels, a.interpolation, a.tol)
         results = {f: j.result() for f, j in jobs.items()}
     out = a.out or a.records
     blob = json.loads((out if out.exists() else a.records).read_text())   # re-read: it may have changed meanwhile

@@ -802,7 +802,8 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
     the solve seconds and ``converged`` on the last row.  ``resume`` (the rows
     of an earlier, capped call on the same episode) goes on from its last
     level without solving the earlier ones again (the solution returned is
-    then None unless a level is solved); ``on_row(rows)`` is called after
+    then None unless a level is solved; a stricter ``tol`` than theirs can
+    refine a converged table further); ``on_row(rows)`` is called after
     every level, e.g. to save them, so a long refinement can be resumed.
     """
     rows = [dict(r) for r in resume] if resume else []
@@ -821,8 +822,7 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
 
     if rows:
         last = rows[-1]
-        if last["converged"]:
-            return rows, None
+        last["converged"] = False           # decided again below, under this call's tol
         cfg = replace(cfg, cell=float(last["cell_m"]), time_step=float(last["time_step_s"]),
                       headings=int(last["headings"]), speeds=tuple(last["speeds"]))
         val, seconds = float(last["value_Ns"]), float(last["seconds"])
