@@ -37,8 +37,10 @@ def _converge(flow_name: str, episode: dict, rows: list, max_seconds: float, sta
     flow = load_flow(flow_name)
     horizon = EnvConfig().max_steps * EnvConfig().dt
 
+    n_before = len(rows)
+
     def save(rs):
-        for r in rs:
+        for r in rs[n_before:]:                # the levels this run solved
             r.setdefault("cap_s", max_seconds)
             r.setdefault("interpolation", interpolation)
             r.setdefault("tol", tol)
@@ -62,17 +64,20 @@ def main(argv=None) -> int:
     ap.add_argument("--levels", type=int, default=7, help="at most this many rows per table")
     ap.add_argument("--state", type=Path, default=Path("runs/converge_oracle"))
     ap.add_argument("--interpolation", choices=("bicubic", "monotone", "bilinear"), default="bicubic",
-                    help="the DP's scheme (default the records' bicubic); another one starts a table of its own")
+                    help="the DP's scheme (default bicubic, the records' own tables); another one keeps its "
+                         "tables under oracle_convergence_<scheme>, which paper.py renders as a cross-check")
     ap.add_argument("--out", type=Path, default=None,
                     help="where the tables go (default: --records itself; another file for another scheme)")
     a = ap.parse_args(argv)
     try:
         blob = json.loads(a.records.read_text())
-        conv, oracle = blob["oracle_convergence"], blob["oracle"]
+        oracle = blob["oracle"]
+        key = "oracle_convergence" + ("" if a.interpolation == "bicubic" else f"_{a.interpolation}")
+        conv = blob.get(key, {}) if key != "oracle_convergence" else blob[key]
     except (OSError, ValueError, KeyError) as e:
         print(f"{a.records}: not an oracle_records.json of scripts/paper.py --oracle-only ({e})", file=sys.stderr)
         return 1
-    flows = a.flows or list(conv)
+    flows = a.flows or list(blob["oracle_convergence"])
     missing = [f for f in flows if f not in oracle or not oracle[f]]
     if missing:
         print(f"{a.records} has no oracle episode for {missing}", file=sys.stderr)
@@ -82,7 +87,7 @@ def main(argv=None) -> int:
     with ProcessPoolExecutor(max_workers=len(flows)) as pool:
         for f in flows:
             state = a.state / f"{f}_{a.interpolation}.json"
-            rows = [r for r in conv.get(f, []) if r.get("interpolation", "bicubic") == a.interpolation]
+            rows = conv.get(f, [])
             if state.exists():
                 saved = json.loads(state.read_text())
                 rows = saved if len(saved) >= len(rows) else rows
@@ -91,7 +96,7 @@ def main(argv=None) -> int:
         results = {f: j.result() for f, j in jobs.items()}
     out = a.out or a.records
     blob = json.loads((out if out.exists() else a.records).read_text())   # re-read: it may have changed meanwhile
-    blob["oracle_convergence"].update(results)
+    blob.setdefault(key, {}).update(results)
     out.write_text(json.dumps(blob, default=float))
     for f, rows in results.items():
         last = rows[-1]

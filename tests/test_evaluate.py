@@ -1,6 +1,7 @@
 """evaluate(): determinism and chunking; the evaluation CLI; the paper script's quick pipeline."""
 import importlib.util
 import json
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -125,3 +126,21 @@ def test_paper_script_quick_pipeline_writes_tables_and_figures(tmp_path, monkeyp
     monkeypatch.setattr(paper, "run_oracle", no_solving)
     assert paper.main(args + ["--reuse-oracle"]) == 0
     assert (out / "oracle.md").read_text() == first
+    # scripts/converge_oracle.py goes on from the saved table (one level more), resumably, and the render shows it
+    spec = importlib.util.spec_from_file_location("converge_script", REPO / "scripts" / "converge_oracle.py")
+    converge = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, "converge_script", converge)     # its worker processes pickle _converge
+    spec.loader.exec_module(converge)
+    records = out / "oracle_records.json"
+    before = json.loads(records.read_text())["oracle_convergence"]["single_cylinder"]
+    cargs = ["--records", str(records), "--flows", "single_cylinder", "--levels", str(len(before) + 1),
+             "--state", str(tmp_path / "state")]
+    assert converge.main(cargs) == 0
+    after = json.loads(records.read_text())["oracle_convergence"]["single_cylinder"]
+    assert after[:len(before)] == before and len(after) == len(before) + 1 and after[-1]["cap_s"] == 4000.0
+    assert json.loads((tmp_path / "state" / "single_cylinder_bicubic.json").read_text()) == after
+    assert converge.main(cargs) == 0                                  # at its level limit: nothing more
+    assert json.loads(records.read_text())["oracle_convergence"]["single_cylinder"] == after
+    assert paper.main(args + ["--reuse-oracle"]) == 0
+    assert "refined further by `scripts/converge_oracle.py`" in (out / "oracle.md").read_text()
+    assert converge.main(["--records", str(tmp_path / "missing.json")]) == 1
