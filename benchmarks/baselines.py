@@ -13,7 +13,8 @@
   episodes).
 * ``--oracle``: seconds and value of one dynamic programme at the default
   OracleConfig for a vertical-layout episode, with our Catmull-Rom sweep
-  (``interpolation="bicubic"``) next to torch's bilinear ``grid_sample``; ``--converge`` prints the refinement table
+  (``interpolation="bicubic"``, and ``"monotone"``) next to torch's bilinear ``grid_sample``, each with its
+  greedy relaxed rollout's cost; ``--converge`` prints the refinement table
   of :func:`khalasi_policy.baselines.converge_oracle` (each level's cost
   capped by ``--max-seconds``).
 """
@@ -94,12 +95,15 @@ def main() -> None:
     if a.oracle or a.converge:
         start, goal, t0_ep = (25.0, 30.0), (275.0, 60.0), 100.0
         horizon = EnvConfig().max_steps * EnvConfig().dt
-        # our Catmull-Rom sweep next to torch's bilinear grid_sample on the same discretisation
-        for interp in ("bicubic", "bilinear"):
+        # our Catmull-Rom sweep (plain and clipped) next to torch's bilinear grid_sample on the same
+        # discretisation, each with the cost of its greedy relaxed rollout (achieved: the minimum is below it)
+        for interp in ("bicubic", "monotone", "bilinear"):
             cfg = OracleConfig(interpolation=interp)
             val, sol = oracle_value(flow, start, goal, t0_ep, horizon, cfg)
+            roll = sol.relaxed_rollout(start)
             print(f"\noracle, {cfg}: value {val:.1f} N s in {sol.seconds:.1f} s "
-                  f"({sol.stats['interpolations'] / sol.seconds / 1e6:.1f} M interpolations/s)")
+                  f"({sol.stats['interpolations'] / sol.seconds / 1e6:.1f} M interpolations/s); relaxed rollout "
+                  f"{roll['cost']:.1f} N s, {'reached' if roll['reached'] else 'did not reach'}")
         if a.converge:
             rows, _ = converge_oracle(flow, start, goal, t0_ep, horizon, max_seconds=a.max_seconds, progress=True)
             print("\n| level | refined | cell (m) | step (s) | value (N s) | change | seconds |")

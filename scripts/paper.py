@@ -311,14 +311,15 @@ def _convergence_table(rows) -> list[str]:
 def _limits(rows, S) -> str:
     """What a table's refinement ran under: make paper's cap, and scripts/converge_oracle.py's where it went on."""
     caps = sorted({float(r["cap_s"]) for r in rows if "cap_s" in r})
-    tols = sorted({float(r["tol"]) for r in rows if "tol" in r} | {0.02})
+    past = [r for r in rows if float(r.get("tol", 0.02)) < 0.02]
     script = "`scripts/converge_oracle.py` (cap " + " / ".join(f"{c:.0f}" for c in caps) + " s)"
     if caps and all("cap_s" in r for r in rows):
         text = "every level by " + script
     else:
         text = f"levels capped at {S['converge_seconds']:.0f} s" + (", refined further by " + script if caps else "")
-    if tols != [0.02]:
-        text += ", tolerance " + " / ".join(f"{100 * t:g} %" for t in tols)
+    if past:
+        text += (", level " + ", ".join(str(r["level"]) for r in past) + " solved past the 2 % rule (tolerance "
+                 + " / ".join(sorted({f"{100 * float(r['tol']):g} %" for r in past})) + ") to check it")
     return text
 
 
