@@ -468,7 +468,7 @@ class AStarController:
 class OracleConfig:
     """Discretisation of the oracle's dynamic programme (see :func:`solve_oracle`)."""
 
-    cell: float = 2.5                    # m, value-grid spacing (within 0.7 % of 1.25 m at 0.5 s, README)
+    cell: float = 2.5                    # m, value-grid spacing (single cylinder ep. 0: 251.6 N s; 0.625 m: 242.1)
     time_step: float = 0.5               # s, DP time step (a multiple of the env's dt; 0.5 s = the env's own)
     headings: int = 16                   # water-velocity directions
     speeds: tuple = (0.4, 0.8, 1.2)      # m/s water speed levels (drift, 0, is always included)
