@@ -7,10 +7,12 @@
 next level's predicted cost passes its cap (900 s at full scale).  This script
 goes on from the rows already in ``oracle_records.json`` (episode 0 of each
 flow, the same start, goal and start phase), one process per flow, with a
-larger cap per level.  Every finished level is saved to ``--state``/FLOW.json
-at once, so an interrupted run resumes from its last level; when all flows are
-done, their rows replace ``oracle_convergence`` in the records file (each row
-notes the cap it ran under), and
+larger cap per level.  Every finished level is saved to
+``--state``/FLOW_SCHEME.json at once, so an interrupted run resumes from its
+last level; when all flows are done, their rows replace the flow's table in
+the records file (``oracle_convergence``, or ``oracle_convergence_<scheme>``
+for ``--interpolation`` other than bicubic; each new row notes the cap and
+tolerance it ran under), and
 
     .venv/bin/python scripts/paper.py --oracle-only --reuse-oracle
 
@@ -48,9 +50,10 @@ def _converge(flow_name: str, episode: dict, rows: list, max_seconds: float, sta
         print(f"{flow_name}: level {len(rs) - 1} saved ({rs[-1]['value_Ns']:.1f} N s at {rs[-1]['cell_m']:g} m)",
               flush=True)
 
-    out, _ = converge_oracle(flow, episode["start"], episode["goal"], episode["t0"], horizon,
-                             OracleConfig(cell=5.0, time_step=0.5, interpolation=interpolation), max_seconds=max_seconds, max_levels=levels,
-                             tol=tol, progress=True, resume=rows, on_row=save)
+    start_cfg = OracleConfig(cell=5.0, time_step=0.5, interpolation=interpolation)    # as paper.py's full scale
+    out, _ = converge_oracle(flow, episode["start"], episode["goal"], episode["t0"], horizon, start_cfg,
+                             max_seconds=max_seconds, max_levels=levels, tol=tol, progress=True, resume=rows,
+                             on_row=save)
     return out
 
 
@@ -66,18 +69,17 @@ def main(argv=None) -> int:
     ap.add_argument("--interpolation", choices=("bicubic", "monotone", "bilinear"), default="bicubic",
                     help="the DP's scheme (default bicubic, the records' own tables); another one keeps its "
                          "tables under oracle_convergence_<scheme>, which paper.py renders as a cross-check")
-    ap.add_argument("--out", type=Path, default=None,
-                    help="where the tables go (default: --records itself; another file for another scheme)")
+    ap.add_argument("--out", type=Path, default=None, help="write the tables there (default: --records itself)")
     a = ap.parse_args(argv)
     try:
         blob = json.loads(a.records.read_text())
         oracle = blob["oracle"]
         key = "oracle_convergence" + ("" if a.interpolation == "bicubic" else f"_{a.interpolation}")
-        conv = blob.get(key, {}) if key != "oracle_convergence" else blob[key]
+        conv = blob.get(key, {})
     except (OSError, ValueError, KeyError) as e:
         print(f"{a.records}: not an oracle_records.json of scripts/paper.py --oracle-only ({e})", file=sys.stderr)
         return 1
-    flows = a.flows or list(blob["oracle_convergence"])
+    flows = a.flows or list(oracle)
     missing = [f for f in flows if f not in oracle or not oracle[f]]
     if missing:
         print(f"{a.records} has no oracle episode for {missing}", file=sys.stderr)

@@ -294,7 +294,8 @@ def main(argv=None) -> int:
                          "brings stamp t, instead of at their recorded time")
     ap.add_argument("--delay", type=float, default=0.0, metavar="S",
                     help="with --trigger: hold every --delay-every-th stamp's messages S wall seconds")
-    ap.add_argument("--delay-every", type=int, default=1, metavar="N", help="which stamps --delay holds (default 1: all)")
+    ap.add_argument("--delay-every", type=int, default=1, metavar="N",
+                    help="which stamps --delay holds (default 1: all)")
     ap.add_argument("--delay-topics", nargs="+", default=None, metavar="TOPIC",
                     help="only these topics' messages are held (default: all)")
     ap.add_argument("--wait-for", nargs="+", default=[], metavar="TOPIC",
