@@ -79,9 +79,7 @@ def test_sensor_waits_are_long_only_where_no_sample_can_be_lost():
         assert w["gpr"]["measurement_wait"] == w["policy"]["measurement_wait"] == mission.LOSSY_MEASUREMENT_WAIT_S
     # a value in the parameters file or on the command line wins over the derived one
     flow, cfg = make_flow(FLOW), load_controller("go_to_goal")[1]
-    derived = mission.derived_params(FLOW, flow, cfg, mission.episode_setup(flow, cfg, 0))
-    for node, vals in lossless.items():
-        derived.setdefault(node, {}).update(vals)
+    derived = mission.derived_params(FLOW, flow, cfg, mission.episode_setup(flow, cfg, 0), sensor=lossless)
     merged = mission.merge_params(base, derived, {"gpr": {"measurement_wait": 0.5}})
     assert merged["gpr"]["ros__parameters"]["measurement_wait"] == 0.5
     assert merged["policy"]["ros__parameters"]["measurement_wait"] == mission.LOSSLESS_MEASUREMENT_WAIT_S

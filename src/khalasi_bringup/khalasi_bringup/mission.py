@@ -174,12 +174,13 @@ def sensor_waits(base: dict, overrides: dict | None = None) -> dict:
             "policy": {"measurement_wait": wait, "input_timeout": 2 * wait + 2.0}}
 
 
-def derived_params(flow_name: str, flow, env_cfg, setup: EpisodeSetup, odom_listeners: int = 4) -> dict:
-    """Node parameters the seed, the flow and the policy's env config decide."""
+def derived_params(flow_name: str, flow, env_cfg, setup: EpisodeSetup, odom_listeners: int = 4,
+                   sensor: dict | None = None) -> dict:
+    """Node parameters the seed, the flow and the policy's env config decide (plus ``sensor_waits``'s)."""
     v = env_cfg.vessel
     b = [float(x) for x in flow.bounds]
     g = env_cfg.gpr
-    return {
+    out = {
         "thrusters": {"start_x": setup.start[0], "start_y": setup.start[1], "start_yaw": setup.yaw,
                       "goal_x": setup.goal[0], "goal_y": setup.goal[1],
                       "x_min": b[0], "x_max": b[1], "y_min": b[2], "y_max": b[3],
@@ -196,7 +197,11 @@ def derived_params(flow_name: str, flow, env_cfg, setup: EpisodeSetup, odom_list
         "gpr": {"grid_size": int(g.grid_size), "extent": float(g.extent), "t_limit": int(g.t_limit),
                 "length_scale": [float(x) for x in g.length_scale],
                 "signal_std": [float(x) for x in g.signal_std], "noise_std": [float(x) for x in g.noise_std]},
+        "policy": {},
     }
+    for node, vals in (sensor or {}).items():
+        out[node].update(vals)
+    return out
 
 
 def merge_params(base: dict, derived: dict, overrides: dict | None = None) -> dict:
@@ -310,9 +315,7 @@ def run_episode(*, flow_name: str, flow, controller_spec: str, env_cfg, setup: E
     bag = out / "bag"
     if bag.exists():
         raise MissionError(f"{bag} exists already: choose a new --out folder")
-    derived = derived_params(flow_name, flow, env_cfg, setup)
-    for node, vals in sensor_waits(base_params, overrides).items():
-        derived.setdefault(node, {}).update(vals)
+    derived = derived_params(flow_name, flow, env_cfg, setup, sensor=sensor_waits(base_params, overrides))
     params = merge_params(base_params, derived, overrides)
     params.setdefault("policy", {}).setdefault("ros__parameters", {})["policy"] = controller_spec
     params_file = out / "params.yaml"

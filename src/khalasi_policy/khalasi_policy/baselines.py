@@ -778,6 +778,15 @@ def _coarser_steps(time_step: float, dt: float) -> float | None:
     return None if k <= 1 else (k // 2) * dt
 
 
+def _next_refinement(refined: str, change: float, tol: float) -> str | None:
+    """What to refine after a level that refined ``refined`` and changed the value by ``change``; None: converged."""
+    if refined == "cell" and change < tol:
+        return "time"
+    if refined == "time" and change < tol:
+        return None
+    return "cell"                          # the start, or a refinement that still moved the value
+
+
 def converge_oracle(flow, start, goal, t0: float, horizon: float,
                     config: OracleConfig = OracleConfig(cell=5.0, time_step=0.5), params: VesselParams = VesselParams(),
                     goal_radius: float = 5.0, tol: float = 0.02, max_levels: int = 8,
@@ -826,11 +835,10 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
         cfg = replace(cfg, cell=float(last["cell_m"]), time_step=float(last["time_step_s"]),
                       headings=int(last["headings"]), speeds=tuple(last["speeds"]))
         val, seconds = float(last["value_Ns"]), float(last["seconds"])
-        # the schedule's state after that row (the same rule as the loop below)
-        if last["refined"] == "time" and last["change"] < tol:
-            rows[-1]["converged"] = True
+        mode = _next_refinement(last["refined"], last["change"], tol)
+        if mode is None:
+            last["converged"] = True
             return rows, None
-        mode = "time" if last["refined"] == "cell" and last["change"] < tol else "cell"
     else:
         val, sol = oracle_value(flow, start, goal, t0, horizon, cfg, params, goal_radius)
         seconds = sol.seconds
@@ -853,13 +861,10 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
         seconds = sol.seconds
         change = abs(val - prev) / max(abs(val), 1e-9)
         row(mode, change)
-        if mode == "cell":
-            mode = "time" if change < tol else "cell"
-        elif change < tol:
+        mode = _next_refinement(mode, change, tol)
+        if mode is None:
             rows[-1]["converged"] = True
             break
-        else:
-            mode = "cell"
     return rows, sol
 
 
