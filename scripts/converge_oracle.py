@@ -28,7 +28,7 @@ from pathlib import Path
 
 
 def _converge(flow_name: str, episode: dict, rows: list, max_seconds: float, state: Path, levels: int,
-              interpolation: str, tol: float) -> list:
+              interpolation: str, tol: float, scheme: str = "direct") -> list:
     import torch
 
     from khalasi_policy.baselines import OracleConfig, converge_oracle
@@ -45,15 +45,16 @@ def _converge(flow_name: str, episode: dict, rows: list, max_seconds: float, sta
         for r in rs[n_before:]:                # the levels this run solved
             r.setdefault("cap_s", max_seconds)
             r.setdefault("interpolation", interpolation)
+            r.setdefault("scheme", scheme)
             r.setdefault("tol", tol)
         state.write_text(json.dumps(rs, indent=1, default=float))
         print(f"{flow_name}: level {len(rs) - 1} saved ({rs[-1]['value_Ns']:.1f} N s at {rs[-1]['cell_m']:g} m)",
               flush=True)
 
-    start_cfg = OracleConfig(cell=5.0, time_step=0.5, interpolation=interpolation)    # as paper.py's full scale
+    start_cfg = OracleConfig(cell=5.0, time_step=0.5, interpolation=interpolation, scheme=scheme)  # paper.py's start
     out, _ = converge_oracle(flow, episode["start"], episode["goal"], episode["t0"], horizon, start_cfg,
                              max_seconds=max_seconds, max_levels=levels, tol=tol, progress=True, resume=rows,
-                             on_row=save)
+                             on_row=save, keep_history=False)
     return out
 
 
@@ -69,12 +70,20 @@ def main(argv=None) -> int:
     ap.add_argument("--interpolation", choices=("bicubic", "monotone", "bilinear"), default="bicubic",
                     help="the DP's scheme (default bicubic, the records' own tables); another one keeps its "
                          "tables under oracle_convergence_<scheme>, which paper.py renders as a cross-check")
+    ap.add_argument("--scheme", choices=("direct", "split"), default="direct",
+                    help="the DP's update (default direct, the records' own tables); split (with monotone or "
+                         "bilinear) is ~6x faster at 0.625 m and keeps its tables under "
+                         "oracle_convergence_<interpolation>_split")
+    ap.add_argument("--workers", type=int, default=None, help="processes (default: one per flow)")
     ap.add_argument("--out", type=Path, default=None, help="write the tables there (default: --records itself)")
     a = ap.parse_args(argv)
     try:
         blob = json.loads(a.records.read_text())
         oracle = blob["oracle"]
-        key = "oracle_convergence" + ("" if a.interpolation == "bicubic" else f"_{a.interpolation}")
+        if a.scheme == "split" and a.interpolation == "bicubic":
+            ap.error("--scheme split needs --interpolation monotone or bilinear")
+        label = a.interpolation + ("_split" if a.scheme == "split" else "")
+        key = "oracle_convergence" + ("" if label == "bicubic" else f"_{label}")
         conv = blob.get(key, {})
     except (OSError, ValueError, KeyError) as e:
         print(f"{a.records}: not an oracle_records.json of scripts/paper.py --oracle-only ({e})", file=sys.stderr)
@@ -86,15 +95,16 @@ def main(argv=None) -> int:
         return 1
     a.state.mkdir(parents=True, exist_ok=True)
     jobs = {}
-    with ProcessPoolExecutor(max_workers=len(flows)) as pool:
+    with ProcessPoolExecutor(max_workers=a.workers or len(flows)) as pool:
         for f in flows:
-            state = a.state / f"{f}_{a.interpolation}.json"
+            state = a.state / f"{f}_{label}.json"
             rows = conv.get(f, [])
             if state.exists():
                 saved = json.loads(state.read_text())
                 rows = saved if len(saved) >= len(rows) else rows
             ep = {k: oracle[f][0][k] for k in ("start", "goal", "t0")}
-            jobs[f] = pool.submit(_converge, f, ep, rows, a.max_seconds, state, a.levels, a.interpolation, a.tol)
+            jobs[f] = pool.submit(_converge, f, ep, rows, a.max_seconds, state, a.levels, a.interpolation, a.tol,
+                                  a.scheme)
         results = {f: j.result() for f, j in jobs.items()}
     out = a.out or a.records
     blob = json.loads((out if out.exists() else a.records).read_text())   # re-read: it may have changed meanwhile

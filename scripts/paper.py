@@ -323,6 +323,21 @@ def _limits(rows, S) -> str:
     return text
 
 
+def _side_by_side(conv, others, cylinders) -> list[str]:
+    """Every table's value per cell, one column per scheme: where the schemes agree, and how far each went."""
+    labels = ["bicubic"] + list(others)
+    tables = {"bicubic": conv, **others}
+    md = ["Values side by side (N s, per cell; `-`: not solved):", "",
+          "| flow | cell (m) | " + " | ".join(lab.replace("_", " ") for lab in labels) + " |",
+          "|---|---:|" + "---:|" * len(labels)]
+    for f in cylinders:
+        by = {lab: {float(r["cell_m"]): r["value_Ns"] for r in tables[lab].get(f, [])} for lab in labels}
+        for c in sorted({c for d in by.values() for c in d}, reverse=True):
+            md.append(f"| {PRETTY[f]} | {c:g} | " + " | ".join(
+                f"{by[lab][c]:.1f}" if c in by[lab] else "-" for lab in labels) + " |")
+    return md + [""]
+
+
 def convergence_section(oracle, conv, ocfg, cylinders, S, others=None):
     md = ["## Energy oracle: convergence of the lower bound", "",
           "Semi-Lagrangian dynamic programme on a time-expanded grid (`khalasi_policy.baselines.solve_oracle`): "
@@ -340,13 +355,17 @@ def convergence_section(oracle, conv, ocfg, cylinders, S, others=None):
                f"({r0['goal'][0]:.1f}, {r0['goal'][1]:.1f}), t0 = {r0['t0']:.1f} s; {_limits(rows, S)}): "
                + ("converged" if rows[-1]["converged"] else "**not converged within the limits**"), ""]
         md += _convergence_table(rows) + [""]
-    for scheme, tables in (others or {}).items():
-        md += [f"Cross-check with `interpolation=\"{scheme}\"`, same episodes (`scripts/converge_oracle.py "
-               f"--interpolation {scheme}`):", ""]
+    for label, tables in (others or {}).items():
+        interp, _, scheme = label.partition("_")
+        md += [f"Cross-check with `interpolation=\"{interp}\"`" + (f", `scheme=\"{scheme}\"`" if scheme else "")
+               + f", same episodes (`scripts/converge_oracle.py --interpolation {interp}"
+               + (f" --scheme {scheme}" if scheme else "") + "`):", ""]
         for f, rows in tables.items():
             md += [f"*{PRETTY[f]}* ({_limits(rows, S)}): "
                    + ("converged" if rows[-1]["converged"] else "not converged within the limits"), ""]
             md += _convergence_table(rows) + [""]
+    if others:
+        md += _side_by_side(conv, others, cylinders)
     md += [f"Oracle rollouts use `OracleConfig(cell={ocfg.cell:g}, time_step={ocfg.time_step:g}, "
            f"interpolation={ocfg.interpolation!r})` with a "
            f"{100 * ocfg.rollout_margin:.0f} % deadline reserve; mean DP solve "

@@ -1,4 +1,6 @@
 """A* graph baseline, the water-velocity tracker and the energy oracle."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -8,7 +10,7 @@ from khalasi_policy import GoToGoalController
 from khalasi_policy.baselines import (AStarConfig, AStarController, GridGraph, OracleConfig, OracleController,
                                       _bilinear, _interpolate,
                                       astar, converge_oracle, crab_water_velocity, leg_energy,
-                                      shortest_path_csgraph, track_water_velocity)
+                                      shortest_path_csgraph, solve_oracle, track_water_velocity)
 from khalasi_policy.evaluation import evaluate
 from khalasi_policy.layouts import Box, Region
 from khalasi_thrusters import VesselParams, VesselState, action_to_thrust
@@ -160,17 +162,42 @@ def test_bicubic_lookup_is_exact_for_quadratics_inside_and_linear_functions_to_t
         OracleConfig(interpolation="nearest")
 
 
-@pytest.mark.parametrize("interpolation", ["bicubic", "monotone", "bilinear"])
-def test_oracle_converges_to_the_analytic_upstream_value(interpolation):
+@pytest.mark.parametrize("interpolation,scheme", [("bicubic", "direct"), ("monotone", "direct"),
+                                                  ("bilinear", "direct"), ("monotone", "split")])
+def test_oracle_converges_to_the_analytic_upstream_value(interpolation, scheme):
     flow = UniformFlow(0.3, 0.0, (0.0, 100.0, 0.0, 40.0))
     rows, sol = converge_oracle(flow, (70.0, 20.0), (30.0, 20.0), 0.0, 300.0,
-                                OracleConfig(cell=10.0, time_step=5.0, headings=8, interpolation=interpolation),
+                                OracleConfig(cell=10.0, time_step=5.0, headings=8, interpolation=interpolation,
+                                             scheme=scheme),
                                 tol=0.02)
+    assert all(r["scheme"] == scheme and r["interpolation"] == interpolation for r in rows)
     assert rows[-1].get("converged") and len(rows) >= 2
     assert rows[-1]["change"] < 0.02
     assert rows[-1]["value_Ns"] == pytest.approx(ANALYTIC, rel=0.03)
     roll = sol.relaxed_rollout((70.0, 20.0))
     assert roll["reached"] and roll["cost"] == pytest.approx(rows[-1]["value_Ns"], rel=0.05)
+
+
+@pytest.mark.parametrize("interpolation", ["monotone", "bilinear"])
+def test_split_scheme_gives_the_direct_value_with_bounds_outflow_a_dry_disc_and_a_moving_flow(interpolation):
+    # Outflow through the top and right edges, a dry disc upstream of the goal, travelling vortices:
+    # every place where G jumps and the split scheme must fall back on the direct update.
+    # Without that fallback the goal's zero and the stopping cost leak inward and the value collapses
+    # towards 0 (measured: single cylinder 3.8 N s at 1.25 m against the direct 250), so agreeing to a
+    # few per cent at a coarse 4 m cell is the test; the two schemes differ only in where they interpolate.
+    flow = VortexStreet(bounds=(0.0, 100.0, 0.0, 80.0), speed=0.4)
+    cfg = OracleConfig(cell=4.0, time_step=0.5, headings=16, interpolation=interpolation)
+    direct = solve_oracle(flow, (85.0, 60.0), 0.0, 80.0, cfg, keep_history=False)
+    split = solve_oracle(flow, (85.0, 60.0), 0.0, 80.0, replace(cfg, scheme="split"), keep_history=False)
+    assert split.V.shape == direct.V.shape == (1, 21, 26)           # only V at t0 kept
+    rel = np.abs(split.V[0] - direct.V[0]) / np.maximum(direct.V[0], 1.0)
+    assert rel.mean() < 0.01 and rel.max() < 0.1, (rel.mean(), rel.max())     # measured 0.3 % / 4.5 % (monotone)
+    start = (np.array([15.0]), np.array([30.0]))
+    assert split.value(*start)[0] == pytest.approx(direct.value(*start)[0], rel=0.03)   # measured 1.7 %
+    with pytest.raises(ValueError, match="split"):
+        OracleConfig(scheme="split", interpolation="bicubic")
+    with pytest.raises(ValueError, match="scheme"):
+        OracleConfig(scheme="fast")
 
 
 def test_converge_oracle_resumes_a_capped_refinement_where_it_stopped():

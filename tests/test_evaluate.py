@@ -143,4 +143,16 @@ def test_paper_script_quick_pipeline_writes_tables_and_figures(tmp_path, monkeyp
     assert json.loads(records.read_text())["oracle_convergence"]["single_cylinder"] == after
     assert paper.main(args + ["--reuse-oracle"]) == 0
     assert "refined further by `scripts/converge_oracle.py`" in (out / "oracle.md").read_text()
+    # another scheme keeps its own table (one level here), rendered as a cross-check beside the records' own
+    assert converge.main(["--records", str(records), "--flows", "single_cylinder", "--levels", "1", "--state",
+                          str(tmp_path / "state"), "--interpolation", "monotone", "--scheme", "split"]) == 0
+    split = json.loads(records.read_text())["oracle_convergence_monotone_split"]["single_cylinder"]
+    assert [(r["scheme"], r["interpolation"], r["cell_m"]) for r in split] == [("split", "monotone", 5.0)]
+    assert paper.main(args + ["--reuse-oracle"]) == 0
+    md = (out / "oracle.md").read_text()
+    assert '`interpolation="monotone"`, `scheme="split"`' in md and "Values side by side" in md
+    own = {r["cell_m"]: f"{r['value_Ns']:.1f}" for r in after}.get(5.0, "-")
+    assert f"| Static single cylinder | 5 | {own} | {split[0]['value_Ns']:.1f} |" in md
+    with pytest.raises(SystemExit):
+        converge.main(["--records", str(records), "--scheme", "split"])      # split needs a monotone scheme
     assert converge.main(["--records", str(tmp_path / "missing.json")]) == 1

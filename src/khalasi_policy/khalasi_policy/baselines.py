@@ -483,11 +483,22 @@ class OracleConfig:
     # "monotone" is Catmull-Rom clipped to the range of the four nodes of its cell (quasi-monotone,
     # Bermejo & Staniforth 1992): no new minima for the DP's min over actions to pick.
     interpolation: str = "bicubic"       # "bicubic" | "monotone" | "bilinear"
+    # "direct" interpolates V at every node's every arrival point; "split" takes the min over
+    # actions on the nodes first (fixed stencils) and interpolates once per node, about an order
+    # of magnitude faster, so finer cells are in reach (see _SplitSweep and README "Energy oracle").
+    scheme: str = "direct"               # "direct" | "split"
 
     def __post_init__(self):
         if self.interpolation not in ("bicubic", "monotone", "bilinear"):
             raise ValueError("OracleConfig.interpolation must be 'bicubic', 'monotone' or 'bilinear', got "
                              f"{self.interpolation!r}")
+        if self.scheme not in ("direct", "split"):
+            raise ValueError(f"OracleConfig.scheme must be 'direct' or 'split', got {self.scheme!r}")
+        if self.scheme == "split" and self.interpolation == "bicubic":
+            # Measured: unclipped Catmull-Rom undershoots at the kinks of the min it reads, the clamp
+            # at 0 keeps the undershoot, and the goal's zero spreads until V is 0 everywhere.
+            raise ValueError("OracleConfig.scheme='split' needs interpolation 'monotone' or 'bilinear' (the "
+                             "split scheme interpolates a min over actions, and bicubic's undershoot there grows)")
 
 
 @dataclass
@@ -650,8 +661,155 @@ def _lookup(V, xs, ys, x, y, goal, goal_radius, penalty, mode: str = "bilinear")
     return np.where(np.hypot(x - goal[0], y - goal[1]) < goal_radius, 0.0, v)
 
 
+def _taps(frac: float, mode: str):
+    """Tap offsets (from the floor node) and weights of the 1-D interpolation at fractional offset ``frac``."""
+    if mode == "bilinear":
+        return (0, 1), (1.0 - frac, frac)
+    return (-1, 0, 1, 2), tuple(float(w) for w in _catmull_rom_weights(frac))
+
+
+class _SplitSweep:
+    """One backward step of the split scheme (``OracleConfig.scheme="split"``), see :func:`solve_oracle`.
+
+    The step ``V_m(x) = min_a [c_a + V_{m+1}(x + (u_a + w(x)) tau)]`` is
+    ``G(x + w(x) tau)`` with ``G(p) = min_a [c_a + V_{m+1}(p + u_a tau)]``.
+    ``G`` is computed on the nodes of a grid extended past the bounds by the
+    flow's reach: each action's arrival points ``p + u_a tau`` sit at one
+    fixed fractional offset from the nodes, so reading ``V_{m+1}`` there is a
+    fixed separable stencil (array shifts, no gathers), and the arrival points
+    that leave the bounds or land in the goal ball are fixed sets, given the
+    stopping cost or 0 exactly.  Then one interpolation of ``G`` per node at
+    ``x + w(x) tau`` replaces the direct scheme's one per node and action.
+    Exact in the continuum (only where the interpolation sits differs), about
+    an order of magnitude faster per step.
+    """
+
+    def __init__(self, xs, ys, ux, uy, step_cost, tau, goal, goal_radius, pen, mode):
+        self.xs, self.ys = xs, ys
+        self.hx, self.hy = float(xs[1] - xs[0]), float(ys[1] - ys[0])
+        self.nx, self.ny = len(xs), len(ys)                  # nodes
+        self.mode = mode
+        self.goal, self.goal_radius, self.pen = goal, goal_radius, pen
+        self.cost = [float(c) for c in step_cost]
+        dx, dy = ux * tau / self.hx, uy * tau / self.hy        # arrival offsets in node units
+        self.actions = []
+        for a in range(len(ux)):
+            i0, j0 = int(np.floor(dx[a] + 1e-12)), int(np.floor(dy[a] + 1e-12))
+            ox, wx = _taps(max(dx[a] - i0, 0.0), mode)
+            oy, wy = _taps(max(dy[a] - j0, 0.0), mode)
+            self.actions.append((i0, j0, ox, wx, oy, wy, float(ux[a] * tau), float(uy[a] * tau)))
+        self.action_reach = int(np.ceil(max(np.max(np.abs(dx)), np.max(np.abs(dy)))))   # nodes
+        self.reach = self.action_reach + 3                    # with the stencil's taps
+        self._fixes = {}
+        self._band_key, self._band = None, None
+
+    def _fixed(self, K):
+        """Per action, the extended nodes whose arrival leaves the bounds or enters the ball, and their values."""
+        if K not in self._fixes:
+            x0, x1, y0, y1 = self.xs[0], self.xs[-1], self.ys[0], self.ys[-1]
+            ex = x0 + self.hx * np.arange(-K, self.nx + K)
+            ey = y0 + self.hy * np.arange(-K, self.ny + K)
+            EX, EY = np.meshgrid(ex, ey)
+            EX, EY = EX.ravel(), EY.ravel()
+            fixes = []
+            for (*_, sx, sy) in self.actions:
+                px, py = EX + sx, EY + sy
+                d = np.hypot(px - self.goal[0], py - self.goal[1])
+                outside = (px < x0) | (px > x1) | (py < y0) | (py > y1)
+                idx = np.flatnonzero(outside | (d < self.goal_radius))
+                val = np.where(d[idx] < self.goal_radius, 0.0, self.pen * np.maximum(d[idx] - self.goal_radius, 0.0))
+                fixes.append((torch.as_tensor(idx), torch.as_tensor(val, dtype=torch.float32)))
+            self._fixes[K] = fixes
+        return self._fixes[K]
+
+    def band(self, dry, wu, wv, tau):
+        """Flat indices of the nodes the direct update must take: near the bounds, the goal ball and dry nodes.
+
+        ``G`` jumps where an arrival point crosses the bounds (the stopping
+        cost against ``V``), the ball's edge (0 against ``V``) or a dry node
+        (the stopping cost held there), and reading a jump between nodes mixes
+        its two sides: measured, that leaks the stopping cost's low side
+        inward until the value collapses.  So every node whose ``G`` stencil
+        could reach a node whose own stencil straddles one is updated
+        directly; away from them ``G`` is read only where it is as smooth as
+        ``V``.
+        """
+        shift = max(float(np.max(np.abs(wu))) * tau / self.hx, float(np.max(np.abs(wv))) * tau / self.hy)
+        B = int(np.ceil(shift)) + self.action_reach + 4               # cells: G's stencil, the actions, V's stencil
+        key = (B, dry.tobytes())
+        if self._band_key != key:
+            ny, nx = self.ny, self.nx
+            near = torch.zeros((ny, nx), dtype=torch.bool)
+            near[:B, :] = near[-B:, :] = True
+            near[:, :B] = near[:, -B:] = True
+            X, Y = np.meshgrid(self.xs, self.ys)
+            ring = np.abs(np.hypot(X - self.goal[0], Y - self.goal[1]) - self.goal_radius) <= B * max(self.hx, self.hy)
+            near |= torch.as_tensor(ring)
+            if dry.any():                                          # dilate the dry mask by B cells
+                d = torch.as_tensor(dry.reshape(ny, nx), dtype=torch.float32)[None, None]
+                near |= torch.nn.functional.max_pool2d(d, 2 * B + 1, stride=1, padding=B)[0, 0] > 0
+            self._band = torch.as_tensor(np.flatnonzero(near.numpy().ravel()))
+            self._band_key = key
+        return self._band
+
+    def step(self, nxt_v, wu, wv, tau):
+        """``V_m`` on the nodes (flat, float32) from ``V_{m+1}`` (2-D tensor) and the flow at the nodes."""
+        K = int(np.ceil(max(np.max(np.abs(wu)) * tau / self.hx, np.max(np.abs(wv)) * tau / self.hy))) + 3
+        P = K + self.reach                                   # zero pad beyond the ghost layer
+        ny, nx = self.ny, self.nx
+        g = nxt_v
+        if self.mode != "bilinear":                          # the direct scheme's ghost nodes, linear extrapolation
+            g = torch.cat([2 * g[:, :1] - g[:, 1:2], g, 2 * g[:, -1:] - g[:, -2:-1]], dim=1)
+            g = torch.cat([2 * g[:1] - g[1:2], g, 2 * g[-1:] - g[-2:-1]], dim=0)
+            ghost = 1
+        else:
+            ghost = 0
+        pad = torch.nn.functional.pad(g, (P - ghost,) * 4)   # node (j, i) at [j + P, i + P]
+        ex, ey = nx + 2 * K, ny + 2 * K                      # extended node counts; extended e -> node e - K
+        G = torch.full((ey, ex), float("inf"))
+        fixes = self._fixed(K)
+        xpass, bounds = {}, {}
+        for a, (i0, j0, ox, wx, oy, wy, _, _) in enumerate(self.actions):
+            key = (i0, ox, wx)
+            if key not in xpass:                              # actions sharing an x offset share the x pass
+                t = torch.zeros((pad.shape[0], ex))
+                for o, w in zip(ox, wx):
+                    s = P - K + i0 + o
+                    t.add_(pad[:, s:s + ex], alpha=w)
+                xpass[key] = t
+            t = xpass[key]
+            val = torch.zeros((ey, ex))
+            for o, w in zip(oy, wy):
+                s = P - K + j0 + o
+                val.add_(t[s:s + ey], alpha=w)
+            if self.mode == "monotone":
+                if (i0, j0) not in bounds:                      # the cell's four nodes, shared by its actions
+                    c = [pad[P - K + j0 + b:P - K + j0 + b + ey, P - K + i0 + k:P - K + i0 + k + ex]
+                         for b in (0, 1) for k in (0, 1)]
+                    bounds[i0, j0] = (torch.minimum(torch.minimum(c[0], c[1]), torch.minimum(c[2], c[3])),
+                                      torch.maximum(torch.maximum(c[0], c[1]), torch.maximum(c[2], c[3])))
+                lo, hi = bounds[i0, j0]
+                val = torch.minimum(torch.maximum(val, lo, out=val), hi, out=val)
+            flat = val.view(-1)
+            idx, fv = fixes[a]
+            flat[idx] = fv
+            torch.minimum(G, val.clamp_(min=0.0).add_(self.cost[a]), out=G)
+        # V_m(x) = G(x + w(x) tau), G read on the extended grid
+        fi = torch.as_tensor(np.arange(nx)[None, :] + K + (wu.reshape(ny, nx) * tau / self.hx), dtype=torch.float32)
+        fj = torch.as_tensor(np.arange(ny)[:, None] + K + (wv.reshape(ny, nx) * tau / self.hy), dtype=torch.float32)
+        if self.mode == "bilinear":
+            W, H = ex - 1, ey - 1
+            grid = torch.stack([fi / W * 2 - 1, fj / H * 2 - 1], -1)[None]
+            out = torch.nn.functional.grid_sample(G[None, None], grid, mode="bilinear", padding_mode="border",
+                                                  align_corners=True)[0, 0]
+        else:
+            out = _catmull_rom(G, fi.reshape(-1), fj.reshape(-1), self.mode == "monotone")
+        return out.reshape(-1).clamp(min=0.0)
+
+
 def solve_oracle(flow, goal, t0: float, horizon: float, config: OracleConfig = OracleConfig(),
-                 params: VesselParams = VesselParams(), goal_radius: float = 5.0, progress=None) -> OracleSolution:
+                 params: VesselParams = VesselParams(), goal_radius: float = 5.0, progress=None,
+                 keep_history: bool = True) -> OracleSolution:
     """Minimum thrust impulse to reach ``goal`` by ``t0 + horizon`` from every grid point (relaxed problem).
 
     Why this is a lower bound for the env's vessel (started at rest, s(0) = 0):
@@ -681,7 +839,11 @@ def solve_oracle(flow, goal, t0: float, horizon: float, config: OracleConfig = O
     the goal ball); dry nodes take the stopping cost.  At ``time_step`` = the
     env's dt (0.5 s) the scheme holds the action and the flow over each step
     exactly as the env does, so only the cell is left to converge.  Cost: ``(horizon / tau) x nodes x actions`` interpolations
-    (``converge_oracle`` reports measured seconds).
+    (``converge_oracle`` reports measured seconds).  ``config.scheme="split"``
+    computes the same step as a min over actions on the nodes followed by one
+    interpolation per node (:class:`_SplitSweep`).  ``keep_history=False``
+    keeps only ``V`` at t0 (all a value needs; a rollout needs every level),
+    so fine cells fit in memory.
     """
     t_start = time.perf_counter()
     cfg = config
@@ -698,8 +860,8 @@ def solve_oracle(flow, goal, t0: float, horizon: float, config: OracleConfig = O
     ux, uy = _actions(cfg.headings, cfg.speeds, params)
     step_cost = params.surge_damping * np.hypot(ux, uy) * tau     # (A,)
     stop = _shortfall(X, Y, goal, goal_radius, pen)
-    V = np.empty((M + 1, nyc + 1, nxc + 1), dtype=np.float32)
-    V[M] = stop
+    V = np.empty((M + 1 if keep_history else 1, nyc + 1, nxc + 1), dtype=np.float32)
+    V[-1] = stop
     # The backward sweep runs in torch (float32): grid_sample is a fast bilinear gather and with
     # align_corners=True it interpolates between nodes exactly like _bilinear; the bicubic sweep
     # calls _catmull_rom, as _interpolate does.  Only nodes that can
@@ -712,19 +874,17 @@ def solve_oracle(flow, goal, t0: float, horizon: float, config: OracleConfig = O
     uyn = torch.as_tensor(uy * tau / H * 2, dtype=f32)[None]
     cost_t = torch.as_tensor(step_cost, dtype=f32)[None]
     stop_t = torch.as_tensor(stop.ravel(), dtype=f32)
-    nxt_v = torch.as_tensor(V[M])
+    nxt_v = torch.as_tensor(V[-1].copy())
+    split = (_SplitSweep(xs, ys, ux, uy, step_cost, tau, goal, goal_radius, pen, cfg.interpolation)
+             if cfg.scheme == "split" else None)
     Xf, Yf = X.ravel(), Y.ravel()
     to_edge = np.minimum.reduce([Xf - x0, x1 - Xf, Yf - y0, y1 - Yf])
     to_goal = np.hypot(Xf - goal[0], Yf - goal[1]) - goal_radius
     u_max = float(np.max(np.hypot(ux, uy)))
-    for m in range(M - 1, -1, -1):
-        wu, wv = flow.velocity(X, Y, t0 + m * tau)
-        wu = np.asarray(wu, dtype=np.float64).ravel()
-        wv = np.asarray(wv, dtype=np.float64).ravel()
-        dry_np = ~(np.isfinite(wu) & np.isfinite(wv))
-        wu, wv = np.nan_to_num(wu), np.nan_to_num(wv)
-        gx = Xn + uxn + torch.as_tensor(wu * tau / W * 2, dtype=f32)[:, None]
-        gy = Yn + uyn + torch.as_tensor(wv * tau / H * 2, dtype=f32)[:, None]
+    def direct(sel, wu, wv):
+        """The direct update at the nodes ``sel`` (flat indices, or a slice): every arrival point interpolated."""
+        gx = Xn[sel] + uxn + torch.as_tensor(wu[sel] * tau / W * 2, dtype=f32)[:, None]
+        gy = Yn[sel] + uyn + torch.as_tensor(wv[sel] * tau / H * 2, dtype=f32)[:, None]
         if cfg.interpolation != "bilinear":
             val = _catmull_rom(nxt_v, (gx + 1) * (0.5 * nxc), (gy + 1) * (0.5 * nyc), cfg.interpolation == "monotone")
         else:
@@ -732,19 +892,35 @@ def solve_oracle(flow, goal, t0: float, horizon: float, config: OracleConfig = O
                                                   mode="bilinear", padding_mode="border",
                                                   align_corners=True)[0, 0]
         reach = (u_max + float(np.max(np.hypot(wu, wv)))) * tau + 1e-6
-        fix = np.flatnonzero((to_edge < reach) | (to_goal < reach))
+        fix = np.flatnonzero((to_edge[sel] < reach) | (to_goal[sel] < reach))
         if len(fix):
-            px = Xf[fix, None] + (ux[None] + wu[fix, None]) * tau
-            py = Yf[fix, None] + (uy[None] + wv[fix, None]) * tau
+            node = np.arange(X.size)[sel][fix]
+            px = Xf[node, None] + (ux[None] + wu[node, None]) * tau
+            py = Yf[node, None] + (uy[None] + wv[node, None]) * tau
             d = np.hypot(px - goal[0], py - goal[1])
             outside = (px < x0) | (px > x1) | (py < y0) | (py > y1)
             vf = val[fix].numpy().astype(np.float64)
             vf = np.where(outside, pen * np.maximum(d - goal_radius, 0.0), vf)
             vf = np.where(d < goal_radius, 0.0, vf)
             val[fix] = torch.as_tensor(vf, dtype=f32)
-        v = torch.where(torch.as_tensor(dry_np), stop_t, (cost_t + val.clamp(min=0.0)).min(dim=1).values)
-        nxt_v = v.reshape(X.shape)
-        V[m] = nxt_v.numpy()
+        return (cost_t + val.clamp(min=0.0)).min(dim=1).values
+
+    every = slice(None)
+    for m in range(M - 1, -1, -1):
+        wu, wv = flow.velocity(X, Y, t0 + m * tau)
+        wu = np.asarray(wu, dtype=np.float64).ravel()
+        wv = np.asarray(wv, dtype=np.float64).ravel()
+        dry_np = ~(np.isfinite(wu) & np.isfinite(wv))
+        wu, wv = np.nan_to_num(wu), np.nan_to_num(wv)
+        if split is None:
+            v = direct(every, wu, wv)
+        else:
+            v = split.step(nxt_v, wu, wv, tau)
+            band = split.band(dry_np, wu, wv, tau)
+            v[band] = direct(band, wu, wv)
+        nxt_v = torch.where(torch.as_tensor(dry_np), stop_t, v).reshape(X.shape)
+        if keep_history or m == 0:
+            V[m if keep_history else 0] = nxt_v.numpy()
         if progress is not None:
             progress.update(1)
     sol = OracleSolution(cfg, flow, goal, goal_radius, float(t0), xs, ys, V, params, penalty=pen)
@@ -766,9 +942,9 @@ def _actions(headings: int, speeds, params: VesselParams):
 
 
 def oracle_value(flow, start, goal, t0: float, horizon: float, config: OracleConfig = OracleConfig(),
-                 params: VesselParams = VesselParams(), goal_radius: float = 5.0):
+                 params: VesselParams = VesselParams(), goal_radius: float = 5.0, keep_history: bool = True):
     """(lower-bound value at ``start``, solution) for one episode; the value is inf if unreachable."""
-    sol = solve_oracle(flow, goal, t0, horizon, config, params, goal_radius)
+    sol = solve_oracle(flow, goal, t0, horizon, config, params, goal_radius, keep_history=keep_history)
     return float(sol.value(np.array([start[0]]), np.array([start[1]]))[0]), sol
 
 
@@ -791,7 +967,7 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
                     config: OracleConfig = OracleConfig(cell=5.0, time_step=0.5), params: VesselParams = VesselParams(),
                     goal_radius: float = 5.0, tol: float = 0.02, max_levels: int = 8,
                     max_seconds: float = float("inf"), dt: float = 0.5, progress: bool = False,
-                    resume: list | None = None, on_row=None):
+                    resume: list | None = None, on_row=None, keep_history: bool = True):
     """Refine the grid and the time step until neither changes the value by ``tol`` or more.
 
     Schedule: halve ``cell`` until the value changes by less than ``tol``,
@@ -814,6 +990,8 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
     then None unless a level is solved; a stricter ``tol`` than theirs can
     refine a converged table further); ``on_row(rows)`` is called after
     every level, e.g. to save them, so a long refinement can be resumed.
+    ``keep_history=False`` solves keeping only V at t0 (the solution returned
+    then has no rollout), so fine cells fit in memory.
     """
     rows = [dict(r) for r in resume] if resume else []
     cfg = config
@@ -821,7 +999,8 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
 
     def row(refined, change):
         rows.append({"level": len(rows), "refined": refined, "cell_m": cfg.cell, "time_step_s": cfg.time_step,
-                     "headings": cfg.headings, "speeds": list(cfg.speeds), "value_Ns": val, "change": change,
+                     "headings": cfg.headings, "speeds": list(cfg.speeds), "interpolation": cfg.interpolation,
+                     "scheme": cfg.scheme, "value_Ns": val, "change": change,
                      "seconds": sol.seconds, "interpolations": sol.stats["interpolations"], "converged": False})
         if progress:
             print(f"oracle level {len(rows) - 1}: cell {cfg.cell:g} m, step {cfg.time_step:g} s -> "
@@ -840,7 +1019,7 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
             last["converged"] = True
             return rows, None
     else:
-        val, sol = oracle_value(flow, start, goal, t0, horizon, cfg, params, goal_radius)
+        val, sol = oracle_value(flow, start, goal, t0, horizon, cfg, params, goal_radius, keep_history)
         seconds = sol.seconds
         row("start", float("nan"))
         mode = "cell"
@@ -857,7 +1036,7 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
             break
         prev = val
         cfg = nxt
-        val, sol = oracle_value(flow, start, goal, t0, horizon, cfg, params, goal_radius)
+        val, sol = oracle_value(flow, start, goal, t0, horizon, cfg, params, goal_radius, keep_history)
         seconds = sol.seconds
         change = abs(val - prev) / max(abs(val), 1e-9)
         row(mode, change)
