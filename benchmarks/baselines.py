@@ -1,7 +1,8 @@
 """Benchmark the full-knowledge baselines: A* replan time and the energy oracle's cost.
 
     .venv/bin/python benchmarks/baselines.py [--flow single_cylinder] [--replans 200] [--cell 5]
-                                             [--episodes 2] [--oracle] [--converge] [--max-seconds 600]
+                                             [--episodes 2] [--oracle] [--oracle-cell 2.5] [--converge]
+                                             [--max-seconds 600]
 
 * Replan (target <= 10 ms on the project's 2-core machine): for ``--replans``
   random (vessel position, goal, time) triples, the time of each part of one
@@ -12,9 +13,10 @@
   over ``--episodes`` vertical-layout episodes (flow sampling batched over the
   episodes).
 * ``--oracle``: seconds and value of one dynamic programme at the default
-  OracleConfig for a vertical-layout episode, with our Catmull-Rom sweep
+  OracleConfig (cell ``--oracle-cell``) for a vertical-layout episode, with our Catmull-Rom sweep
   (``interpolation="bicubic"``, and ``"monotone"``) next to torch's bilinear ``grid_sample``, each with its
-  greedy relaxed rollout's cost; ``--converge`` prints the refinement table
+  greedy relaxed rollout's cost, and the split update (``scheme="split"``)
+  beside the direct one: speed ratio and value difference; ``--converge`` prints the refinement table
   of :func:`khalasi_policy.baselines.converge_oracle` (each level's cost
   capped by ``--max-seconds``).
 """
@@ -36,6 +38,7 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=2)
     ap.add_argument("--oracle", action="store_true")
     ap.add_argument("--converge", action="store_true")
+    ap.add_argument("--oracle-cell", type=float, default=2.5, help="the --oracle comparison's cell (m)")
     ap.add_argument("--max-seconds", type=float, default=600.0)
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args()
@@ -96,14 +99,23 @@ def main() -> None:
         start, goal, t0_ep = (25.0, 30.0), (275.0, 60.0), 100.0
         horizon = EnvConfig().max_steps * EnvConfig().dt
         # our Catmull-Rom sweep (plain and clipped) next to torch's bilinear grid_sample on the same
-        # discretisation, each with the cost of its greedy relaxed rollout (achieved: the minimum is below it)
-        for interp in ("bicubic", "monotone", "bilinear"):
-            cfg = OracleConfig(interpolation=interp)
+        # discretisation, each with the cost of its greedy relaxed rollout (achieved: the minimum is below it),
+        # and the split update beside the direct one (speed ratio and value difference side by side)
+        direct = {}
+        for interp, scheme in (("bicubic", "direct"), ("monotone", "direct"), ("monotone", "split"),
+                               ("bilinear", "direct"), ("bilinear", "split")):
+            cfg = OracleConfig(cell=a.oracle_cell, interpolation=interp, scheme=scheme)
             val, sol = oracle_value(flow, start, goal, t0_ep, horizon, cfg)
             roll = sol.relaxed_rollout(start)
+            vs = ""
+            if scheme == "direct":
+                direct[interp] = (val, sol.seconds)
+            else:
+                dv, ds = direct[interp]
+                vs = f"; against direct: {ds / sol.seconds:.2f}x the speed, value {100 * (val - dv) / dv:+.2f} %"
             print(f"\noracle, {cfg}: value {val:.1f} N s in {sol.seconds:.1f} s "
                   f"({sol.stats['interpolations'] / sol.seconds / 1e6:.1f} M interpolations/s); relaxed rollout "
-                  f"{roll['cost']:.1f} N s, {'reached' if roll['reached'] else 'did not reach'}")
+                  f"{roll['cost']:.1f} N s, {'reached' if roll['reached'] else 'did not reach'}{vs}")
         if a.converge:
             rows, _ = converge_oracle(flow, start, goal, t0_ep, horizon, max_seconds=a.max_seconds, progress=True)
             print("\n| level | refined | cell (m) | step (s) | value (N s) | change | seconds |")
