@@ -289,7 +289,8 @@ def run_oracle(flows, cylinders, S, seed: int, quick: bool):
 def oracle_rows(oracle, records, k_spec, cylinders):
     """Table II rows: the oracle's bound, its rollout and Khalasi's ratio to the bound."""
     return [
-        "| oracle lower bound (DP value) | " + " | ".join(
+        "| oracle lower bound (DP value at the rollout cell, a coarse estimate: see the convergence tables) | "
+        + " | ".join(
             f"{pm(np.mean([r['oracle_value'] for r in oracle[f]]), np.std([r['oracle_value'] for r in oracle[f]]))}"
             f" (n={len(oracle[f])})" for f in cylinders) + " |",
         "| oracle policy rolled out in the env | " + " | ".join(
@@ -348,7 +349,9 @@ def convergence_section(oracle, conv, ocfg, cylinders, S, others=None):
           "error piles up step by step). The cell is halved until the value changes by < 2 %, then the time "
           "step, down to the env's own 0.5 s (at which the DP holds action and flow over a step exactly as "
           "the env does; the full scale starts there, so only the cell is refined); each level's predicted "
-          f"cost is capped at {S['converge_seconds']:.0f} s.", ""]
+          f"cost is capped at {S['converge_seconds']:.0f} s. `scheme=\"split\"` (min over actions on the nodes, "
+          "then one interpolation per node; the direct update near the bounds, the goal and dry nodes) computes "
+          "the same step about 6x faster at 0.625 m, so its tables (below, where solved) reach finer cells.", ""]
     for f, rows in conv.items():
         r0 = oracle[f][0]
         md += [f"**{PRETTY[f]}**, episode 0 (start ({r0['start'][0]:.1f}, {r0['start'][1]:.1f}), goal "
