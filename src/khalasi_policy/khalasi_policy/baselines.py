@@ -604,6 +604,12 @@ def _catmull_rom_weights(t):
     return (0.5 * (-t3 + 2 * t2 - t), 0.5 * (3 * t3 - 5 * t2 + 2), 0.5 * (-3 * t3 + 4 * t2 + t), 0.5 * (t3 - t2))
 
 
+def _with_ghost_nodes(grid):
+    """``grid`` (torch, 2-D) with one ghost node on every side, extrapolated linearly."""
+    g = torch.cat([2 * grid[:, :1] - grid[:, 1:2], grid, 2 * grid[:, -1:] - grid[:, -2:-1]], dim=1)
+    return torch.cat([2 * g[:1] - g[1:2], g, 2 * g[-1:] - g[-2:-1]], dim=0)
+
+
 def _catmull_rom(grid, fi, fj, monotone: bool = False):
     """Catmull-Rom interpolation of ``grid[j, i]`` (torch, 2-D) at fractional node indices (fi, fj).
 
@@ -616,8 +622,7 @@ def _catmull_rom(grid, fi, fj, monotone: bool = False):
     cell's four nodes.
     """
     ny, nx = grid.shape
-    ghost_x = torch.cat([2 * grid[:, :1] - grid[:, 1:2], grid, 2 * grid[:, -1:] - grid[:, -2:-1]], dim=1)
-    padded = torch.cat([2 * ghost_x[:1] - ghost_x[1:2], ghost_x, 2 * ghost_x[-1:] - ghost_x[-2:-1]], dim=0)
+    padded = _with_ghost_nodes(grid)
     fi = fi.clamp(0.0, nx - 1.0)
     fj = fj.clamp(0.0, ny - 1.0)
     i0 = fi.floor().clamp(max=nx - 2)
@@ -758,9 +763,8 @@ class _SplitSweep:
         P = K + self.reach                                   # zero pad beyond the ghost layer
         ny, nx = self.ny, self.nx
         g = nxt_v
-        if self.mode != "bilinear":                          # the direct scheme's ghost nodes, linear extrapolation
-            g = torch.cat([2 * g[:, :1] - g[:, 1:2], g, 2 * g[:, -1:] - g[:, -2:-1]], dim=1)
-            g = torch.cat([2 * g[:1] - g[1:2], g, 2 * g[-1:] - g[-2:-1]], dim=0)
+        if self.mode != "bilinear":                          # the direct scheme's ghost nodes
+            g = _with_ghost_nodes(g)
             ghost = 1
         else:
             ghost = 0
