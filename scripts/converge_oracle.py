@@ -8,8 +8,9 @@ next level's predicted cost passes its cap (900 s at full scale).  This script
 goes on from the rows already in ``oracle_records.json`` (episode 0 of each
 flow, the same start, goal and start phase), one process per flow, with a
 larger cap per level.  Every finished level is saved to
-``--state``/FLOW_SCHEME.json at once, so an interrupted run resumes from its
-last level; when all flows are done, their rows replace the flow's table in
+``--state``/FLOW_SCHEME.json at once, and the level being solved checkpoints
+its sweep to FLOW_SCHEME.solve.pt every 10 minutes, so an interrupted run
+resumes from its last level and inside it; when all flows are done, their rows replace the flow's table in
 the records file (``oracle_convergence``, or ``oracle_convergence_<scheme>``
 for ``--interpolation`` other than bicubic; each new row notes the cap and
 tolerance it ran under), and
@@ -54,7 +55,7 @@ def _converge(flow_name: str, episode: dict, rows: list, max_seconds: float, sta
     start_cfg = OracleConfig(cell=5.0, time_step=0.5, interpolation=interpolation, scheme=scheme)  # paper.py's start
     out, _ = converge_oracle(flow, episode["start"], episode["goal"], episode["t0"], horizon, start_cfg,
                              max_seconds=max_seconds, max_levels=levels, tol=tol, progress=True, resume=rows,
-                             on_row=save, keep_history=False)
+                             on_row=save, keep_history=False, checkpoint=state.with_suffix(".solve.pt"))
     return out
 
 

@@ -236,3 +236,48 @@ def test_oracle_value_is_below_every_feasible_rollout(oracle_cfg):
             if rec[i]["success"]:
                 assert bound <= rec[i]["thrust_impulse"], (bound, rec[i]["thrust_impulse"])
         assert rec_o[i]["start"] == rec_g[i]["start"] == rec_a[i]["start"]
+
+
+class _Interrupt(RuntimeError):
+    pass
+
+
+class _DiesAfter:
+    """A flow that raises after ``n`` velocity samples: a solve killed mid-sweep."""
+
+    def __init__(self, flow, n):
+        self.flow, self.n, self.bounds = flow, n, flow.bounds
+
+    def velocity(self, x, y, t):
+        self.n -= 1
+        if self.n < 0:
+            raise _Interrupt("killed")
+        return self.flow.velocity(x, y, t)
+
+
+def test_a_killed_solve_resumes_from_its_checkpoint_to_the_same_value(tmp_path):
+    flow = VortexStreet(bounds=(0.0, 100.0, 0.0, 80.0), speed=0.4)
+    cfg = OracleConfig(cell=4.0, time_step=0.5, headings=8, interpolation="monotone", scheme="split")
+    ckpt = tmp_path / "solve.pt"
+    whole = solve_oracle(flow, (85.0, 60.0), 0.0, 40.0, cfg, keep_history=False)
+    dying = _DiesAfter(flow, 50)
+    with pytest.raises(_Interrupt):           # checkpoint_every=0: the state is saved after every step
+        solve_oracle(dying, (85.0, 60.0), 0.0, 40.0, cfg, keep_history=False, checkpoint=ckpt, checkpoint_every=0.0)
+    assert ckpt.exists()
+    import torch
+    state = torch.load(ckpt, weights_only=True)
+    assert 0 < state["m"] < 80                  # part of the way back from the deadline
+    # another problem (a different goal) ignores the checkpoint instead of resuming from it
+    with pytest.warns(UserWarning, match="another oracle problem"):
+        other = solve_oracle(dying.flow, (80.0, 60.0), 0.0, 40.0, cfg, keep_history=False, checkpoint=tmp_path / "x.pt")
+        assert not (tmp_path / "x.pt").exists()
+        (tmp_path / "y.pt").write_bytes(ckpt.read_bytes())
+        solve_oracle(dying.flow, (80.0, 60.0), 0.0, 40.0, cfg, keep_history=False, checkpoint=tmp_path / "y.pt")
+    assert not (tmp_path / "y.pt").exists()
+    del other
+    resumed = solve_oracle(_DiesAfter(flow, 10 ** 6), (85.0, 60.0), 0.0, 40.0, cfg, keep_history=False,
+                           checkpoint=ckpt)
+    assert np.array_equal(resumed.V[0], whole.V[0])
+    assert not ckpt.exists()                    # removed once the solve is done
+    with pytest.raises(ValueError, match="keep_history"):
+        solve_oracle(flow, (85.0, 60.0), 0.0, 40.0, cfg, checkpoint=ckpt)

@@ -339,6 +339,35 @@ def test_a_user_defined_flow_works_with_the_interface_helpers(tmp_path):
             check_flow(bad)
 
 
+@pytest.mark.parametrize("loop", [False, True])
+def test_velocity_on_grid_is_bit_identical_to_sampling_the_meshgrid(loop):
+    from khalasi_flow_sim.field import velocity_on_grid
+    from khalasi_flow_sim.gridded import GriddedFlow
+
+    rng = np.random.default_rng(3)
+    u = rng.normal(size=(5, 12, 20)).astype(np.float32)
+    v = rng.normal(size=(5, 12, 20)).astype(np.float32)
+    u[:, 4:6, 7:9] = np.nan                                     # a dry block moving through the record
+    v[2, 0, 0] = np.nan
+    flow = GriddedFlow(u, v, (0.0, 40.0, -6.0, 18.0), 2.0, loop=loop)
+    xs = np.linspace(-1.0, 41.0, 57)                            # past both bounds: NaN there
+    ys = np.linspace(-6.0, 18.0, 31)
+    X, Y = np.meshgrid(xs, ys)
+    for t in (0.0, 3.3, 7.99, 8.0, 12.5, 1e9, np.nan):
+        gu, gv = flow.velocity_on_grid(xs, ys, t)
+        pu, pv = flow.velocity(X, Y, t)
+        assert gu.shape == X.shape
+        assert np.array_equal(gu, pu, equal_nan=True) and np.array_equal(gv, pv, equal_nan=True), t
+    assert np.isnan(gu).all()                                   # a NaN time
+    # the helper falls back on velocity() for a flow without its own grid sampler
+    sx, sy = np.linspace(1.0, 39.0, 5), np.linspace(2.0, 30.0, 4)
+    su, sv = velocity_on_grid(Swirl(), sx, sy, 25.0)
+    ref = Swirl().velocity(*np.meshgrid(sx, sy), 25.0)
+    assert su.shape == (4, 5) and np.isfinite(su).sum() == 19          # one node on the dry island
+    assert np.array_equal(su, ref[0], equal_nan=True) and np.array_equal(sv, ref[1], equal_nan=True)
+    assert np.array_equal(velocity_on_grid(flow, xs, ys, 3.3)[0], flow.velocity(X, Y, 3.3)[0], equal_nan=True)
+
+
 def test_make_flow_rejects_unknown_names():
     with pytest.raises(FlowError, match="unknown flow"):
         make_flow("triple_cylinder")

@@ -18,6 +18,10 @@ Optional members that shipped flows provide and consumers use when present:
     the largest flow speed in m/s, used to scale thrust and normalise observations.
 ``params``
     a dict of the parameters that define the flow (SI units).
+``velocity_on_grid(xs, ys, t)``
+    ``velocity`` at the nodes of the grid with 1-D axes ``xs``, ``ys`` (shape
+    (len(ys), len(xs))), faster than sampling the meshgrid point by point; the
+    oracle's DP samples millions of nodes per step (see :func:`velocity_on_grid`).
 
 A user's own class with ``bounds`` and ``velocity`` works everywhere: the sim
 node, the env, the baselines and the evaluation only call these.
@@ -66,6 +70,16 @@ def peak_speed(flow, t: float = 0.0, n: int = 64) -> float:
     xx, yy = np.meshgrid(np.linspace(x0, x1, n), np.linspace(y0, y1, n))
     u, v = flow.velocity(xx, yy, t)
     return float(np.nanmax(np.hypot(u, v)))
+
+
+def velocity_on_grid(flow, xs, ys, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """``flow.velocity`` at the nodes of a grid: the flow's own ``velocity_on_grid`` when it has one."""
+    own = getattr(flow, "velocity_on_grid", None)
+    if callable(own):
+        return own(xs, ys, t)
+    X, Y = np.meshgrid(np.asarray(xs, dtype=np.float64), np.asarray(ys, dtype=np.float64))
+    u, v = flow.velocity(X, Y, t)
+    return np.broadcast_to(u, X.shape), np.broadcast_to(v, X.shape)
 
 
 def inside(flow, x, y) -> np.ndarray:

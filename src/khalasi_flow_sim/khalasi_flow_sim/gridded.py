@@ -85,6 +85,48 @@ class GriddedFlow:
             k1 = np.minimum(k0 + 1, n_t - 1)
         return k0, k1, w
 
+    def _axis_weights(self, q, lo, hi, d, n):
+        """Per-axis bilinear taps (i0, i1, w) of coordinates ``q`` and where they fall outside [lo, hi]."""
+        outside = ~((q >= lo) & (q <= hi))
+        f = np.clip(np.where(outside, 0.0, (q - lo) / d - 0.5), 0.0, n - 1.0)
+        i0 = np.minimum(np.floor(f).astype(np.int64), max(n - 2, 0))
+        return i0, np.minimum(i0 + 1, n - 1), f - i0, outside
+
+    def velocity_on_grid(self, xs, ys, t: float):
+        """``velocity(*np.meshgrid(xs, ys), t)`` for 1-D axes and a scalar time, the same numbers, separably.
+
+        Bilinear sampling of a grid at the nodes of another grid factorises
+        into an x pass (every record row at the new columns) and a y pass, so
+        it costs a few operations per node instead of eight gathers (the
+        oracle samples ~5e6 nodes per step; ``benchmarks/flow.py`` prints the
+        ratio).  The arithmetic is ``velocity``'s in the same order, so the
+        result is bit-identical.  Returns ``(u, v)`` of shape (len(ys), len(xs)).
+        """
+        xs = np.asarray(xs, dtype=np.float64).ravel()
+        ys = np.asarray(ys, dtype=np.float64).ravel()
+        t = float(t)
+        x0, x1, y0, y1 = self._bounds
+        n_t, n_y, n_x = self.u.shape
+        i0, i1, wx, out_x = self._axis_weights(xs, x0, x1, self.dx, n_x)
+        j0, j1, wy, out_y = self._axis_weights(ys, y0, y1, self.dy, n_y)
+        k0, k1, wt = (np.asarray(a).item() for a in self._frame_weights(np.array([t])))
+        wx, wy = wx[None, :, None], wy[:, None, None]
+
+        def at(k):
+            frame = np.stack([self.u[k], self.v[k]], axis=-1).astype(np.float64)     # (n_y, n_x, 2)
+            a0 = frame[:, i0] * (1 - wx)                                              # x pass: (n_y, nx, 2)
+            a0 += frame[:, i1] * wx
+            out = a0[j0] * (1 - wy)                                                   # y pass: (ny, nx, 2)
+            out += a0[j1] * wy
+            return out
+        val = at(k0)
+        val *= 1 - wt
+        v1 = at(k1)
+        v1 *= wt
+        val += v1
+        val[out_y[:, None] | out_x[None, :] | (not np.isfinite(t))] = np.nan
+        return np.ascontiguousarray(val[..., 0]), np.ascontiguousarray(val[..., 1])
+
     def velocity(self, x, y, t):
         x = np.asarray(x, dtype=np.float64)
         y = np.asarray(y, dtype=np.float64)

@@ -74,14 +74,19 @@ whose energy is an upper bound.
 from __future__ import annotations
 
 import heapq
+import json
+import os
 import time
-from dataclasses import dataclass, field, replace
+import warnings
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 import torch
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from khalasi_flow_sim.field import velocity_on_grid
 from khalasi_thrusters import VesselParams, thrust_to_duty, wrap_angle
 
 
@@ -610,7 +615,7 @@ def _with_ghost_nodes(grid):
     return torch.cat([2 * g[:1] - g[1:2], g, 2 * g[-1:] - g[-2:-1]], dim=0)
 
 
-def _catmull_rom(grid, fi, fj, monotone: bool = False):
+def _catmull_rom(grid, fi, fj, monotone: bool = False, chunk: int = 1 << 15):
     """Catmull-Rom interpolation of ``grid[j, i]`` (torch, 2-D) at fractional node indices (fi, fj).
 
     Third-order accurate and exact for quadratics in the interior, unlike
@@ -619,29 +624,36 @@ def _catmull_rom(grid, fi, fj, monotone: bool = False):
     are ghost nodes extrapolated linearly, so a linear function stays exact up
     to the border; points outside the grid are clamped onto it (the caller
     corrects them).  ``monotone`` clips the result to the range of the
-    cell's four nodes.
+    cell's four nodes.  Points go ``chunk`` at a time so the temporaries stay
+    in cache (measured 3x faster than whole-array passes at 1e7 points).
     """
     ny, nx = grid.shape
-    padded = _with_ghost_nodes(grid)
-    fi = fi.clamp(0.0, nx - 1.0)
-    fj = fj.clamp(0.0, ny - 1.0)
-    i0 = fi.floor().clamp(max=nx - 2)
-    j0 = fj.floor().clamp(max=ny - 2)
-    wx = _catmull_rom_weights(fi - i0)
-    wy = _catmull_rom_weights(fj - j0)
-    i0, j0 = i0.long(), j0.long()           # tap k of node i0 is padded column i0 + k (k = 0..3)
-    flat = padded.reshape(-1)
+    flat = _with_ghost_nodes(grid).reshape(-1)
     stride = nx + 2
-    out = torch.zeros_like(fi)
-    for b in range(4):
-        row = (j0 + b) * stride + i0
-        out += wy[b] * (wx[0] * flat[row] + wx[1] * flat[row + 1] + wx[2] * flat[row + 2] + wx[3] * flat[row + 3])
-    if monotone:
-        corner = grid.reshape(-1)
-        r0 = j0 * nx + i0
-        c = torch.stack([corner[r0], corner[r0 + 1], corner[r0 + nx], corner[r0 + nx + 1]])
-        out = torch.minimum(torch.maximum(out, c.min(dim=0).values), c.max(dim=0).values)
-    return out
+    shape = fi.shape
+    fi, fj = fi.reshape(-1), fj.reshape(-1)
+    out = torch.empty_like(fi)
+    for s in range(0, fi.numel(), chunk):
+        ci = fi[s:s + chunk].clamp(0.0, nx - 1.0)
+        cj = fj[s:s + chunk].clamp(0.0, ny - 1.0)
+        i0 = ci.floor().clamp(max=nx - 2)
+        j0 = cj.floor().clamp(max=ny - 2)
+        wx = _catmull_rom_weights(ci - i0)
+        wy = _catmull_rom_weights(cj - j0)
+        i0, j0 = i0.long(), j0.long()       # tap k of node i0 is padded column i0 + k (k = 0..3)
+        o = out[s:s + chunk]
+        o.zero_()
+        lo = hi = None
+        for b in range(4):
+            row = (j0 + b) * stride + i0
+            t1, t2 = flat[row + 1], flat[row + 2]
+            o += wy[b] * (wx[0] * flat[row] + wx[1] * t1 + wx[2] * t2 + wx[3] * flat[row + 3])
+            if monotone and b in (1, 2):    # taps (1, 1)..(2, 2) are the cell's four nodes
+                lo = torch.minimum(t1, t2) if lo is None else torch.minimum(lo, torch.minimum(t1, t2))
+                hi = torch.maximum(t1, t2) if hi is None else torch.maximum(hi, torch.maximum(t1, t2))
+        if monotone:
+            torch.minimum(torch.maximum(o, lo, out=o), hi, out=o)
+    return out.reshape(shape)
 
 
 def _interpolate(grid, xs, ys, x, y, mode: str = "bilinear"):
@@ -678,23 +690,30 @@ class _SplitSweep:
 
     The step ``V_m(x) = min_a [c_a + V_{m+1}(x + (u_a + w(x)) tau)]`` is
     ``G(x + w(x) tau)`` with ``G(p) = min_a [c_a + V_{m+1}(p + u_a tau)]``.
-    ``G`` is computed on the nodes of a grid extended past the bounds by the
-    flow's reach: each action's arrival points ``p + u_a tau`` sit at one
-    fixed fractional offset from the nodes, so reading ``V_{m+1}`` there is a
-    fixed separable stencil (array shifts, no gathers), and the arrival points
-    that leave the bounds or land in the goal ball are fixed sets, given the
-    stopping cost or 0 exactly.  Then one interpolation of ``G`` per node at
+    On the nodes each action's arrival points ``p + u_a tau`` sit at one fixed
+    fractional offset, so ``G`` is a fixed separable stencil per action (array
+    shifts, no gathers); then one interpolation of ``G`` per node at
     ``x + w(x) tau`` replaces the direct scheme's one per node and action.
     Exact in the continuum (only where the interpolation sits differs), about
     an order of magnitude faster per step.
+
+    ``G`` jumps where an arrival point crosses the bounds, the goal ball's edge
+    or a dry node, and the nodes whose read of ``G`` could touch such a jump
+    (:meth:`band`) take the direct update instead.  So ``G`` is only needed
+    where every arrival point is in the bounds, wet and on one side of the
+    ball, and there it is the plain stencil: no arrival-point corrections.
+    ``G`` is computed in strips of rows that fit in cache (1.7x faster than
+    whole-grid passes at 0.156 m, where each pass left the cache).
     """
 
-    def __init__(self, xs, ys, ux, uy, step_cost, tau, goal, goal_radius, pen, mode):
+    strip_rows = 48                                          # rows of G per strip (measured: 32-64 alike)
+
+    def __init__(self, xs, ys, ux, uy, step_cost, tau, goal, goal_radius, mode):
         self.xs, self.ys = xs, ys
         self.hx, self.hy = float(xs[1] - xs[0]), float(ys[1] - ys[0])
         self.nx, self.ny = len(xs), len(ys)                  # nodes
         self.mode = mode
-        self.goal, self.goal_radius, self.pen = goal, goal_radius, pen
+        self.goal, self.goal_radius = goal, goal_radius
         self.cost = [float(c) for c in step_cost]
         dx, dy = ux * tau / self.hx, uy * tau / self.hy        # arrival offsets in node units
         self.actions = []
@@ -702,30 +721,18 @@ class _SplitSweep:
             i0, j0 = int(np.floor(dx[a] + 1e-12)), int(np.floor(dy[a] + 1e-12))
             ox, wx = _taps(max(dx[a] - i0, 0.0), mode)
             oy, wy = _taps(max(dy[a] - j0, 0.0), mode)
-            self.actions.append((i0, j0, ox, wx, oy, wy, float(ux[a] * tau), float(uy[a] * tau)))
+            self.actions.append((i0, j0, ox, wx, oy, wy))
         self.action_reach = int(np.ceil(max(np.max(np.abs(dx)), np.max(np.abs(dy)))))   # nodes
+        # the order the stencil visits them: by x stencil, then by cell (see _g_strip)
+        self.order = sorted(range(len(ux)), key=lambda a: (self.actions[a][0], self.actions[a][2], self.actions[a][3],
+                                                           self.actions[a][1], a))
         self.reach = self.action_reach + 3                    # with the stencil's taps
-        self._fixes = {}
+        self._rings = {}
         self._band_key, self._band = None, None
 
-    def _fixed(self, K):
-        """Per action, the extended nodes whose arrival leaves the bounds or enters the ball, and their values."""
-        if K not in self._fixes:
-            x0, x1, y0, y1 = self.xs[0], self.xs[-1], self.ys[0], self.ys[-1]
-            ex = x0 + self.hx * np.arange(-K, self.nx + K)
-            ey = y0 + self.hy * np.arange(-K, self.ny + K)
-            EX, EY = np.meshgrid(ex, ey)
-            EX, EY = EX.ravel(), EY.ravel()
-            fixes = []
-            for (*_, sx, sy) in self.actions:
-                px, py = EX + sx, EY + sy
-                d = np.hypot(px - self.goal[0], py - self.goal[1])
-                outside = (px < x0) | (px > x1) | (py < y0) | (py > y1)
-                idx = np.flatnonzero(outside | (d < self.goal_radius))
-                val = np.where(d[idx] < self.goal_radius, 0.0, self.pen * np.maximum(d[idx] - self.goal_radius, 0.0))
-                fixes.append((torch.as_tensor(idx), torch.as_tensor(val, dtype=torch.float32)))
-            self._fixes[K] = fixes
-        return self._fixes[K]
+    def _shift(self, wu, wv, tau) -> float:
+        """The flow's largest displacement in one step, in nodes."""
+        return max(float(np.max(np.abs(wu))) * tau / self.hx, float(np.max(np.abs(wv))) * tau / self.hy)
 
     def band(self, dry, wu, wv, tau):
         """Flat indices of the nodes the direct update must take: near the bounds, the goal ball and dry nodes.
@@ -737,73 +744,85 @@ class _SplitSweep:
         inward until the value collapses.  So every node whose ``G`` stencil
         could reach a node whose own stencil straddles one is updated
         directly; away from them ``G`` is read only where it is as smooth as
-        ``V``.
+        ``V``.  ``dry`` should hold the nodes dry at this step or the next
+        (``V_{m+1}`` holds the stopping cost at the next step's dry nodes).
         """
-        shift = max(float(np.max(np.abs(wu))) * tau / self.hx, float(np.max(np.abs(wv))) * tau / self.hy)
-        B = int(np.ceil(shift)) + self.action_reach + 4               # cells: G's stencil, the actions, V's stencil
+        B = int(np.ceil(self._shift(wu, wv, tau))) + self.action_reach + 4   # G's stencil, the actions, V's
         key = (B, dry.tobytes())
-        if self._band_key != key:
-            ny, nx = self.ny, self.nx
-            near = torch.zeros((ny, nx), dtype=torch.bool)
+        if self._band_key == key:
+            return self._band
+        ny, nx = self.ny, self.nx
+        if B not in self._rings:                               # the bounds and the ball's edge, per width
+            near = np.zeros((ny, nx), dtype=bool)
             near[:B, :] = near[-B:, :] = True
             near[:, :B] = near[:, -B:] = True
             X, Y = np.meshgrid(self.xs, self.ys)
-            ring = np.abs(np.hypot(X - self.goal[0], Y - self.goal[1]) - self.goal_radius) <= B * max(self.hx, self.hy)
-            near |= torch.as_tensor(ring)
-            if dry.any():                                          # dilate the dry mask by B cells
-                d = torch.as_tensor(dry.reshape(ny, nx), dtype=torch.float32)[None, None]
-                near |= torch.nn.functional.max_pool2d(d, 2 * B + 1, stride=1, padding=B)[0, 0] > 0
-            self._band = torch.as_tensor(np.flatnonzero(near.numpy().ravel()))
-            self._band_key = key
+            near |= np.abs(np.hypot(X - self.goal[0], Y - self.goal[1]) - self.goal_radius) <= B * max(self.hx, self.hy)
+            self._rings = {B: near}                            # the width changes slowly: keep one
+        near = self._rings[B].copy()
+        d2 = dry.reshape(ny, nx)
+        if d2.any():                                           # dilate the dry mask by B nodes, on its bounding box
+            rows, cols = np.flatnonzero(d2.any(axis=1)), np.flatnonzero(d2.any(axis=0))
+            r0, r1 = max(rows[0] - B, 0), min(rows[-1] + B + 1, ny)
+            c0, c1 = max(cols[0] - B, 0), min(cols[-1] + B + 1, nx)
+            box = torch.as_tensor(d2[r0:r1, c0:c1], dtype=torch.float32)[None, None]
+            near[r0:r1, c0:c1] |= (torch.nn.functional.max_pool2d(box, 2 * B + 1, stride=1, padding=B)[0, 0] > 0).numpy()
+        self._band = torch.as_tensor(np.flatnonzero(near.ravel()))
+        self._band_key = key
         return self._band
 
-    def step(self, nxt_v, wu, wv, tau):
-        """``V_m`` on the nodes (flat, float32) from ``V_{m+1}`` (2-D tensor) and the flow at the nodes."""
-        K = int(np.ceil(max(np.max(np.abs(wu)) * tau / self.hx, np.max(np.abs(wv)) * tau / self.hy))) + 3
-        P = K + self.reach                                   # zero pad beyond the ghost layer
-        ny, nx = self.ny, self.nx
-        g = nxt_v
-        if self.mode != "bilinear":                          # the direct scheme's ghost nodes
-            g = _with_ghost_nodes(g)
-            ghost = 1
-        else:
-            ghost = 0
-        pad = torch.nn.functional.pad(g, (P - ghost,) * 4)   # node (j, i) at [j + P, i + P]
-        ex, ey = nx + 2 * K, ny + 2 * K                      # extended node counts; extended e -> node e - K
-        G = torch.full((ey, ex), float("inf"))
-        fixes = self._fixed(K)
-        xpass, bounds = {}, {}
-        for a, (i0, j0, ox, wx, oy, wy, _, _) in enumerate(self.actions):
-            key = (i0, ox, wx)
-            if key not in xpass:                              # actions sharing an x offset share the x pass
-                t = torch.zeros((pad.shape[0], ex))
+    def _g_strip(self, pad, P, r0, r1):
+        """``G`` rows [r0, r1) from the padded ``V_{m+1}`` (node (j, i) at pad[j + P, i + P]).
+
+        Actions go in :attr:`order`, grouped by their x stencil and then by
+        their cell, so only one x pass and one pair of cell bounds are alive
+        at a time and the strip's working set stays in cache.
+        """
+        nx, rows = self.nx, r1 - r0
+        sub = pad[r0:r1 + 2 * P]                             # node rows r0 - P .. r1 + P - 1
+        G = torch.full((rows, nx), float("inf"))
+        xkey = cell = None
+        val = torch.empty((rows, nx))
+        for a in self.order:
+            i0, j0, ox, wx, oy, wy = self.actions[a]
+            if (i0, ox, wx) != xkey:                          # actions sharing an x offset share the x pass
+                xkey = (i0, ox, wx)
+                t = torch.zeros((sub.shape[0], nx))
                 for o, w in zip(ox, wx):
-                    s = P - K + i0 + o
-                    t.add_(pad[:, s:s + ex], alpha=w)
-                xpass[key] = t
-            t = xpass[key]
-            val = torch.zeros((ey, ex))
+                    c = P + i0 + o
+                    t.add_(sub[:, c:c + nx], alpha=w)
+            val.zero_()
             for o, w in zip(oy, wy):
-                s = P - K + j0 + o
-                val.add_(t[s:s + ey], alpha=w)
+                r = P + j0 + o
+                val.add_(t[r:r + rows], alpha=w)
             if self.mode == "monotone":
-                if (i0, j0) not in bounds:                      # the cell's four nodes, shared by its actions
-                    c = [pad[P - K + j0 + b:P - K + j0 + b + ey, P - K + i0 + k:P - K + i0 + k + ex]
-                         for b in (0, 1) for k in (0, 1)]
-                    bounds[i0, j0] = (torch.minimum(torch.minimum(c[0], c[1]), torch.minimum(c[2], c[3])),
-                                      torch.maximum(torch.maximum(c[0], c[1]), torch.maximum(c[2], c[3])))
-                lo, hi = bounds[i0, j0]
-                val = torch.minimum(torch.maximum(val, lo, out=val), hi, out=val)
-            flat = val.view(-1)
-            idx, fv = fixes[a]
-            flat[idx] = fv
+                if (i0, j0) != cell:                          # the cell's four nodes, shared by its actions
+                    cell = (i0, j0)
+                    c = [sub[P + j0 + b:P + j0 + b + rows, P + i0 + k:P + i0 + k + nx] for b in (0, 1) for k in (0, 1)]
+                    lo = torch.minimum(torch.minimum(c[0], c[1]), torch.minimum(c[2], c[3]))
+                    hi = torch.maximum(torch.maximum(c[0], c[1]), torch.maximum(c[2], c[3]))
+                torch.minimum(torch.maximum(val, lo, out=val), hi, out=val)
             torch.minimum(G, val.clamp_(min=0.0).add_(self.cost[a]), out=G)
-        # V_m(x) = G(x + w(x) tau), G read on the extended grid
-        fi = torch.as_tensor(np.arange(nx)[None, :] + K + (wu.reshape(ny, nx) * tau / self.hx), dtype=torch.float32)
-        fj = torch.as_tensor(np.arange(ny)[:, None] + K + (wv.reshape(ny, nx) * tau / self.hy), dtype=torch.float32)
+        return G
+
+    def step(self, nxt_v, wu, wv, tau):
+        """``V_m`` on the nodes (flat, float32) from ``V_{m+1}`` (2-D tensor) and the flow at the nodes.
+
+        Valid away from :meth:`band`; the caller overwrites the band.
+        """
+        ny, nx = self.ny, self.nx
+        P = self.reach
+        if self.mode != "bilinear":                          # the direct scheme's ghost nodes
+            pad = torch.nn.functional.pad(_with_ghost_nodes(nxt_v), (P - 1,) * 4)
+        else:
+            pad = torch.nn.functional.pad(nxt_v, (P,) * 4)
+        cuts = list(range(0, ny, self.strip_rows)) + [ny]
+        G = torch.cat([self._g_strip(pad, P, r0, r1) for r0, r1 in zip(cuts[:-1], cuts[1:])])
+        # V_m(x) = G(x + w(x) tau); away from the band the read stays inside the grid
+        fi = torch.as_tensor(np.arange(nx)[None, :] + (wu.reshape(ny, nx) * tau / self.hx), dtype=torch.float32)
+        fj = torch.as_tensor(np.arange(ny)[:, None] + (wv.reshape(ny, nx) * tau / self.hy), dtype=torch.float32)
         if self.mode == "bilinear":
-            W, H = ex - 1, ey - 1
-            grid = torch.stack([fi / W * 2 - 1, fj / H * 2 - 1], -1)[None]
+            grid = torch.stack([fi / (nx - 1) * 2 - 1, fj / (ny - 1) * 2 - 1], -1)[None]
             out = torch.nn.functional.grid_sample(G[None, None], grid, mode="bilinear", padding_mode="border",
                                                   align_corners=True)[0, 0]
         else:
@@ -811,9 +830,43 @@ class _SplitSweep:
         return out.reshape(-1).clamp(min=0.0)
 
 
+def _problem_key(flow, goal, t0, horizon, cfg, params, goal_radius) -> str:
+    """What a checkpoint of :func:`solve_oracle` must match: the flow, the episode and the discretisation."""
+    flow_id = {"type": type(flow).__name__, "bounds": [float(b) for b in flow.bounds],
+               "params": getattr(flow, "params", None), "cache": str(getattr(flow, "cache_path", ""))}
+    return json.dumps({"flow": flow_id, "goal": [float(g) for g in goal], "t0": float(t0),
+                       "horizon": float(horizon), "config": asdict(cfg), "params": asdict(params),
+                       "goal_radius": float(goal_radius)}, sort_keys=True, default=str)
+
+
+def _save_checkpoint(path: Path, state: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(state, tmp)
+    os.replace(tmp, path)                                # never a half-written checkpoint
+
+
+def _load_checkpoint(path: Path, problem: str, shape) -> dict | None:
+    """The saved sweep state at ``path`` if it is this problem's, else None (a foreign or broken file is ignored)."""
+    if not path.exists():
+        return None
+    try:
+        state = torch.load(path, weights_only=True)
+        ok = (state["problem"] == problem and tuple(state["V"].shape) == tuple(shape)
+              and 0 < int(state["m"]) and torch.isfinite(state["V"]).all())
+    except Exception as e:                              # noqa: BLE001 - any unreadable file is just not resumed
+        warnings.warn(f"{path}: not a readable oracle checkpoint ({e}); solving from the deadline")
+        return None
+    if not ok:
+        warnings.warn(f"{path}: a checkpoint of another oracle problem; solving from the deadline")
+        return None
+    return {"m": int(state["m"]), "V": state["V"], "seconds": float(state["seconds"])}
+
+
 def solve_oracle(flow, goal, t0: float, horizon: float, config: OracleConfig = OracleConfig(),
                  params: VesselParams = VesselParams(), goal_radius: float = 5.0, progress=None,
-                 keep_history: bool = True) -> OracleSolution:
+                 keep_history: bool = True, checkpoint=None,
+                 checkpoint_every: float = 600.0) -> OracleSolution:
     """Minimum thrust impulse to reach ``goal`` by ``t0 + horizon`` from every grid point (relaxed problem).
 
     Why this is a lower bound for the env's vessel (started at rest, s(0) = 0):
@@ -848,6 +901,13 @@ def solve_oracle(flow, goal, t0: float, horizon: float, config: OracleConfig = O
     interpolation per node (:class:`_SplitSweep`).  ``keep_history=False``
     keeps only ``V`` at t0 (all a value needs; a rollout needs every level),
     so fine cells fit in memory.
+
+    ``checkpoint`` (a file path, with ``keep_history=False``) makes a long
+    solve resumable: every ``checkpoint_every`` seconds the sweep's state
+    (the step reached and ``V`` there) is saved, a later call with the same
+    problem goes on from it, and the file is removed when the solve ends.  A
+    file for another problem (flow, goal, times, config) is ignored and
+    overwritten.  ``seconds`` then counts the earlier calls' time too.
     """
     t_start = time.perf_counter()
     cfg = config
@@ -879,28 +939,39 @@ def solve_oracle(flow, goal, t0: float, horizon: float, config: OracleConfig = O
     cost_t = torch.as_tensor(step_cost, dtype=f32)[None]
     stop_t = torch.as_tensor(stop.ravel(), dtype=f32)
     nxt_v = torch.as_tensor(V[-1].copy())
-    split = (_SplitSweep(xs, ys, ux, uy, step_cost, tau, goal, goal_radius, pen, cfg.interpolation)
+    split = (_SplitSweep(xs, ys, ux, uy, step_cost, tau, goal, goal_radius, cfg.interpolation)
              if cfg.scheme == "split" else None)
     Xf, Yf = X.ravel(), Y.ravel()
     to_edge = np.minimum.reduce([Xf - x0, x1 - Xf, Yf - y0, y1 - Yf])
     to_goal = np.hypot(Xf - goal[0], Yf - goal[1]) - goal_radius
     u_max = float(np.max(np.hypot(ux, uy)))
-    def direct(sel, wu, wv):
-        """The direct update at the nodes ``sel`` (flat indices, or a slice): every arrival point interpolated."""
-        gx = Xn[sel] + uxn + torch.as_tensor(wu[sel] * tau / W * 2, dtype=f32)[:, None]
-        gy = Yn[sel] + uyn + torch.as_tensor(wv[sel] * tau / H * 2, dtype=f32)[:, None]
+    def direct(sel, wu, wv, block: int = 4096):
+        """The direct update at the nodes ``sel`` (flat indices, or a slice): every arrival point interpolated.
+
+        ``block`` nodes at a time, so the (nodes x actions) temporaries stay in cache.
+        """
+        nodes = np.arange(X.size)[sel] if isinstance(sel, slice) else np.asarray(sel)
+        reach = (u_max + float(np.max(np.hypot(wu, wv)))) * tau + 1e-6
+        out = torch.empty(len(nodes), dtype=f32)
+        for s in range(0, len(nodes), block):
+            out[s:s + block] = direct_block(nodes[s:s + block], wu, wv, reach)
+        return out
+
+    def direct_block(node, wu, wv, reach):
+        tn = torch.as_tensor(node)
+        gx = Xn[tn] + uxn + torch.as_tensor(wu[node] * tau / W * 2, dtype=f32)[:, None]
+        gy = Yn[tn] + uyn + torch.as_tensor(wv[node] * tau / H * 2, dtype=f32)[:, None]
         if cfg.interpolation != "bilinear":
             val = _catmull_rom(nxt_v, (gx + 1) * (0.5 * nxc), (gy + 1) * (0.5 * nyc), cfg.interpolation == "monotone")
         else:
             val = torch.nn.functional.grid_sample(nxt_v[None, None], torch.stack([gx, gy], -1)[None],
                                                   mode="bilinear", padding_mode="border",
                                                   align_corners=True)[0, 0]
-        reach = (u_max + float(np.max(np.hypot(wu, wv)))) * tau + 1e-6
-        fix = np.flatnonzero((to_edge[sel] < reach) | (to_goal[sel] < reach))
+        fix = np.flatnonzero((to_edge[node] < reach) | (to_goal[node] < reach))
         if len(fix):
-            node = np.arange(X.size)[sel][fix]
-            px = Xf[node, None] + (ux[None] + wu[node, None]) * tau
-            py = Yf[node, None] + (uy[None] + wv[node, None]) * tau
+            nf = node[fix]
+            px = Xf[nf, None] + (ux[None] + wu[nf, None]) * tau
+            py = Yf[nf, None] + (uy[None] + wv[nf, None]) * tau
             d = np.hypot(px - goal[0], py - goal[1])
             outside = (px < x0) | (px > x1) | (py < y0) | (py > y1)
             vf = val[fix].numpy().astype(np.float64)
@@ -909,26 +980,47 @@ def solve_oracle(flow, goal, t0: float, horizon: float, config: OracleConfig = O
             val[fix] = torch.as_tensor(vf, dtype=f32)
         return (cost_t + val.clamp(min=0.0)).min(dim=1).values
 
-    every = slice(None)
-    for m in range(M - 1, -1, -1):
-        wu, wv = flow.velocity(X, Y, t0 + m * tau)
+    def flow_at(m):
+        wu, wv = velocity_on_grid(flow, xs, ys, t0 + m * tau)
         wu = np.asarray(wu, dtype=np.float64).ravel()
         wv = np.asarray(wv, dtype=np.float64).ravel()
-        dry_np = ~(np.isfinite(wu) & np.isfinite(wv))
-        wu, wv = np.nan_to_num(wu), np.nan_to_num(wv)
+        dry = ~(np.isfinite(wu) & np.isfinite(wv))
+        return np.nan_to_num(wu), np.nan_to_num(wv), dry
+
+    m_start, before = M - 1, 0.0
+    if checkpoint is not None:
+        if keep_history:
+            raise ValueError("solve_oracle(checkpoint=...) needs keep_history=False (a checkpoint holds one level)")
+        checkpoint = Path(checkpoint)
+        problem = _problem_key(flow, goal, t0, horizon, cfg, params, goal_radius)
+        state = _load_checkpoint(checkpoint, problem, nxt_v.shape)
+        if state is not None:
+            m_start, nxt_v, before = state["m"] - 1, state["V"], state["seconds"]
+    last_save = time.perf_counter()
+    every = slice(None)
+    dry_next = flow_at(m_start + 1)[2] if m_start + 1 < M else np.zeros(X.size, dtype=bool)
+    for m in range(m_start, -1, -1):
+        wu, wv, dry_np = flow_at(m)
         if split is None:
             v = direct(every, wu, wv)
         else:
             v = split.step(nxt_v, wu, wv, tau)
-            band = split.band(dry_np, wu, wv, tau)
+            band = split.band(dry_np | dry_next, wu, wv, tau)
             v[band] = direct(band, wu, wv)
+        dry_next = dry_np
         nxt_v = torch.where(torch.as_tensor(dry_np), stop_t, v).reshape(X.shape)
         if keep_history or m == 0:
             V[m if keep_history else 0] = nxt_v.numpy()
         if progress is not None:
             progress.update(1)
+        if checkpoint is not None and m > 0 and time.perf_counter() - last_save > checkpoint_every:
+            seconds = before + time.perf_counter() - t_start
+            _save_checkpoint(checkpoint, {"problem": problem, "m": m, "V": nxt_v, "seconds": seconds})
+            last_save = time.perf_counter()
+    if checkpoint is not None:
+        checkpoint.unlink(missing_ok=True)
     sol = OracleSolution(cfg, flow, goal, goal_radius, float(t0), xs, ys, V, params, penalty=pen)
-    sol.seconds = time.perf_counter() - t_start
+    sol.seconds = before + time.perf_counter() - t_start
     sol.stats = {"nodes": int(X.size), "actions": int(len(ux)), "time_steps": M,
                  "interpolations": int(X.size * len(ux) * M)}
     return sol
@@ -946,9 +1038,11 @@ def _actions(headings: int, speeds, params: VesselParams):
 
 
 def oracle_value(flow, start, goal, t0: float, horizon: float, config: OracleConfig = OracleConfig(),
-                 params: VesselParams = VesselParams(), goal_radius: float = 5.0, keep_history: bool = True):
+                 params: VesselParams = VesselParams(), goal_radius: float = 5.0, keep_history: bool = True,
+                 checkpoint=None):
     """(lower-bound value at ``start``, solution) for one episode; the value is inf if unreachable."""
-    sol = solve_oracle(flow, goal, t0, horizon, config, params, goal_radius, keep_history=keep_history)
+    sol = solve_oracle(flow, goal, t0, horizon, config, params, goal_radius, keep_history=keep_history,
+                       checkpoint=checkpoint)
     return float(sol.value(np.array([start[0]]), np.array([start[1]]))[0]), sol
 
 
@@ -971,7 +1065,7 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
                     config: OracleConfig = OracleConfig(cell=5.0, time_step=0.5), params: VesselParams = VesselParams(),
                     goal_radius: float = 5.0, tol: float = 0.02, max_levels: int = 8,
                     max_seconds: float = float("inf"), dt: float = 0.5, progress: bool = False,
-                    resume: list | None = None, on_row=None, keep_history: bool = True):
+                    resume: list | None = None, on_row=None, keep_history: bool = True, checkpoint=None):
     """Refine the grid and the time step until neither changes the value by ``tol`` or more.
 
     Schedule: halve ``cell`` until the value changes by less than ``tol``,
@@ -995,7 +1089,8 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
     refine a converged table further); ``on_row(rows)`` is called after
     every level, e.g. to save them, so a long refinement can be resumed.
     ``keep_history=False`` solves keeping only V at t0 (the solution returned
-    then has no rollout), so fine cells fit in memory.
+    then has no rollout), so fine cells fit in memory; with it, ``checkpoint``
+    (a file) makes each level's solve resumable too (see :func:`solve_oracle`).
     """
     rows = [dict(r) for r in resume] if resume else []
     cfg = config
@@ -1023,7 +1118,7 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
             last["converged"] = True
             return rows, None
     else:
-        val, sol = oracle_value(flow, start, goal, t0, horizon, cfg, params, goal_radius, keep_history)
+        val, sol = oracle_value(flow, start, goal, t0, horizon, cfg, params, goal_radius, keep_history, checkpoint)
         seconds = sol.seconds
         row("start", float("nan"))
         mode = "cell"
@@ -1040,7 +1135,7 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
             break
         prev = val
         cfg = nxt
-        val, sol = oracle_value(flow, start, goal, t0, horizon, cfg, params, goal_radius, keep_history)
+        val, sol = oracle_value(flow, start, goal, t0, horizon, cfg, params, goal_radius, keep_history, checkpoint)
         seconds = sol.seconds
         change = abs(val - prev) / max(abs(val), 1e-9)
         row(mode, change)
