@@ -98,8 +98,8 @@ class GriddedFlow:
         Bilinear sampling of a grid at the nodes of another grid factorises
         into an x pass (every record row at the new columns) and a y pass, so
         it costs a few operations per node instead of eight gathers (the
-        oracle samples ~5e6 nodes per step; ``benchmarks/flow.py`` prints the
-        ratio).  The arithmetic is ``velocity``'s in the same order, so the
+        oracle samples ~5e6 nodes per step: 4-8x faster there,
+        ``benchmarks/oracle_kernels.py``).  The arithmetic is ``velocity``'s in the same order, so the
         result is bit-identical.  Returns ``(u, v)`` of shape (len(ys), len(xs)).
         """
         xs = np.asarray(xs, dtype=np.float64).ravel()

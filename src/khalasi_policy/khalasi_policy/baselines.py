@@ -625,7 +625,8 @@ def _catmull_rom(grid, fi, fj, monotone: bool = False, chunk: int = 1 << 15):
     to the border; points outside the grid are clamped onto it (the caller
     corrects them).  ``monotone`` clips the result to the range of the
     cell's four nodes.  Points go ``chunk`` at a time so the temporaries stay
-    in cache (measured 3x faster than whole-array passes at 1e7 points).
+    in cache (bit-identical; 2.6x faster than one whole-array pass at 1.2e7
+    points, 1.1x at 3e6: ``benchmarks/oracle_kernels.py``).
     """
     ny, nx = grid.shape
     flat = _with_ghost_nodes(grid).reshape(-1)
@@ -702,11 +703,11 @@ class _SplitSweep:
     (:meth:`band`) take the direct update instead.  So ``G`` is only needed
     where every arrival point is in the bounds, wet and on one side of the
     ball, and there it is the plain stencil: no arrival-point corrections.
-    ``G`` is computed in strips of rows that fit in cache (1.7x faster than
-    whole-grid passes at 0.156 m, where each pass left the cache).
+    ``G`` is computed in strips of rows that fit in cache (bit-identical, 1.3-1.4x
+    faster than whole-grid passes at 0.156-0.078 m: ``benchmarks/oracle_kernels.py``).
     """
 
-    strip_rows = 48                                          # rows of G per strip (measured: 32-64 alike)
+    strip_rows = 48                                          # rows of G per strip (16-128 tried: 32-64 best)
 
     def __init__(self, xs, ys, ux, uy, step_cost, tau, goal, goal_radius, mode):
         self.xs, self.ys = xs, ys
