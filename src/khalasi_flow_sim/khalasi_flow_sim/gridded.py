@@ -110,22 +110,31 @@ class GriddedFlow:
         i0, i1, wx, out_x = self._axis_weights(xs, x0, x1, self.dx, n_x)
         j0, j1, wy, out_y = self._axis_weights(ys, y0, y1, self.dy, n_y)
         k0, k1, wt = (np.asarray(a).item() for a in self._frame_weights(np.array([t])))
-        wx, wy = wx[None, :, None], wy[:, None, None]
+        wx = wx[None, :, None]
 
-        def at(k):
-            frame = np.stack([self.u[k], self.v[k]], axis=-1).astype(np.float64)     # (n_y, n_x, 2)
-            a0 = frame[:, i0] * (1 - wx)                                              # x pass: (n_y, nx, 2)
+        def xpass(k):                                         # every record row at the new columns: (n_y, nx, 2)
+            frame = np.stack([self.u[k], self.v[k]], axis=-1).astype(np.float64)
+            a0 = frame[:, i0] * (1 - wx)
             a0 += frame[:, i1] * wx
-            out = a0[j0] * (1 - wy)                                                   # y pass: (ny, nx, 2)
-            out += a0[j1] * wy
-            return out
-        val = at(k0)
-        val *= 1 - wt
-        v1 = at(k1)
-        v1 *= wt
-        val += v1
-        val[out_y[:, None] | out_x[None, :] | (not np.isfinite(t))] = np.nan
-        return np.ascontiguousarray(val[..., 0]), np.ascontiguousarray(val[..., 1])
+            return a0
+        r0, r1 = xpass(k0), xpass(k1)
+        u = np.empty((len(ys), len(xs)))
+        v = np.empty((len(ys), len(xs)))
+        outside = out_y[:, None] | out_x[None, :] | (not np.isfinite(t))
+        rows = max(1, (1 << 16) // max(len(xs), 1))           # y pass in blocks of rows: no grid-sized temporaries
+        for s in range(0, len(ys), rows):
+            b = slice(s, s + rows)
+            wb = wy[b, None, None]
+            val = r0[j0[b]] * (1 - wb)
+            val += r0[j1[b]] * wb
+            val *= 1 - wt
+            v1 = r1[j0[b]] * (1 - wb)
+            v1 += r1[j1[b]] * wb
+            v1 *= wt
+            val += v1
+            val[outside[b]] = np.nan
+            u[b], v[b] = val[..., 0], val[..., 1]
+        return u, v
 
     def velocity(self, x, y, t):
         x = np.asarray(x, dtype=np.float64)

@@ -615,7 +615,7 @@ def _with_ghost_nodes(grid):
     return torch.cat([2 * g[:1] - g[1:2], g, 2 * g[-1:] - g[-2:-1]], dim=0)
 
 
-def _catmull_rom(grid, fi, fj, monotone: bool = False, chunk: int = 1 << 15):
+def _catmull_rom(grid, fi, fj, monotone: bool = False, chunk: int = 1 << 15, padded=None):
     """Catmull-Rom interpolation of ``grid[j, i]`` (torch, 2-D) at fractional node indices (fi, fj).
 
     Third-order accurate and exact for quadratics in the interior, unlike
@@ -626,10 +626,11 @@ def _catmull_rom(grid, fi, fj, monotone: bool = False, chunk: int = 1 << 15):
     corrects them).  ``monotone`` clips the result to the range of the
     cell's four nodes.  Points go ``chunk`` at a time so the temporaries stay
     in cache (bit-identical; 2.6x faster than one whole-array pass at 1.2e7
-    points, 1.1x at 3e6: ``benchmarks/oracle_kernels.py``).
+    points, 1.1x at 3e6: ``benchmarks/oracle_kernels.py``).  ``padded`` is
+    ``_with_ghost_nodes(grid)`` when the caller has it (many calls, one grid).
     """
     ny, nx = grid.shape
-    flat = _with_ghost_nodes(grid).reshape(-1)
+    flat = (_with_ghost_nodes(grid) if padded is None else padded).reshape(-1)
     stride = nx + 2
     shape = fi.shape
     fi, fj = fi.reshape(-1), fj.reshape(-1)
@@ -953,17 +954,19 @@ def solve_oracle(flow, goal, t0: float, horizon: float, config: OracleConfig = O
         """
         nodes = np.arange(X.size)[sel] if isinstance(sel, slice) else np.asarray(sel)
         reach = (u_max + float(np.max(np.hypot(wu, wv)))) * tau + 1e-6
+        ghost = _with_ghost_nodes(nxt_v) if cfg.interpolation != "bilinear" else None     # once, not per block
         out = torch.empty(len(nodes), dtype=f32)
         for s in range(0, len(nodes), block):
-            out[s:s + block] = direct_block(nodes[s:s + block], wu, wv, reach)
+            out[s:s + block] = direct_block(nodes[s:s + block], wu, wv, reach, ghost)
         return out
 
-    def direct_block(node, wu, wv, reach):
+    def direct_block(node, wu, wv, reach, ghost):
         tn = torch.as_tensor(node)
         gx = Xn[tn] + uxn + torch.as_tensor(wu[node] * tau / W * 2, dtype=f32)[:, None]
         gy = Yn[tn] + uyn + torch.as_tensor(wv[node] * tau / H * 2, dtype=f32)[:, None]
         if cfg.interpolation != "bilinear":
-            val = _catmull_rom(nxt_v, (gx + 1) * (0.5 * nxc), (gy + 1) * (0.5 * nyc), cfg.interpolation == "monotone")
+            val = _catmull_rom(nxt_v, (gx + 1) * (0.5 * nxc), (gy + 1) * (0.5 * nyc), cfg.interpolation == "monotone",
+                               padded=ghost)
         else:
             val = torch.nn.functional.grid_sample(nxt_v[None, None], torch.stack([gx, gy], -1)[None],
                                                   mode="bilinear", padding_mode="border",
