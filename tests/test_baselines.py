@@ -275,9 +275,16 @@ def test_a_killed_solve_resumes_from_its_checkpoint_to_the_same_value(tmp_path):
         solve_oracle(dying.flow, (80.0, 60.0), 0.0, 40.0, cfg, keep_history=False, checkpoint=tmp_path / "y.pt")
     assert not (tmp_path / "y.pt").exists()
     del other
+    class Count:
+        n = 0
+
+        def update(self, k):
+            self.n += k
+    count = Count()
     resumed = solve_oracle(_DiesAfter(flow, 10 ** 6), (85.0, 60.0), 0.0, 40.0, cfg, keep_history=False,
-                           checkpoint=ckpt)
+                           checkpoint=ckpt, progress=count)
     assert np.array_equal(resumed.V[0], whole.V[0])
+    assert count.n == 80                        # a progress bar counts the earlier call's steps too
     assert not ckpt.exists()                    # removed once the solve is done
     with pytest.raises(ValueError, match="keep_history"):
         solve_oracle(flow, (85.0, 60.0), 0.0, 40.0, cfg, checkpoint=ckpt)

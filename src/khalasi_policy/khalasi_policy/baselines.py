@@ -76,6 +76,7 @@ from __future__ import annotations
 import heapq
 import json
 import os
+import sys
 import time
 import warnings
 from dataclasses import asdict, dataclass, field, replace
@@ -1000,6 +1001,8 @@ def solve_oracle(flow, goal, t0: float, horizon: float, config: OracleConfig = O
         state = _load_checkpoint(checkpoint, problem, nxt_v.shape)
         if state is not None:
             m_start, nxt_v, before = state["m"] - 1, state["V"], state["seconds"]
+            if progress is not None:
+                progress.update(M - 1 - m_start)              # the steps the earlier calls did
     last_save = time.perf_counter()
     every = slice(None)
     dry_next = flow_at(m_start + 1)[2] if m_start + 1 < M else np.zeros(X.size, dtype=bool)
@@ -1043,10 +1046,10 @@ def _actions(headings: int, speeds, params: VesselParams):
 
 def oracle_value(flow, start, goal, t0: float, horizon: float, config: OracleConfig = OracleConfig(),
                  params: VesselParams = VesselParams(), goal_radius: float = 5.0, keep_history: bool = True,
-                 checkpoint=None):
+                 checkpoint=None, progress=None):
     """(lower-bound value at ``start``, solution) for one episode; the value is inf if unreachable."""
     sol = solve_oracle(flow, goal, t0, horizon, config, params, goal_radius, keep_history=keep_history,
-                       checkpoint=checkpoint)
+                       checkpoint=checkpoint, progress=progress)
     return float(sol.value(np.array([start[0]]), np.array([start[1]]))[0]), sol
 
 
@@ -1100,6 +1103,20 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
     cfg = config
     sol = None
 
+    def solve_with_bar(c):
+        """One level's solve, with a tqdm bar over its time steps when ``progress`` (a fine cell takes hours)."""
+        bar = None
+        if progress:
+            from tqdm import tqdm
+            bar = tqdm(total=max(1, int(np.ceil(horizon / c.time_step - 1e-9))), desc=f"oracle {c.cell:g} m",
+                       unit="step", mininterval=30, file=sys.stderr, leave=False)
+        try:
+            return oracle_value(flow, start, goal, t0, horizon, c, params, goal_radius, keep_history, checkpoint,
+                                progress=bar)
+        finally:
+            if bar is not None:
+                bar.close()
+
     def row(refined, change):
         rows.append({"level": len(rows), "refined": refined, "cell_m": cfg.cell, "time_step_s": cfg.time_step,
                      "headings": cfg.headings, "speeds": list(cfg.speeds), "interpolation": cfg.interpolation,
@@ -1122,7 +1139,7 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
             last["converged"] = True
             return rows, None
     else:
-        val, sol = oracle_value(flow, start, goal, t0, horizon, cfg, params, goal_radius, keep_history, checkpoint)
+        val, sol = solve_with_bar(cfg)
         seconds = sol.seconds
         row("start", float("nan"))
         mode = "cell"
@@ -1139,7 +1156,7 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
             break
         prev = val
         cfg = nxt
-        val, sol = oracle_value(flow, start, goal, t0, horizon, cfg, params, goal_radius, keep_history, checkpoint)
+        val, sol = solve_with_bar(cfg)
         seconds = sol.seconds
         change = abs(val - prev) / max(abs(val), 1e-9)
         row(mode, change)
