@@ -145,16 +145,10 @@ class GriddedFlow:
         tt = np.broadcast_to(np.asarray(t, dtype=np.float64), shape).ravel()
         x0, x1, y0, y1 = self._bounds
         n_t, n_y, n_x = self.u.shape
-        outside = ~((x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)) | ~np.isfinite(tt)
         # fractional cell index relative to cell centres (NaN positions are outside: any cell will do)
-        fi = np.clip(np.where(outside, 0.0, (x - x0) / self.dx - 0.5), 0.0, n_x - 1.0)
-        fj = np.clip(np.where(outside, 0.0, (y - y0) / self.dy - 0.5), 0.0, n_y - 1.0)
-        i0 = np.minimum(np.floor(fi).astype(np.int64), max(n_x - 2, 0))
-        j0 = np.minimum(np.floor(fj).astype(np.int64), max(n_y - 2, 0))
-        wx = fi - i0
-        wy = fj - j0
-        i1 = np.minimum(i0 + 1, n_x - 1)
-        j1 = np.minimum(j0 + 1, n_y - 1)
+        i0, i1, wx, out_x = self._axis_weights(x, x0, x1, self.dx, n_x)
+        j0, j1, wy, out_y = self._axis_weights(y, y0, y1, self.dy, n_y)
+        outside = out_x | out_y | ~np.isfinite(tt)
         k0, k1, wt = self._frame_weights(tt)
         dj = (j1 - j0) * n_x
         word, dt_ = self._uv_word, self._uv_dtype
