@@ -269,12 +269,11 @@ def test_a_killed_solve_resumes_from_its_checkpoint_to_the_same_value(tmp_path):
     assert 0 < state["m"] < 80                  # part of the way back from the deadline
     # another problem (a different goal) ignores the checkpoint instead of resuming from it
     with pytest.warns(UserWarning, match="another oracle problem"):
-        other = solve_oracle(dying.flow, (80.0, 60.0), 0.0, 40.0, cfg, keep_history=False, checkpoint=tmp_path / "x.pt")
+        solve_oracle(dying.flow, (80.0, 60.0), 0.0, 40.0, cfg, keep_history=False, checkpoint=tmp_path / "x.pt")
         assert not (tmp_path / "x.pt").exists()
         (tmp_path / "y.pt").write_bytes(ckpt.read_bytes())
         solve_oracle(dying.flow, (80.0, 60.0), 0.0, 40.0, cfg, keep_history=False, checkpoint=tmp_path / "y.pt")
     assert not (tmp_path / "y.pt").exists()
-    del other
     class Count:
         n = 0
 
