@@ -11,8 +11,13 @@ and whether the results agree, for the three kernels that dominate a step of
 * the band's Catmull-Rom reads (one per node and action at ~5 % of the nodes,
   clustered like the band's arrival points): one whole-array pass against
   chunks of points (``_catmull_rom(chunk=...)``; bit-identical);
-* the stencil ``G`` of one step: one strip of the whole grid against the
-  default ``_SplitSweep.strip_rows`` (bit-identical).
+* the split step away from the band (the stencil ``G`` and its read at the
+  drifted nodes): the torch passes it was (one pass per tap, action and clamp)
+  against the fused numba kernel ``_oracle_kernels.stencil_min`` +
+  ``read_shifted`` (float32 like the torch passes, so not bit-identical: the
+  largest difference relative to the largest value is printed);
+* the direct update at the band's nodes: ``_catmull_rom`` gathers in blocks
+  against ``_oracle_kernels.direct_update`` (difference printed likewise).
 
 Wall seconds on a shared machine: the load average is printed with them.
 """
@@ -22,6 +27,7 @@ import argparse
 import os
 import time
 
+import numba
 import numpy as np
 import torch
 
@@ -35,6 +41,54 @@ def best_of(fn, repeats: int):
     return best, out
 
 
+def torch_split_step(sweep, V, wu, wv, tau):
+    """The split step as the torch passes before the numba kernels: one pass per tap, action and clamp."""
+    from khalasi_policy.baselines import _catmull_rom, _with_ghost_nodes
+    ny, nx, P = sweep.ny, sweep.nx, sweep.reach
+    pad = torch.nn.functional.pad(_with_ghost_nodes(V), (P - 1,) * 4)
+    G = torch.full((ny, nx), float("inf"))
+    for a in range(len(sweep.cost)):
+        i0, j0 = int(sweep.i0[a]), int(sweep.j0[a])
+        t = torch.zeros((ny + 2 * P, nx))
+        for o in range(4):
+            if sweep.wx[a, o]:
+                c = P + i0 + o - 1
+                t.add_(pad[:, c:c + nx], alpha=float(sweep.wx[a, o]))
+        val = torch.zeros((ny, nx))
+        for o in range(4):
+            if sweep.wy[a, o]:
+                r = P + j0 + o - 1
+                val.add_(t[r:r + ny], alpha=float(sweep.wy[a, o]))
+        cell = [pad[P + j0 + b:P + j0 + b + ny, P + i0 + k:P + i0 + k + nx] for b in (0, 1) for k in (0, 1)]
+        lo = torch.minimum(torch.minimum(cell[0], cell[1]), torch.minimum(cell[2], cell[3]))
+        hi = torch.maximum(torch.maximum(cell[0], cell[1]), torch.maximum(cell[2], cell[3]))
+        torch.minimum(G, torch.minimum(torch.maximum(val, lo), hi).clamp_(min=0.0).add_(float(sweep.cost[a])), out=G)
+    # node indices in float64: the torch step had them in float32, whose rounding (3e-5 of a node at index
+    # 1000) can move a monotone read into the next cell (measured: 0.65 on a uniform(0, 100) grid)
+    fi = torch.as_tensor(np.arange(nx)[None, :] + wu.reshape(ny, nx) * tau / sweep.hx, dtype=torch.float64)
+    fj = torch.as_tensor(np.arange(ny)[:, None] + wv.reshape(ny, nx) * tau / sweep.hy, dtype=torch.float64)
+    return _catmull_rom(G.double(), fi.reshape(-1), fj.reshape(-1), True).clamp(min=0.0).float()
+
+
+def torch_direct(sweep, V, nodes, wu, wv, tau, block: int = 4096):
+    """The direct update at ``nodes`` by ``_catmull_rom`` gathers, in blocks, with the ball and bounds fixes."""
+    from khalasi_policy.baselines import _catmull_rom, _with_ghost_nodes
+    ghost = _with_ghost_nodes(V)
+    out = torch.empty(len(nodes))
+    for s in range(0, len(nodes), block):
+        n = nodes[s:s + block]
+        px = sweep.xs[n % sweep.nx, None] + (sweep.ux[None] + wu[s:s + block, None]) * tau
+        py = sweep.ys[n // sweep.nx, None] + (sweep.uy[None] + wv[s:s + block, None]) * tau
+        val = _catmull_rom(V, torch.as_tensor((px - sweep.xs[0]) / sweep.hx), torch.as_tensor((py - sweep.ys[0]) / sweep.hy),
+                           True, padded=ghost.double()).numpy()
+        d = np.hypot(px - sweep.goal[0], py - sweep.goal[1])
+        outside = (px < sweep.xs[0]) | (px > sweep.xs[-1]) | (py < sweep.ys[0]) | (py > sweep.ys[-1])
+        val = np.where(outside, sweep.penalty * np.maximum(d - sweep.goal_radius, 0.0), np.maximum(val, 0.0))
+        val = np.where(d < sweep.goal_radius, 0.0, val)
+        out[s:s + block] = torch.as_tensor((sweep.cost[None] + val).min(axis=1), dtype=torch.float32)
+    return out
+
+
 def main(argv=None) -> int:
     from khalasi_policy.baselines import OracleConfig, VesselParams, _actions, _catmull_rom, _SplitSweep
     from khalasi_policy.evaluate import load_flow
@@ -44,15 +98,17 @@ def main(argv=None) -> int:
     ap.add_argument("--cell", type=float, default=0.15625, help="DP cell (m)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=os.cpu_count(), help="numba threads (default: every core)")
     a = ap.parse_args(argv)
     torch.set_num_threads(1)                               # as scripts/converge_oracle.py runs a solve
+    numba.set_num_threads(a.threads)
     flow = load_flow(a.flow)
     x0, x1, y0, y1 = flow.bounds
     xs = np.linspace(x0, x1, int(round((x1 - x0) / a.cell)) + 1)
     ys = np.linspace(y0, y1, int(round((y1 - y0) / a.cell)) + 1)
     t = 0.5 * float(getattr(flow, "phase_period", 0.0) or 0.0)
     print(f"{a.flow}, cell {a.cell:g} m: {len(xs)} x {len(ys)} = {xs.size * ys.size} nodes; "
-          f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}, torch threads 1")
+          f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}, torch threads 1, numba threads {a.threads}")
     rows = []
 
     X, Y = np.meshgrid(xs, ys)
@@ -76,17 +132,28 @@ def main(argv=None) -> int:
     rows.append((f"Catmull-Rom, {fi.numel():.1e} reads", "one pass", s_whole, "chunked", s_chunk,
                  "bit-identical" if torch.equal(r_whole, r_chunk) else "DIFFERENT"))
 
-    sweep = _SplitSweep(xs, ys, ux, uy, VesselParams().surge_damping * np.hypot(ux, uy) * cfg.time_step,
-                        cfg.time_step, np.array([x1 - 10.0, 0.5 * (y0 + y1)]), 5.0, "monotone")
+    cost = VesselParams().surge_damping * np.hypot(ux, uy) * cfg.time_step
+    goal = np.array([x1 - 10.0, 0.5 * (y0 + y1)])
+    pen = cfg.shortfall_penalty * VesselParams().surge_damping
+    sweep = _SplitSweep(xs, ys, ux, uy, cost, cfg.time_step, goal, 5.0, "monotone", pen)
     wu = np.nan_to_num(gu).ravel()
     wv = np.nan_to_num(gv).ravel()
-    default_rows = sweep.strip_rows
-    sweep.strip_rows = len(ys)
-    s_one, g_one = best_of(lambda: sweep.step(V, wu, wv, cfg.time_step), a.repeats)
-    sweep.strip_rows = default_rows
-    s_strip, g_strip = best_of(lambda: sweep.step(V, wu, wv, cfg.time_step), a.repeats)
-    rows.append(("G stencil + read, one step", "one strip", s_one, f"{default_rows}-row strips", s_strip,
-                 "bit-identical" if torch.equal(g_one, g_strip) else "DIFFERENT"))
+    sweep.step(V, wu, wv, cfg.time_step)                # compile (numba caches it on disk after the first run)
+    s_torch, g_torch = best_of(lambda: torch_split_step(sweep, V, wu, wv, cfg.time_step), a.repeats)
+    s_numba, g_numba = best_of(lambda: sweep.step(V, wu, wv, cfg.time_step), a.repeats)
+    inside = np.ones(xs.size * ys.size, dtype=bool)
+    inside[sweep.band(np.zeros(inside.size, dtype=bool), wu, wv, cfg.time_step).numpy()] = False
+    diff = float((g_torch - g_numba).abs().numpy()[inside].max() / g_torch.abs().max())
+    rows.append(("G stencil + read, one step", "torch passes", s_torch, f"numba, {numba.get_num_threads()} threads",
+                 s_numba, f"max diff {diff:.1e} of max V"))
+
+    band = sweep.band(np.zeros(inside.size, dtype=bool), wu, wv, cfg.time_step).numpy()
+    sweep.direct(V, band[:8], wu[band[:8]], wv[band[:8]], cfg.time_step)
+    s_torch, d_torch = best_of(lambda: torch_direct(sweep, V, band, wu[band], wv[band], cfg.time_step), a.repeats)
+    s_numba, d_numba = best_of(lambda: sweep.direct(V, band, wu[band], wv[band], cfg.time_step), a.repeats)
+    diff = float((d_torch - d_numba).abs().max() / d_torch.abs().max())
+    rows.append((f"direct update at the band ({len(band)} nodes)", "_catmull_rom gathers", s_torch,
+                 f"numba, {numba.get_num_threads()} threads", s_numba, f"max diff {diff:.1e} of max"))
 
     print("\n| kernel | plain | s | ours | s | plain / ours | results |")
     print("|---|---|---:|---|---:|---:|---|")

@@ -23,20 +23,23 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 
 def _converge(flow_name: str, episode: dict, rows: list, max_seconds: float, state: Path, levels: int,
-              interpolation: str, tol: float, scheme: str = "direct") -> list:
+              interpolation: str, tol: float, scheme: str = "direct", threads: int = 1) -> list:
+    import numba
     import torch
 
     from khalasi_policy.baselines import OracleConfig, converge_oracle
     from khalasi_policy.env import EnvConfig
     from khalasi_policy.evaluate import load_flow
 
-    torch.set_num_threads(1)                   # one core per flow
+    torch.set_num_threads(1)                   # one core per flow for the direct scheme's torch passes
+    numba.set_num_threads(threads)             # the split scheme's kernels share the cores among the flows
     flow = load_flow(flow_name)
     horizon = EnvConfig().max_steps * EnvConfig().dt
 
@@ -73,7 +76,7 @@ def main(argv=None) -> int:
                          "tables under oracle_convergence_<scheme>, which paper.py renders as a cross-check")
     ap.add_argument("--scheme", choices=("direct", "split"), default="direct",
                     help="the DP's update (default direct, the records' own tables); split (with monotone or "
-                         "bilinear) is ~6x faster at 0.625 m and keeps its tables under "
+                         "bilinear) is ~6x faster at 0.625 m (before its numba kernels) and keeps its tables under "
                          "oracle_convergence_<interpolation>_split")
     ap.add_argument("--workers", type=int, default=None, help="processes (default: one per flow)")
     ap.add_argument("--out", type=Path, default=None, help="write the tables there (default: --records itself)")
@@ -105,7 +108,7 @@ def main(argv=None) -> int:
                 rows = saved if len(saved) >= len(rows) else rows
             ep = {k: oracle[f][0][k] for k in ("start", "goal", "t0")}
             jobs[f] = pool.submit(_converge, f, ep, rows, a.max_seconds, state, a.levels, a.interpolation, a.tol,
-                                  a.scheme)
+                                  a.scheme, max(1, (os.cpu_count() or 1) // (a.workers or len(flows))))
         results = {f: j.result() for f, j in jobs.items()}
     out = a.out or a.records
     blob = json.loads((out if out.exists() else a.records).read_text())   # re-read: it may have changed meanwhile

@@ -178,6 +178,54 @@ def test_oracle_converges_to_the_analytic_upstream_value(interpolation, scheme):
     assert roll["reached"] and roll["cost"] == pytest.approx(rows[-1]["value_Ns"], rel=0.05)
 
 
+def _split_problem(mode, cell=2.0):
+    """A 60 m x 40 m grid, a bumpy V and a swirling flow, for the split-step kernels against plain gathers."""
+    from khalasi_policy.baselines import _actions, _SplitSweep
+    xs, ys = np.arange(0.0, 60.0 + 1e-9, cell), np.arange(0.0, 40.0 + 1e-9, cell)
+    X, Y = np.meshgrid(xs, ys)
+    goal, radius, penalty, tau = np.array([45.0, 22.0]), 5.0, 5 * C_S, 0.5
+    V = np.hypot(X - goal[0], Y - goal[1]) * C_S + 20 * np.sin(X / 7.0) * np.cos(Y / 5.0) + 30.0
+    wu = (0.6 * np.sin(Y / 6.0)).ravel()
+    wv = (0.5 * np.cos(X / 9.0)).ravel()
+    ux, uy = _actions(16, (0.4, 0.8, 1.2), P)
+    cost = C_S * np.hypot(ux, uy) * tau
+    sweep = _SplitSweep(xs, ys, ux, uy, cost, tau, goal, radius, mode, penalty)
+    return sweep, xs, ys, X, Y, V, wu, wv, ux, uy, cost, goal, radius, penalty, tau
+
+
+@pytest.mark.parametrize("mode", ["monotone", "bilinear"])
+def test_split_step_kernel_is_the_stencil_min_read_at_the_drifted_node(mode):
+    # The fused numba step against its definition, by plain gathers:
+    # G(p) = min_a [c_a + V(p + u_a tau)], then V_m(x) = G(x + w(x) tau), away from the band.
+    import torch
+    sweep, xs, ys, X, Y, V, wu, wv, ux, uy, cost, goal, radius, penalty, tau = _split_problem(mode)
+    got = sweep.step(torch.as_tensor(V, dtype=torch.float32), wu, wv, tau).numpy()
+    arrivals = [_interpolate(V, xs, ys, X + ux[a] * tau, Y + uy[a] * tau, mode) for a in range(len(ux))]
+    G = np.nanmin([cost[a] + np.maximum(arrivals[a], 0.0) for a in range(len(ux))], axis=0)
+    want = np.maximum(_interpolate(G, xs, ys, X + wu.reshape(X.shape) * tau, Y + wv.reshape(X.shape) * tau, mode), 0)
+    inside = np.ones(X.size, dtype=bool)
+    inside[sweep.band(np.zeros(X.size, dtype=bool), wu, wv, tau).numpy()] = False
+    assert 0.1 < inside.mean() < 0.9                                 # both parts of the grid are exercised
+    assert np.allclose(got[inside], want.ravel()[inside], rtol=1e-5, atol=1e-4)
+    assert not np.allclose(got[inside], V.ravel()[inside], rtol=1e-2)   # it did step
+
+
+@pytest.mark.parametrize("mode", ["monotone", "bicubic", "bilinear"])
+def test_split_band_kernel_is_the_direct_update_with_the_ball_and_the_bounds(mode):
+    import torch
+    from khalasi_policy.baselines import _lookup
+    sweep, xs, ys, X, Y, V, wu, wv, ux, uy, cost, goal, radius, penalty, tau = _split_problem(mode, cell=1.0)
+    nodes = np.flatnonzero((np.hypot(X - goal[0], Y - goal[1]) < radius + 2.0).ravel()
+                           | (X.ravel() < 1.5) | (Y.ravel() > 38.5))             # the ball's edge and two bounds
+    got = sweep.direct(torch.as_tensor(V, dtype=torch.float32), nodes, wu[nodes], wv[nodes], tau).numpy()
+    px = X.ravel()[nodes, None] + (ux[None] + wu[nodes, None]) * tau
+    py = Y.ravel()[nodes, None] + (uy[None] + wv[nodes, None]) * tau
+    want = (cost[None] + np.maximum(_lookup(V, xs, ys, px, py, goal, radius, penalty, mode), 0.0)).min(axis=1)
+    outside = (px < xs[0]) | (px > xs[-1]) | (py < ys[0]) | (py > ys[-1])
+    assert outside.any() and (np.hypot(px - goal[0], py - goal[1]) < radius).any()   # both fixes are exercised
+    assert np.allclose(got, want, rtol=1e-5, atol=1e-4)
+
+
 @pytest.mark.parametrize("interpolation", ["monotone", "bilinear"])
 def test_split_scheme_gives_the_direct_value_with_bounds_outflow_a_dry_disc_and_a_moving_flow(interpolation):
     # Outflow through the top and right edges, a dry disc upstream of the goal, travelling vortices:

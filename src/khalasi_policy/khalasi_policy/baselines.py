@@ -90,6 +90,8 @@ from scipy.sparse.csgraph import dijkstra
 from khalasi_flow_sim.field import velocity_on_grid
 from khalasi_thrusters import VesselParams, thrust_to_duty, wrap_angle
 
+from . import _oracle_kernels as _kernels       # imported here so its numba threading layer is set before any use
+
 
 
 # ---- energy of a leg -----------------------------------------------------------------
@@ -694,41 +696,45 @@ class _SplitSweep:
     The step ``V_m(x) = min_a [c_a + V_{m+1}(x + (u_a + w(x)) tau)]`` is
     ``G(x + w(x) tau)`` with ``G(p) = min_a [c_a + V_{m+1}(p + u_a tau)]``.
     On the nodes each action's arrival points ``p + u_a tau`` sit at one fixed
-    fractional offset, so ``G`` is a fixed separable stencil per action (array
-    shifts, no gathers); then one interpolation of ``G`` per node at
-    ``x + w(x) tau`` replaces the direct scheme's one per node and action.
-    Exact in the continuum (only where the interpolation sits differs), about
-    an order of magnitude faster per step.
+    fractional offset, so ``G`` is a fixed separable stencil per action (no
+    gathers); then one interpolation of ``G`` per node at ``x + w(x) tau``
+    replaces the direct scheme's one per node and action.  Exact in the
+    continuum (only where the interpolation sits differs), about an order of
+    magnitude faster per step.
 
     ``G`` jumps where an arrival point crosses the bounds, the goal ball's edge
     or a dry node, and the nodes whose read of ``G`` could touch such a jump
-    (:meth:`band`) take the direct update instead.  So ``G`` is only needed
-    where every arrival point is in the bounds, wet and on one side of the
-    ball, and there it is the plain stencil: no arrival-point corrections.
-    ``G`` is computed in strips of rows that fit in cache (bit-identical, 1.3-1.4x
-    faster than whole-grid passes at 0.156-0.078 m: ``benchmarks/oracle_kernels.py``).
+    (:meth:`band`) take the direct update (:meth:`direct`) instead.  So ``G``
+    is only needed where every arrival point is in the bounds, wet and on one
+    side of the ball, and there it is the plain stencil: no arrival-point
+    corrections.  The three parts run as fused numba kernels
+    (``_oracle_kernels``; ``benchmarks/oracle_kernels.py`` times them against
+    the torch passes they replaced).
     """
 
-    strip_rows = 48                                          # rows of G per strip (16-128 tried: 32-64 best)
+    tile = (128, 1024)                                       # G's tiles (rows, columns): 1.1-1.2x over whole rows
 
-    def __init__(self, xs, ys, ux, uy, step_cost, tau, goal, goal_radius, mode):
+    def __init__(self, xs, ys, ux, uy, step_cost, tau, goal, goal_radius, mode, penalty=0.0):
         self.xs, self.ys = xs, ys
         self.hx, self.hy = float(xs[1] - xs[0]), float(ys[1] - ys[0])
         self.nx, self.ny = len(xs), len(ys)                  # nodes
         self.mode = mode
-        self.goal, self.goal_radius = goal, goal_radius
-        self.cost = [float(c) for c in step_cost]
+        self.goal, self.goal_radius, self.penalty = goal, goal_radius, float(penalty)
+        self.ux, self.uy = np.asarray(ux, dtype=np.float64), np.asarray(uy, dtype=np.float64)
+        self.cost = np.asarray(step_cost, dtype=np.float64)
         dx, dy = ux * tau / self.hx, uy * tau / self.hy        # arrival offsets in node units
-        self.actions = []
-        for a in range(len(ux)):
-            i0, j0 = int(np.floor(dx[a] + 1e-12)), int(np.floor(dy[a] + 1e-12))
-            ox, wx = _taps(max(dx[a] - i0, 0.0), mode)
-            oy, wy = _taps(max(dy[a] - j0, 0.0), mode)
-            self.actions.append((i0, j0, ox, wx, oy, wy))
+        A = len(ux)
+        self.i0, self.j0 = np.zeros(A, dtype=np.int64), np.zeros(A, dtype=np.int64)
+        self.wx, self.wy = np.zeros((A, 4)), np.zeros((A, 4))  # weights of taps -1, 0, 1, 2 from the floor node
+        for a in range(A):
+            self.i0[a], self.j0[a] = int(np.floor(dx[a] + 1e-12)), int(np.floor(dy[a] + 1e-12))
+            for w, (offs, ws) in ((self.wx[a], _taps(max(dx[a] - self.i0[a], 0.0), mode)),
+                                  (self.wy[a], _taps(max(dy[a] - self.j0[a], 0.0), mode))):
+                for o, wt in zip(offs, ws):
+                    w[o + 1] = wt
         self.action_reach = int(np.ceil(max(np.max(np.abs(dx)), np.max(np.abs(dy)))))   # nodes
-        # the order the stencil visits them: by x stencil, then by cell (see _g_strip)
-        self.order = sorted(range(len(ux)), key=lambda a: (self.actions[a][0], self.actions[a][2], self.actions[a][3],
-                                                           self.actions[a][1], a))
+        # actions sharing an x stencil run one after another and share its x pass
+        self.order = np.array(sorted(range(A), key=lambda a: (self.i0[a], *self.wx[a], self.j0[a], a)), dtype=np.int64)
         self.reach = self.action_reach + 3                    # with the stencil's taps
         self._rings = {}
         self._band_key, self._band = None, None
@@ -774,63 +780,38 @@ class _SplitSweep:
         self._band_key = key
         return self._band
 
-    def _g_strip(self, pad, P, r0, r1):
-        """``G`` rows [r0, r1) from the padded ``V_{m+1}`` (node (j, i) at pad[j + P, i + P]).
-
-        Actions go in :attr:`order`, grouped by their x stencil and then by
-        their cell, so only one x pass and one pair of cell bounds are alive
-        at a time and the strip's working set stays in cache.
-        """
-        nx, rows = self.nx, r1 - r0
-        sub = pad[r0:r1 + 2 * P]                             # node rows r0 - P .. r1 + P - 1
-        G = torch.full((rows, nx), float("inf"))
-        xkey = cell = None
-        val = torch.empty((rows, nx))
-        for a in self.order:
-            i0, j0, ox, wx, oy, wy = self.actions[a]
-            if (i0, ox, wx) != xkey:                          # actions sharing an x offset share the x pass
-                xkey = (i0, ox, wx)
-                t = torch.zeros((sub.shape[0], nx))
-                for o, w in zip(ox, wx):
-                    c = P + i0 + o
-                    t.add_(sub[:, c:c + nx], alpha=w)
-            val.zero_()
-            for o, w in zip(oy, wy):
-                r = P + j0 + o
-                val.add_(t[r:r + rows], alpha=w)
-            if self.mode == "monotone":
-                if (i0, j0) != cell:                          # the cell's four nodes, shared by its actions
-                    cell = (i0, j0)
-                    c = [sub[P + j0 + b:P + j0 + b + rows, P + i0 + k:P + i0 + k + nx] for b in (0, 1) for k in (0, 1)]
-                    lo = torch.minimum(torch.minimum(c[0], c[1]), torch.minimum(c[2], c[3]))
-                    hi = torch.maximum(torch.maximum(c[0], c[1]), torch.maximum(c[2], c[3]))
-                torch.minimum(torch.maximum(val, lo, out=val), hi, out=val)
-            torch.minimum(G, val.clamp_(min=0.0).add_(self.cost[a]), out=G)
-        return G
-
     def step(self, nxt_v, wu, wv, tau):
-        """``V_m`` on the nodes (flat, float32) from ``V_{m+1}`` (2-D tensor) and the flow at the nodes.
+        """``V_m`` on the nodes (flat float32 tensor) from ``V_{m+1}`` (2-D tensor) and the flow at the nodes.
 
         Valid away from :meth:`band`; the caller overwrites the band.
         """
-        ny, nx = self.ny, self.nx
-        P = self.reach
-        if self.mode != "bilinear":                          # the direct scheme's ghost nodes
-            pad = torch.nn.functional.pad(_with_ghost_nodes(nxt_v), (P - 1,) * 4)
-        else:
-            pad = torch.nn.functional.pad(nxt_v, (P,) * 4)
-        cuts = list(range(0, ny, self.strip_rows)) + [ny]
-        G = torch.cat([self._g_strip(pad, P, r0, r1) for r0, r1 in zip(cuts[:-1], cuts[1:])])
+        k = _kernels
+        ny, nx, P = self.ny, self.nx, self.reach
+        pad = torch.nn.functional.pad(_with_ghost_nodes(nxt_v), (P - 1,) * 4).numpy()   # node (j, i) at [j + P, i + P]
+        f32 = np.float32                                    # V's own precision, as the torch passes had
+        G = k.stencil_min(pad, P, ny, nx, self.i0, self.j0, self.wx.astype(f32), self.wy.astype(f32),
+                          self.cost.astype(f32), self.order, self.mode == "monotone", *self.tile)
         # V_m(x) = G(x + w(x) tau); away from the band the read stays inside the grid
-        fi = torch.as_tensor(np.arange(nx)[None, :] + (wu.reshape(ny, nx) * tau / self.hx), dtype=torch.float32)
-        fj = torch.as_tensor(np.arange(ny)[:, None] + (wv.reshape(ny, nx) * tau / self.hy), dtype=torch.float32)
-        if self.mode == "bilinear":
-            grid = torch.stack([fi / (nx - 1) * 2 - 1, fj / (ny - 1) * 2 - 1], -1)[None]
-            out = torch.nn.functional.grid_sample(G[None, None], grid, mode="bilinear", padding_mode="border",
-                                                  align_corners=True)[0, 0]
-        else:
-            out = _catmull_rom(G, fi.reshape(-1), fj.reshape(-1), self.mode == "monotone")
-        return out.reshape(-1).clamp(min=0.0)
+        Gp = _with_ghost_nodes(torch.from_numpy(G)).numpy()
+        out = k.read_shifted(Gp, ny, nx, np.ascontiguousarray(wu * (tau / self.hx)),
+                             np.ascontiguousarray(wv * (tau / self.hy)), k.MODES[self.mode])
+        return torch.from_numpy(out)
+
+    def direct(self, nxt_v, nodes, wu, wv, tau):
+        """The direct update at the flat ``nodes`` (every action's arrival point read), float32 tensor.
+
+        ``wu, wv``: the flow at those nodes.  Arrival points in the goal ball
+        read 0, outside the bounds the stopping cost.
+        """
+        k = _kernels
+        nodes = np.ascontiguousarray(np.asarray(nodes, dtype=np.int64))
+        Vp = _with_ghost_nodes(nxt_v).numpy()
+        out = k.direct_update(Vp, nodes, self.ny, self.nx, float(self.xs[0]), float(self.ys[0]), self.hx, self.hy,
+                              float(self.xs[-1]), float(self.ys[-1]), self.ux, self.uy, self.cost,
+                              np.ascontiguousarray(wu, dtype=np.float64), np.ascontiguousarray(wv, dtype=np.float64),
+                              float(tau), float(self.goal[0]), float(self.goal[1]), float(self.goal_radius),
+                              self.penalty, k.MODES[self.mode])
+        return torch.from_numpy(out)
 
 
 def _problem_key(flow, goal, t0, horizon, cfg, params, goal_radius) -> str:
@@ -942,7 +923,7 @@ def solve_oracle(flow, goal, t0: float, horizon: float, config: OracleConfig = O
     cost_t = torch.as_tensor(step_cost, dtype=f32)[None]
     stop_t = torch.as_tensor(stop.ravel(), dtype=f32)
     nxt_v = torch.as_tensor(V[-1].copy())
-    split = (_SplitSweep(xs, ys, ux, uy, step_cost, tau, goal, goal_radius, cfg.interpolation)
+    split = (_SplitSweep(xs, ys, ux, uy, step_cost, tau, goal, goal_radius, cfg.interpolation, pen)
              if cfg.scheme == "split" else None)
     Xf, Yf = X.ravel(), Y.ravel()
     to_edge = np.minimum.reduce([Xf - x0, x1 - Xf, Yf - y0, y1 - Yf])
@@ -1012,8 +993,8 @@ def solve_oracle(flow, goal, t0: float, horizon: float, config: OracleConfig = O
             v = direct(every, wu, wv)
         else:
             v = split.step(nxt_v, wu, wv, tau)
-            band = split.band(dry_np | dry_next, wu, wv, tau)
-            v[band] = direct(band, wu, wv)
+            band = split.band(dry_np | dry_next, wu, wv, tau).numpy()
+            v[band] = split.direct(nxt_v, band, wu[band], wv[band], tau)
         dry_next = dry_np
         nxt_v = torch.where(torch.as_tensor(dry_np), stop_t, v).reshape(X.shape)
         if keep_history or m == 0:
