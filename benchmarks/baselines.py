@@ -14,7 +14,7 @@
   episodes).
 * ``--oracle``: seconds and value of one dynamic programme at the default
   OracleConfig (cell ``--oracle-cell``) for a vertical-layout episode, with our Catmull-Rom sweep
-  (``interpolation="bicubic"``, and ``"monotone"``) next to torch's bilinear ``grid_sample``, each with its
+  (``interpolation="bicubic"``, and ``"monotone"``) next to bilinear, each with its
   greedy relaxed rollout's cost, and the split update (``scheme="split"``)
   beside the direct one: speed ratio and value difference; ``--converge`` prints the refinement table
   of :func:`khalasi_policy.baselines.converge_oracle` (each level's cost
@@ -98,7 +98,7 @@ def main() -> None:
     if a.oracle or a.converge:
         start, goal, t0_ep = (25.0, 30.0), (275.0, 60.0), 100.0
         horizon = EnvConfig().max_steps * EnvConfig().dt
-        # our Catmull-Rom sweep (plain and clipped) next to torch's bilinear grid_sample on the same
+        # our Catmull-Rom sweep (plain and clipped) next to bilinear interpolation on the same
         # discretisation, each with the cost of its greedy relaxed rollout (achieved: the minimum is below it),
         # and the split update beside the direct one (speed ratio and value difference side by side)
         direct = {}

@@ -16,8 +16,8 @@ and whether the results agree, for the three kernels that dominate a step of
   against the fused numba kernel ``_oracle_kernels.stencil_min`` +
   ``read_shifted`` (float32 like the torch passes, so not bit-identical: the
   largest difference relative to the largest value is printed);
-* the direct update at the band's nodes: ``_catmull_rom`` gathers in blocks
-  against ``_oracle_kernels.direct_update`` (difference printed likewise).
+* the direct update at the band's nodes (the direct scheme's step at every
+  node): ``_catmull_rom`` gathers in blocks against ``_direct_update`` (difference printed likewise).
 
 Wall seconds on a shared machine: the load average is printed with them.
 """
@@ -90,7 +90,7 @@ def torch_direct(sweep, V, nodes, wu, wv, tau, block: int = 4096):
 
 
 def main(argv=None) -> int:
-    from khalasi_policy.baselines import OracleConfig, VesselParams, _actions, _catmull_rom, _SplitSweep
+    from khalasi_policy.baselines import OracleConfig, VesselParams, _actions, _catmull_rom, _direct_update, _SplitSweep
     from khalasi_policy.evaluate import load_flow
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -148,9 +148,12 @@ def main(argv=None) -> int:
                  s_numba, f"max diff {diff:.1e} of max V"))
 
     band = sweep.band(np.zeros(inside.size, dtype=bool), wu, wv, cfg.time_step).numpy()
-    sweep.direct(V, band[:8], wu[band[:8]], wv[band[:8]], cfg.time_step)
+    def direct(nodes):
+        return _direct_update(V, nodes, wu[nodes], wv[nodes], cfg.time_step, xs, ys, ux, uy, cost, goal, 5.0, pen,
+                              "monotone")
+    direct(band[:8])
     s_torch, d_torch = best_of(lambda: torch_direct(sweep, V, band, wu[band], wv[band], cfg.time_step), a.repeats)
-    s_numba, d_numba = best_of(lambda: sweep.direct(V, band, wu[band], wv[band], cfg.time_step), a.repeats)
+    s_numba, d_numba = best_of(lambda: direct(band), a.repeats)
     diff = float((d_torch - d_numba).abs().max() / d_torch.abs().max())
     rows.append((f"direct update at the band ({len(band)} nodes)", "_catmull_rom gathers", s_torch,
                  f"numba, {numba.get_num_threads()} threads", s_numba, f"max diff {diff:.1e} of max"))

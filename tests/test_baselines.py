@@ -211,13 +211,14 @@ def test_split_step_kernel_is_the_stencil_min_read_at_the_drifted_node(mode):
 
 
 @pytest.mark.parametrize("mode", ["monotone", "bicubic", "bilinear"])
-def test_split_band_kernel_is_the_direct_update_with_the_ball_and_the_bounds(mode):
+def test_direct_update_kernel_reads_every_arrival_point_with_the_ball_and_the_bounds(mode):
     import torch
-    from khalasi_policy.baselines import _lookup
+    from khalasi_policy.baselines import _direct_update, _lookup
     sweep, xs, ys, X, Y, V, wu, wv, ux, uy, cost, goal, radius, penalty, tau = _split_problem(mode, cell=1.0)
     nodes = np.flatnonzero((np.hypot(X - goal[0], Y - goal[1]) < radius + 2.0).ravel()
                            | (X.ravel() < 1.5) | (Y.ravel() > 38.5))             # the ball's edge and two bounds
-    got = sweep.direct(torch.as_tensor(V, dtype=torch.float32), nodes, wu[nodes], wv[nodes], tau).numpy()
+    got = _direct_update(torch.as_tensor(V, dtype=torch.float32), nodes, wu[nodes], wv[nodes], tau, xs, ys, ux, uy,
+                         cost, goal, radius, penalty, mode).numpy()
     px = X.ravel()[nodes, None] + (ux[None] + wu[nodes, None]) * tau
     py = Y.ravel()[nodes, None] + (uy[None] + wv[nodes, None]) * tau
     want = (cost[None] + np.maximum(_lookup(V, xs, ys, px, py, goal, radius, penalty, mode), 0.0)).min(axis=1)

@@ -690,6 +690,24 @@ def _taps(frac: float, mode: str):
     return (-1, 0, 1, 2), tuple(float(w) for w in _catmull_rom_weights(frac))
 
 
+def _direct_update(V, nodes, wu, wv, tau, xs, ys, ux, uy, step_cost, goal, goal_radius, penalty, mode):
+    """``min_a [c_a + V(x + (u_a + w(x)) tau)]`` at the flat ``nodes`` of the (xs, ys) grid: the DP's step.
+
+    Every action's arrival point is read from ``V`` (2-D tensor) by ``mode``;
+    one in the goal ball reads 0, one outside the bounds the stopping cost
+    ``penalty`` N s per metre to the ball.  ``wu, wv``: the flow at those nodes.
+    A fused numba kernel (``_oracle_kernels.direct_update``, on every core);
+    returns a float32 tensor.
+    """
+    out = _kernels.direct_update(
+        _with_ghost_nodes(V).numpy(), np.ascontiguousarray(np.asarray(nodes, dtype=np.int64)), len(ys), len(xs),
+        float(xs[0]), float(ys[0]), float(xs[1] - xs[0]), float(ys[1] - ys[0]), float(xs[-1]), float(ys[-1]),
+        np.asarray(ux, dtype=np.float64), np.asarray(uy, dtype=np.float64), np.asarray(step_cost, dtype=np.float64),
+        np.ascontiguousarray(wu, dtype=np.float64), np.ascontiguousarray(wv, dtype=np.float64), float(tau),
+        float(goal[0]), float(goal[1]), float(goal_radius), float(penalty), _kernels.MODES[mode])
+    return torch.from_numpy(out)
+
+
 class _SplitSweep:
     """One backward step of the split scheme (``OracleConfig.scheme="split"``), see :func:`solve_oracle`.
 
@@ -704,7 +722,7 @@ class _SplitSweep:
 
     ``G`` jumps where an arrival point crosses the bounds, the goal ball's edge
     or a dry node, and the nodes whose read of ``G`` could touch such a jump
-    (:meth:`band`) take the direct update (:meth:`direct`) instead.  So ``G``
+    (:meth:`band`) take the direct update (:func:`_direct_update`) instead.  So ``G``
     is only needed where every arrival point is in the bounds, wet and on one
     side of the ball, and there it is the plain stencil: no arrival-point
     corrections.  The three parts run as fused numba kernels
@@ -795,22 +813,6 @@ class _SplitSweep:
         Gp = _with_ghost_nodes(torch.from_numpy(G)).numpy()
         out = k.read_shifted(Gp, ny, nx, np.ascontiguousarray(wu * (tau / self.hx)),
                              np.ascontiguousarray(wv * (tau / self.hy)), k.MODES[self.mode])
-        return torch.from_numpy(out)
-
-    def direct(self, nxt_v, nodes, wu, wv, tau):
-        """The direct update at the flat ``nodes`` (every action's arrival point read), float32 tensor.
-
-        ``wu, wv``: the flow at those nodes.  Arrival points in the goal ball
-        read 0, outside the bounds the stopping cost.
-        """
-        k = _kernels
-        nodes = np.ascontiguousarray(np.asarray(nodes, dtype=np.int64))
-        Vp = _with_ghost_nodes(nxt_v).numpy()
-        out = k.direct_update(Vp, nodes, self.ny, self.nx, float(self.xs[0]), float(self.ys[0]), self.hx, self.hy,
-                              float(self.xs[-1]), float(self.ys[-1]), self.ux, self.uy, self.cost,
-                              np.ascontiguousarray(wu, dtype=np.float64), np.ascontiguousarray(wv, dtype=np.float64),
-                              float(tau), float(self.goal[0]), float(self.goal[1]), float(self.goal_radius),
-                              self.penalty, k.MODES[self.mode])
         return torch.from_numpy(out)
 
 
@@ -910,61 +912,17 @@ def solve_oracle(flow, goal, t0: float, horizon: float, config: OracleConfig = O
     stop = _shortfall(X, Y, goal, goal_radius, pen)
     V = np.empty((M + 1 if keep_history else 1, nyc + 1, nxc + 1), dtype=np.float32)
     V[-1] = stop
-    # The backward sweep runs in torch (float32): grid_sample is a fast bilinear gather and with
-    # align_corners=True it interpolates between nodes exactly like _bilinear; the bicubic sweep
-    # calls _catmull_rom, as _interpolate does.  Only nodes that can
-    # reach the bounds or the goal ball within one step need the exact arrival-point corrections.
-    f32 = torch.float32
-    W, H = x1 - x0, y1 - y0
-    Xn = torch.as_tensor((X.ravel() - x0) / W * 2 - 1, dtype=f32)[:, None]
-    Yn = torch.as_tensor((Y.ravel() - y0) / H * 2 - 1, dtype=f32)[:, None]
-    uxn = torch.as_tensor(ux * tau / W * 2, dtype=f32)[None]
-    uyn = torch.as_tensor(uy * tau / H * 2, dtype=f32)[None]
-    cost_t = torch.as_tensor(step_cost, dtype=f32)[None]
-    stop_t = torch.as_tensor(stop.ravel(), dtype=f32)
+    # The backward sweep keeps V in float32 (torch tensors); each step is the fused numba kernels of
+    # _oracle_kernels: the direct update (every node, or the split scheme's band) and the split step.
+    stop_t = torch.as_tensor(stop.ravel(), dtype=torch.float32)
     nxt_v = torch.as_tensor(V[-1].copy())
     split = (_SplitSweep(xs, ys, ux, uy, step_cost, tau, goal, goal_radius, cfg.interpolation, pen)
              if cfg.scheme == "split" else None)
-    Xf, Yf = X.ravel(), Y.ravel()
-    to_edge = np.minimum.reduce([Xf - x0, x1 - Xf, Yf - y0, y1 - Yf])
-    to_goal = np.hypot(Xf - goal[0], Yf - goal[1]) - goal_radius
-    u_max = float(np.max(np.hypot(ux, uy)))
-    def direct(sel, wu, wv, block: int = 4096):
-        """The direct update at the nodes ``sel`` (flat indices, or a slice): every arrival point interpolated.
+    every = np.arange(X.size)
 
-        ``block`` nodes at a time, so the (nodes x actions) temporaries stay in cache.
-        """
-        nodes = np.arange(X.size)[sel] if isinstance(sel, slice) else np.asarray(sel)
-        reach = (u_max + float(np.max(np.hypot(wu, wv)))) * tau + 1e-6
-        ghost = _with_ghost_nodes(nxt_v) if cfg.interpolation != "bilinear" else None     # once, not per block
-        out = torch.empty(len(nodes), dtype=f32)
-        for s in range(0, len(nodes), block):
-            out[s:s + block] = direct_block(nodes[s:s + block], wu, wv, reach, ghost)
-        return out
-
-    def direct_block(node, wu, wv, reach, ghost):
-        tn = torch.as_tensor(node)
-        gx = Xn[tn] + uxn + torch.as_tensor(wu[node] * tau / W * 2, dtype=f32)[:, None]
-        gy = Yn[tn] + uyn + torch.as_tensor(wv[node] * tau / H * 2, dtype=f32)[:, None]
-        if cfg.interpolation != "bilinear":
-            val = _catmull_rom(nxt_v, (gx + 1) * (0.5 * nxc), (gy + 1) * (0.5 * nyc), cfg.interpolation == "monotone",
-                               padded=ghost)
-        else:
-            val = torch.nn.functional.grid_sample(nxt_v[None, None], torch.stack([gx, gy], -1)[None],
-                                                  mode="bilinear", padding_mode="border",
-                                                  align_corners=True)[0, 0]
-        fix = np.flatnonzero((to_edge[node] < reach) | (to_goal[node] < reach))
-        if len(fix):
-            nf = node[fix]
-            px = Xf[nf, None] + (ux[None] + wu[nf, None]) * tau
-            py = Yf[nf, None] + (uy[None] + wv[nf, None]) * tau
-            d = np.hypot(px - goal[0], py - goal[1])
-            outside = (px < x0) | (px > x1) | (py < y0) | (py > y1)
-            vf = val[fix].numpy().astype(np.float64)
-            vf = np.where(outside, pen * np.maximum(d - goal_radius, 0.0), vf)
-            vf = np.where(d < goal_radius, 0.0, vf)
-            val[fix] = torch.as_tensor(vf, dtype=f32)
-        return (cost_t + val.clamp(min=0.0)).min(dim=1).values
+    def direct(nodes, wu, wv):
+        return _direct_update(nxt_v, nodes, wu[nodes], wv[nodes], tau, xs, ys, ux, uy, step_cost, goal, goal_radius,
+                              pen, cfg.interpolation)
 
     def flow_at(m):
         wu, wv = velocity_on_grid(flow, xs, ys, t0 + m * tau)
@@ -985,7 +943,6 @@ def solve_oracle(flow, goal, t0: float, horizon: float, config: OracleConfig = O
             if progress is not None:
                 progress.update(M - 1 - m_start)              # the steps the earlier calls did
     last_save = time.perf_counter()
-    every = slice(None)
     dry_next = flow_at(m_start + 1)[2] if m_start + 1 < M else np.zeros(X.size, dtype=bool)
     for m in range(m_start, -1, -1):
         wu, wv, dry_np = flow_at(m)
@@ -994,7 +951,7 @@ def solve_oracle(flow, goal, t0: float, horizon: float, config: OracleConfig = O
         else:
             v = split.step(nxt_v, wu, wv, tau)
             band = split.band(dry_np | dry_next, wu, wv, tau).numpy()
-            v[band] = split.direct(nxt_v, band, wu[band], wv[band], tau)
+            v[band] = direct(band, wu, wv)
         dry_next = dry_np
         nxt_v = torch.where(torch.as_tensor(dry_np), stop_t, v).reshape(X.shape)
         if keep_history or m == 0:
