@@ -70,22 +70,23 @@ def torch_split_step(sweep, V, wu, wv, tau):
     return _catmull_rom(G.double(), fi.reshape(-1), fj.reshape(-1), True).clamp(min=0.0).float()
 
 
-def torch_direct(sweep, V, nodes, wu, wv, tau, block: int = 4096):
+def torch_direct(V, nodes, wu, wv, tau, xs, ys, ux, uy, cost, goal, radius, penalty, block: int = 4096):
     """The direct update at ``nodes`` by ``_catmull_rom`` gathers, in blocks, with the ball and bounds fixes."""
     from khalasi_policy.baselines import _catmull_rom, _with_ghost_nodes
-    ghost = _with_ghost_nodes(V)
+    ghost = _with_ghost_nodes(V).double()
+    hx, hy = xs[1] - xs[0], ys[1] - ys[0]
     out = torch.empty(len(nodes))
     for s in range(0, len(nodes), block):
         n = nodes[s:s + block]
-        px = sweep.xs[n % sweep.nx, None] + (sweep.ux[None] + wu[s:s + block, None]) * tau
-        py = sweep.ys[n // sweep.nx, None] + (sweep.uy[None] + wv[s:s + block, None]) * tau
-        val = _catmull_rom(V, torch.as_tensor((px - sweep.xs[0]) / sweep.hx), torch.as_tensor((py - sweep.ys[0]) / sweep.hy),
-                           True, padded=ghost.double()).numpy()
-        d = np.hypot(px - sweep.goal[0], py - sweep.goal[1])
-        outside = (px < sweep.xs[0]) | (px > sweep.xs[-1]) | (py < sweep.ys[0]) | (py > sweep.ys[-1])
-        val = np.where(outside, sweep.penalty * np.maximum(d - sweep.goal_radius, 0.0), np.maximum(val, 0.0))
-        val = np.where(d < sweep.goal_radius, 0.0, val)
-        out[s:s + block] = torch.as_tensor((sweep.cost[None] + val).min(axis=1), dtype=torch.float32)
+        px = xs[n % len(xs), None] + (ux[None] + wu[s:s + block, None]) * tau
+        py = ys[n // len(xs), None] + (uy[None] + wv[s:s + block, None]) * tau
+        val = _catmull_rom(V, torch.as_tensor((px - xs[0]) / hx), torch.as_tensor((py - ys[0]) / hy), True,
+                           padded=ghost).numpy()
+        d = np.hypot(px - goal[0], py - goal[1])
+        outside = (px < xs[0]) | (px > xs[-1]) | (py < ys[0]) | (py > ys[-1])
+        val = np.where(outside, penalty * np.maximum(d - radius, 0.0), np.maximum(val, 0.0))
+        val = np.where(d < radius, 0.0, val)
+        out[s:s + block] = torch.as_tensor((cost[None] + val).min(axis=1), dtype=torch.float32)
     return out
 
 
@@ -135,7 +136,7 @@ def main(argv=None) -> int:
     cost = VesselParams().surge_damping * np.hypot(ux, uy) * cfg.time_step
     goal = np.array([x1 - 10.0, 0.5 * (y0 + y1)])
     pen = cfg.shortfall_penalty * VesselParams().surge_damping
-    sweep = _SplitSweep(xs, ys, ux, uy, cost, cfg.time_step, goal, 5.0, "monotone", pen)
+    sweep = _SplitSweep(xs, ys, ux, uy, cost, cfg.time_step, goal, 5.0, "monotone")
     wu = np.nan_to_num(gu).ravel()
     wv = np.nan_to_num(gv).ravel()
     sweep.step(V, wu, wv, cfg.time_step)                # compile (numba caches it on disk after the first run)
@@ -152,7 +153,8 @@ def main(argv=None) -> int:
         return _direct_update(V, nodes, wu[nodes], wv[nodes], cfg.time_step, xs, ys, ux, uy, cost, goal, 5.0, pen,
                               "monotone")
     direct(band[:8])
-    s_torch, d_torch = best_of(lambda: torch_direct(sweep, V, band, wu[band], wv[band], cfg.time_step), a.repeats)
+    s_torch, d_torch = best_of(lambda: torch_direct(V, band, wu[band], wv[band], cfg.time_step, xs, ys, ux, uy, cost,
+                                                    goal, 5.0, pen), a.repeats)
     s_numba, d_numba = best_of(lambda: direct(band), a.repeats)
     diff = float((d_torch - d_numba).abs().max() / d_torch.abs().max())
     rows.append((f"direct update at the band ({len(band)} nodes)", "_catmull_rom gathers", s_torch,

@@ -189,7 +189,7 @@ def _split_problem(mode, cell=2.0):
     wv = (0.5 * np.cos(X / 9.0)).ravel()
     ux, uy = _actions(16, (0.4, 0.8, 1.2), P)
     cost = C_S * np.hypot(ux, uy) * tau
-    sweep = _SplitSweep(xs, ys, ux, uy, cost, tau, goal, radius, mode, penalty)
+    sweep = _SplitSweep(xs, ys, ux, uy, cost, tau, goal, radius, mode)
     return sweep, xs, ys, X, Y, V, wu, wv, ux, uy, cost, goal, radius, penalty, tau
 
 

@@ -730,15 +730,14 @@ class _SplitSweep:
     the torch passes they replaced).
     """
 
-    tile = (128, 1024)                                       # G's tiles (rows, columns): 1.1-1.2x over whole rows
+    tile = (128, 1024)    # G's tiles (rows, columns); 0.039 m, one thread: 2.03 s against 2.49 s in 64-row whole strips
 
-    def __init__(self, xs, ys, ux, uy, step_cost, tau, goal, goal_radius, mode, penalty=0.0):
+    def __init__(self, xs, ys, ux, uy, step_cost, tau, goal, goal_radius, mode):
         self.xs, self.ys = xs, ys
         self.hx, self.hy = float(xs[1] - xs[0]), float(ys[1] - ys[0])
         self.nx, self.ny = len(xs), len(ys)                  # nodes
         self.mode = mode
-        self.goal, self.goal_radius, self.penalty = goal, goal_radius, float(penalty)
-        self.ux, self.uy = np.asarray(ux, dtype=np.float64), np.asarray(uy, dtype=np.float64)
+        self.goal, self.goal_radius = goal, goal_radius
         self.cost = np.asarray(step_cost, dtype=np.float64)
         dx, dy = ux * tau / self.hx, uy * tau / self.hy        # arrival offsets in node units
         A = len(ux)
@@ -916,7 +915,7 @@ def solve_oracle(flow, goal, t0: float, horizon: float, config: OracleConfig = O
     # _oracle_kernels: the direct update (every node, or the split scheme's band) and the split step.
     stop_t = torch.as_tensor(stop.ravel(), dtype=torch.float32)
     nxt_v = torch.as_tensor(V[-1].copy())
-    split = (_SplitSweep(xs, ys, ux, uy, step_cost, tau, goal, goal_radius, cfg.interpolation, pen)
+    split = (_SplitSweep(xs, ys, ux, uy, step_cost, tau, goal, goal_radius, cfg.interpolation)
              if cfg.scheme == "split" else None)
     every = np.arange(X.size)
 
