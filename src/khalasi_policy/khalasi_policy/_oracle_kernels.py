@@ -3,9 +3,10 @@
 The split step ``V_m(x) = G(x + w(x) tau)``, ``G(p) = min_a [c_a + V_{m+1}(p + u_a tau)]``
 was a chain of torch passes over the whole grid (one pass per tap, action and
 clamp), bound by memory traffic: at 0.078 m cells a step took 5.3 s on one
-core.  Here each kernel does one node's whole sum in registers, row blocks in
-parallel (``numba.prange``).  They compute what the torch passes computed, in
-float64 inside and float32 out; ``benchmarks/oracle_kernels.py`` times them
+core.  Here each kernel does one node's whole sum in registers, tiles or rows
+in parallel (``numba.prange``).  They compute what the torch passes computed:
+``G`` in float32 as they did, the reads and the direct update from float64
+positions, all float32 out; ``benchmarks/oracle_kernels.py`` times them
 against the torch versions side by side and ``tests/test_baselines.py``
 checks them against the plain gathers of ``_catmull_rom``.
 
