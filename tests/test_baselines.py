@@ -266,6 +266,23 @@ def test_converge_oracle_resumes_a_capped_refinement_where_it_stopped():
     assert none is None and again == resumed
 
 
+def test_converge_oracle_decides_convergence_at_dt_even_with_the_levels_used_up():
+    # A cell refinement under tol at the env's dt is converged with no further solve, so the levels cap
+    # (which stops solves) must not leave it "not converged": the 0.039 m oscillating level hit exactly this.
+    flow = UniformFlow(0.3, 0.0, (0.0, 100.0, 0.0, 40.0))
+    args = (flow, (70.0, 20.0), (30.0, 20.0), 0.0, 300.0, OracleConfig(cell=10.0, time_step=0.5, headings=8))
+    full, _ = converge_oracle(*args, tol=0.05)
+    assert full[-1]["converged"] and full[-1]["refined"] == "cell" and full[-1]["change"] < 0.05
+    capped, _ = converge_oracle(*args, tol=0.05, max_levels=len(full))
+    assert capped[-1]["converged"]
+    short, _ = converge_oracle(*args, tol=0.05, max_levels=len(full) - 1)     # one level short: not decided
+    assert not short[-1]["converged"]
+    unmarked = [dict(r) for r in full]
+    unmarked[-1]["converged"] = False                   # a table saved by the old rule
+    again, none = converge_oracle(*args, tol=0.05, resume=unmarked, max_levels=len(full))
+    assert none is None and again[-1]["converged"]
+
+
 @pytest.mark.parametrize("oracle_cfg", [OracleConfig(cell=5.0, time_step=0.5, headings=16),
                                         OracleConfig(cell=5.0, time_step=2.5, headings=16, interpolation="bilinear")],
                          ids=["bicubic", "bilinear"])

@@ -1021,8 +1021,9 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
     itself, where the DP holds action and flow over each step exactly as the
     env does, so only the cell is refined.  A level is skipped (and the table
     ends unconverged) when its predicted cost (4x the last solve for a cell
-    refinement, 2x for a time step) exceeds ``max_seconds``, or after
-    ``max_levels`` solves.
+    refinement, 2x for a time step) exceeds ``max_seconds``, or when the table
+    has ``max_levels`` rows; neither cap stops the verdict that needs no solve
+    (a cell refinement under ``tol`` with the time step at ``dt``).
 
     Returns ``(rows, finest solution)``; each row has the discretisation, the
     value (N s), its relative change from the previous row, what was refined,
@@ -1080,7 +1081,7 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
         seconds = sol.seconds
         row("start", float("nan"))
         mode = "cell"
-    while len(rows) < max_levels:
+    while True:
         if mode == "cell":
             nxt, factor = replace(cfg, cell=cfg.cell / 2), 4.0
         else:
@@ -1089,7 +1090,9 @@ def converge_oracle(flow, start, goal, t0: float, horizon: float,
                 rows[-1]["converged"] = True
                 break
             nxt, factor = replace(cfg, time_step=ts), cfg.time_step / ts
-        if seconds * factor > max_seconds:
+        # The caps stop only a level that needs a solve: a cell refinement under tol at dt is converged
+        # without one (the branch above), even when the table already has max_levels rows.
+        if len(rows) >= max_levels or seconds * factor > max_seconds:
             break
         prev = val
         cfg = nxt
