@@ -300,6 +300,51 @@ def oracle_rows(oracle, records, k_spec, cylinders):
             _ratio(select(records, k_spec, f, "vertical"), oracle[f]) for f in cylinders) + " |"]
 
 
+def converged_bounds(oracle, conv, others, records, specs, cylinders) -> list[str]:
+    """Episode 0's lower bound from the finest converged table, beside what each controller spent there.
+
+    The rollout rows above use the coarse rollout cell; this is the bound the convergence tables support.
+    A flow with no converged table says so and shows its finest value, which is then not a proven bound."""
+    tables = {"bicubic": conv, **(others or {})}
+    md = ["## Converged lower bound on episode 0 (N s)", "",
+          "The finest level of a converged table (any scheme) per flow, next to every controller's thrust "
+          "impulse on the same episode and its ratio to the bound (`-`: the controller did not reach the goal).", "",
+          "| | " + " | ".join(PRETTY[f] for f in cylinders) + " |", "|---|" + "---:|" * len(cylinders)]
+    bound, cells = {}, []
+    for f in cylinders:
+        done = [(float(rs[-1]["cell_m"]), lab, rs[-1]) for lab, t in tables.items()
+                for rs in [t.get(f, [])] if rs and rs[-1].get("converged")]
+        if done:
+            cell, lab, r = min(done, key=lambda d: d[0])
+            bound[f] = float(r["value_Ns"])
+            cells.append(f"**{bound[f]:.1f}** ({lab.replace('_', ' ')}, {cell:g} m, change {_change(r['change'])})")
+        else:
+            finest = [rs[-1] for t in tables.values() for rs in [t.get(f, [])] if rs]
+            r = min(finest, key=lambda r: float(r["cell_m"])) if finest else None
+            cells.append("not converged" + (f" (finest {r['value_Ns']:.1f} at {r['cell_m']:g} m)" if r else ""))
+    md.append("| converged lower bound | " + " | ".join(cells) + " |")
+
+    def ep0(rs):
+        return next((r for r in rs if r["episode_index"] == 0), None)
+
+    rows = [(spec, {f: ep0(select(records, spec, f, "vertical")) for f in cylinders}) for spec in specs]
+    rows.append(("oracle policy rolled out", {f: ep0(oracle.get(f, [])) for f in cylinders}))
+    for name, by_flow in rows:
+        out = []
+        for f in cylinders:
+            r = by_flow[f]
+            if r is None or not r["success"]:
+                out.append("-" if r is not None else "n/a")
+            else:
+                e = float(r["thrust_impulse"])
+                ratio = f" ({e / bound[f]:.1f} x)" if f in bound and bound[f] > 0 else ""
+                # A reached episode under a converged bound would mean a bug in the DP or the bookkeeping.
+                flag = " **below the bound**" if f in bound and e < bound[f] else ""
+                out.append(f"{e:.1f}{ratio}{flag}")
+        md.append(f"| {name} | " + " | ".join(out) + " |")
+    return md + [""]
+
+
 def _convergence_table(rows) -> list[str]:
     md = ["| level | refined | cell (m) | step (s) | headings | value (N s) | change | solve (s) |",
           "|---:|---|---:|---:|---:|---:|---:|---:|"]
@@ -419,6 +464,7 @@ def oracle_only(a, S, scale_name, out, cylinders, k_spec, notes) -> int:
             f"({sum(r['success'] for r in select(records, spec, f, 'vertical', n))}/"
             f"{len(select(records, spec, f, 'vertical', n))} reached)" for f in cylinders) + " |")
     md += oracle_rows(oracle, records, k_spec, cylinders) + [""]
+    md += converged_bounds(oracle, conv, others, records, specs, cylinders)
     md += convergence_section(oracle, conv, ocfg, cylinders, S, others)
     (out / "oracle.md").write_text("\n".join(md) + "\n")
     (out / "oracle_records.json").write_text(json.dumps(

@@ -119,6 +119,7 @@ def test_paper_script_quick_pipeline_writes_tables_and_figures(tmp_path, monkeyp
     assert paper.main(args) == 0
     first = (out / "oracle.md").read_text()
     assert "oracle lower bound" in first and "| go_to_goal |" in first
+    assert "## Converged lower bound on episode 0" in first
 
     def no_solving(*_a, **_k):
         raise AssertionError("--reuse-oracle solved the oracle again")
@@ -156,3 +157,33 @@ def test_paper_script_quick_pipeline_writes_tables_and_figures(tmp_path, monkeyp
     with pytest.raises(SystemExit):
         converge.main(["--records", str(records), "--scheme", "split"])      # split needs a monotone scheme
     assert converge.main(["--records", str(tmp_path / "missing.json")]) == 1
+
+
+def test_converged_bound_table_takes_the_finest_converged_level_and_flags_a_controller_below_it():
+    spec = importlib.util.spec_from_file_location("paper_script", REPO / "scripts" / "paper.py")
+    paper = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(paper)
+
+    def level(cell, value, change, converged=False):
+        return {"cell_m": cell, "value_Ns": value, "change": change, "converged": converged}
+
+    conv = {"single_cylinder": [level(5.0, 300.0, float("nan")), level(2.5, 250.0, 0.2)],
+            "double_cylinder": [level(5.0, 200.0, float("nan")), level(2.5, 198.0, 0.01, True)]}
+    others = {"monotone_split": {"single_cylinder": [level(1.25, 240.0, 0.015, True)],
+                                 "double_cylinder": [level(0.625, 190.0, 0.01, True)]},
+              "monotone": {"oscillating_cylinder": [level(0.625, 100.0, 0.1)]}}
+
+    def rec(ctl, flow, energy, success=True, idx=0):
+        return {"controller": ctl, "flow": flow, "layout": "vertical", "episode_index": idx,
+                "success": success, "thrust_impulse": energy}
+
+    records = [rec("astar", "single_cylinder", 480.0), rec("astar", "single_cylinder", 10.0, idx=1),
+               rec("astar", "double_cylinder", 150.0), rec("astar", "oscillating_cylinder", 900.0, success=False)]
+    oracle = {"single_cylinder": [rec("oracle", "single_cylinder", 300.0)]}
+    cyl = ["oscillating_cylinder", "single_cylinder", "double_cylinder"]
+    md = "\n".join(paper.converged_bounds(oracle, conv, others, records, ["astar"], cyl))
+    assert ("| converged lower bound | not converged (finest 100.0 at 0.625 m) | **240.0** (monotone split, 1.25 m"
+            in md)
+    assert "**190.0** (monotone split, 0.625 m" in md                  # finer than the bicubic table's 2.5 m
+    assert "| astar | - | 480.0 (2.0 x) | 150.0 (0.8 x) **below the bound** |" in md   # episode 0 only
+    assert "| oracle policy rolled out | n/a | 300.0 (1.2 x) | n/a |" in md
