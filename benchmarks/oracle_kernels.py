@@ -142,13 +142,13 @@ def main(argv=None) -> int:
     sweep.step(V, wu, wv, cfg.time_step)                # compile (numba caches it on disk after the first run)
     s_torch, g_torch = best_of(lambda: torch_split_step(sweep, V, wu, wv, cfg.time_step), a.repeats)
     s_numba, g_numba = best_of(lambda: sweep.step(V, wu, wv, cfg.time_step), a.repeats)
+    band = sweep.band(np.zeros(xs.size * ys.size, dtype=bool), wu, wv, cfg.time_step).numpy()
     inside = np.ones(xs.size * ys.size, dtype=bool)
-    inside[sweep.band(np.zeros(inside.size, dtype=bool), wu, wv, cfg.time_step).numpy()] = False
+    inside[band] = False
     diff = float((g_torch - g_numba).abs().numpy()[inside].max() / g_torch.abs().max())
     rows.append(("G stencil + read, one step", "torch passes", s_torch, f"numba, {numba.get_num_threads()} threads",
                  s_numba, f"max diff {diff:.1e} of max V"))
 
-    band = sweep.band(np.zeros(inside.size, dtype=bool), wu, wv, cfg.time_step).numpy()
     def direct(nodes):
         return _direct_update(V, nodes, wu[nodes], wv[nodes], cfg.time_step, xs, ys, ux, uy, cost, goal, 5.0, pen,
                               "monotone")

@@ -305,22 +305,22 @@ def converged_bounds(oracle, conv, others, records, specs, cylinders) -> list[st
 
     The rollout rows above use the coarse rollout cell; this is the bound the convergence tables support.
     A flow with no converged table says so and shows its finest value, which is then not a proven bound."""
-    tables = {"bicubic": conv, **(others or {})}
+    tables = _all_tables(conv, others)
     md = ["## Converged lower bound on episode 0 (N s)", "",
           "The finest level of a converged table (any scheme) per flow, next to every controller's thrust "
           "impulse on the same episode and its ratio to the bound (`-`: the controller did not reach the goal).", "",
           "| | " + " | ".join(PRETTY[f] for f in cylinders) + " |", "|---|" + "---:|" * len(cylinders)]
     bound, cells = {}, []
     for f in cylinders:
-        done = [(float(rs[-1]["cell_m"]), lab, rs[-1]) for lab, t in tables.items()
-                for rs in [t.get(f, [])] if rs and rs[-1].get("converged")]
+        last = {lab: t[f][-1] for lab, t in tables.items() if t.get(f)}      # each table's finest level
+        done = {lab: r for lab, r in last.items() if r.get("converged")}
         if done:
-            cell, lab, r = min(done, key=lambda d: d[0])
+            lab, r = min(done.items(), key=lambda kv: float(kv[1]["cell_m"]))
             bound[f] = float(r["value_Ns"])
-            cells.append(f"**{bound[f]:.1f}** ({lab.replace('_', ' ')}, {cell:g} m, change {_change(r['change'])})")
+            cells.append(f"**{bound[f]:.1f}** ({lab.replace('_', ' ')}, {r['cell_m']:g} m, "
+                         f"change {_change(r['change'])})")
         else:
-            finest = [rs[-1] for t in tables.values() for rs in [t.get(f, [])] if rs]
-            r = min(finest, key=lambda r: float(r["cell_m"])) if finest else None
+            r = min(last.values(), key=lambda r: float(r["cell_m"]), default=None)
             cells.append("not converged" + (f" (finest {r['value_Ns']:.1f} at {r['cell_m']:g} m)" if r else ""))
     md.append("| converged lower bound | " + " | ".join(cells) + " |")
 
@@ -369,10 +369,15 @@ def _limits(rows, S) -> str:
     return text
 
 
+def _all_tables(conv, others) -> dict:
+    """The records' own convergence tables (bicubic, direct) and the cross-check schemes', by label."""
+    return {"bicubic": conv, **(others or {})}
+
+
 def _side_by_side(conv, others, cylinders) -> list[str]:
     """Every table's value per cell, one column per scheme: where the schemes agree, and how far each went."""
-    labels = ["bicubic"] + list(others)
-    tables = {"bicubic": conv, **others}
+    tables = _all_tables(conv, others)
+    labels = list(tables)
     md = ["Values side by side (N s, per cell; `-`: not solved):", "",
           "| flow | cell (m) | " + " | ".join(lab.replace("_", " ") for lab in labels) + " |",
           "|---|---:|" + "---:|" * len(labels)]
