@@ -22,6 +22,12 @@ Optional members that shipped flows provide and consumers use when present:
     ``velocity`` at the nodes of the grid with 1-D axes ``xs``, ``ys`` (shape
     (len(ys), len(xs))), faster than sampling the meshgrid point by point; the
     oracle's DP samples millions of nodes per step (see :func:`velocity_on_grid`).
+``water(x, y)``
+    the chart: a boolean array of the shape of ``x``, True where (x, y) is
+    navigable water at every time of the record (False on land, on a fixed
+    cylinder, and wherever a moving obstacle ever is).  It is static, as a
+    nautical chart is; a NaN ``velocity`` inside the water is a data gap, not
+    land.  A flow without it is all water (:func:`is_water`).
 
 A user's own class with ``bounds`` and ``velocity`` works everywhere: the sim
 node, the env, the baselines and the evaluation only call these.
@@ -80,6 +86,35 @@ def velocity_on_grid(flow, xs, ys, t: float) -> tuple[np.ndarray, np.ndarray]:
     X, Y = np.meshgrid(np.asarray(xs, dtype=np.float64), np.asarray(ys, dtype=np.float64))
     u, v = flow.velocity(X, Y, t)
     return np.broadcast_to(u, X.shape), np.broadcast_to(v, X.shape)
+
+
+def is_water(flow, x, y) -> np.ndarray:
+    """The flow's chart at (x, y): ``flow.water`` when it has one, else True everywhere.
+
+    Outside ``bounds`` is not water: the domain edge ends an episode like a shore.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    own = getattr(flow, "water", None)
+    wet = np.ones(np.broadcast(x, y).shape, dtype=bool) if not callable(own) else np.asarray(own(x, y), dtype=bool)
+    return wet & inside(flow, x, y)
+
+
+def chart_raster(flow, resolution: float) -> tuple[np.ndarray, tuple[float, float]]:
+    """The chart on a regular grid over ``bounds``: (water (ny, nx) bool, origin (x, y) of the lower-left corner).
+
+    Cell centres at origin + (i + 1/2) * resolution; rows y ascending, columns x
+    ascending (the OccupancyGrid convention of the ``map`` topic).
+    """
+    if not resolution > 0:
+        raise FlowError(f"chart resolution must be > 0 m, got {resolution}")
+    x0, x1, y0, y1 = (float(b) for b in flow.bounds)
+    nx = max(1, int(np.ceil((x1 - x0) / resolution - 1e-9)))
+    ny = max(1, int(np.ceil((y1 - y0) / resolution - 1e-9)))
+    xs = x0 + (np.arange(nx) + 0.5) * resolution
+    ys = y0 + (np.arange(ny) + 0.5) * resolution
+    X, Y = np.meshgrid(np.minimum(xs, x1), np.minimum(ys, y1))
+    return is_water(flow, X, Y), (x0, y0)
 
 
 def inside(flow, x, y) -> np.ndarray:
