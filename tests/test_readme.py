@@ -1,15 +1,63 @@
-"""The README's topic table is exactly the one the contract generates."""
+"""The README's generated blocks: the topic table is the contract's, the results summary is results/'s."""
+import json
+import shutil
 from pathlib import Path
 
+import pytest
+
 from khalasi_msgs_py import topic_table_markdown
+from khalasi_policy import readme_results
+from khalasi_policy.readme_results import ResultsError, render_results, replace_block
 
 README = Path(__file__).resolve().parents[1] / "README.md"
+RESULTS = README.parent / "results"
 BEGIN, END = "<!-- topics:begin -->", "<!-- topics:end -->"
 
 
+def _block(text, begin, end):
+    assert text.count(begin) == 1 and text.count(end) == 1, f"README needs one {begin} ... {end} block"
+    return text.split(begin, 1)[1].split(end, 1)[0]
+
+
 def test_readme_topic_table_matches_contract():
-    text = README.read_text()
-    assert text.count(BEGIN) == 1 and text.count(END) == 1, f"README needs one {BEGIN} ... {END} block"
-    table = text.split(BEGIN, 1)[1].split(END, 1)[0]
+    table = _block(README.read_text(), BEGIN, END)
     assert table.strip("\n") == topic_table_markdown().strip("\n"), (
         "README topic table is stale; paste khalasi_msgs_py.contract.topic_table_markdown() between the markers")
+
+
+def test_readme_results_summary_matches_results():
+    block = _block(README.read_text(), readme_results.BEGIN, readme_results.END)
+    assert block.strip("\n") == render_results(RESULTS).strip("\n"), (
+        "README results summary is stale; run `python -m khalasi_policy.readme_results` (make paper does)")
+
+
+def test_results_summary_follows_the_records(tmp_path):
+    """The figures are computed from the records: flipping one episode's outcome moves its cell."""
+    shutil.copy(RESULTS / "paper_records.json", tmp_path / "paper_records.json")
+    before = render_results(tmp_path)
+    blob = json.loads((tmp_path / "paper_records.json").read_text())
+    rs = [r for r in blob["records"]
+          if r["controller"] == "khalasi" and r["flow"] == "single_cylinder" and r["layout"] == "grid"]
+    next(r for r in rs if r["success"]).update(success=False, status="collided")
+    (tmp_path / "paper_records.json").write_text(json.dumps(blob))
+    after = render_results(tmp_path)
+    n_ok = sum(r["success"] for r in rs)
+    assert f"{100 * (n_ok + 1) / len(rs):.1f} % (n={len(rs)})" in before
+    assert f"{100 * n_ok / len(rs):.1f} % (n={len(rs)})" in after
+    assert "target run" not in after                     # tmp_path has no target/: that part is left out
+
+
+def test_results_block_replacement_and_errors(tmp_path):
+    b, e = readme_results.BEGIN, readme_results.END
+    assert replace_block(f"a\n{b}\nold\n{e}\nz", "new\n") == f"a\n{b}\nnew\n{e}\nz"
+    with pytest.raises(ResultsError, match="exactly one"):
+        replace_block("no markers", "new")
+    with pytest.raises(ResultsError, match="not found"):
+        render_results(tmp_path / "missing")
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# x\n{b}\nstale\n{e}\n")
+    shutil.copy(RESULTS / "paper_records.json", tmp_path / "paper_records.json")
+    assert readme_results.main(["--results", str(tmp_path), "--readme", str(readme), "--check"]) == 1
+    assert readme_results.main(["--results", str(tmp_path), "--readme", str(readme)]) == 0
+    assert readme_results.main(["--results", str(tmp_path), "--readme", str(readme), "--check"]) == 0
+    assert readme_results.main(["--results", str(tmp_path / "missing"), "--readme", str(readme)]) == 2
