@@ -59,6 +59,8 @@ from pathlib import Path
 
 import yaml
 
+from .supervision import NodeProcess, RosSession
+
 SHIPPED_PARAMS = Path(__file__).parent / "config" / "mission.yaml"
 NODE_MODULES = {"flow_sim": "khalasi_flow_sim.node", "gpr": "khalasi_gpr.node", "policy": "khalasi_policy.node",
                 "thrusters": "khalasi_thrusters.node"}
@@ -236,8 +238,6 @@ class Graph:
     """The node processes of one episode, started and stopped together."""
 
     def __init__(self, log_dir: Path, env: dict, echo=print):
-        from khalasi_msgs_py.testing import NodeProcess  # noqa: F401 - import check
-
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.env = env
@@ -246,8 +246,6 @@ class Graph:
         self.echo = echo
 
     def start(self, name: str, argv: list[str]) -> None:
-        from khalasi_msgs_py.testing import NodeProcess
-
         full_env = dict(os.environ)
         full_env.update(self.env)
         full_env.setdefault("PYTHONUNBUFFERED", "1")
@@ -308,7 +306,6 @@ def run_episode(*, flow_name: str, flow, controller_spec: str, env_cfg, setup: E
     with ``--trigger odom``); it is started under the name ``flow_sim``.
     """
     from khalasi_msgs_py import contract as c
-    from khalasi_msgs_py.testing import RosSession
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
