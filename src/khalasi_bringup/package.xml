@@ -14,16 +14,20 @@
   <exec_depend>khalasi_gpr</exec_depend>
   <exec_depend>khalasi_thrusters</exec_depend>
   <exec_depend>khalasi_policy</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-rosbags-pip</exec_depend>
-  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <!-- pip-only (no rosdep key resolves on Ubuntu 24.04 / Jazzy): rosbags, mcap, mcap-ros2-support.
+       `pip install -e .` at the repository root installs them pinned; see docs/packaging.md. -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -14,10 +14,15 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-xarray</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-pandas</exec_depend>
   <exec_depend>python3-netcdf4</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-pyproj</exec_depend>
+  <!-- pip-only (no rosdep key resolves on Ubuntu 24.04 / Jazzy): xarray, cf-xarray, cftime.
+       `pip install -e .` at the repository root installs them pinned; see docs/packaging.md. -->
 
   <test_depend>python3-pytest</test_depend>
 

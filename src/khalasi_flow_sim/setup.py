@@ -2,9 +2,10 @@ from setuptools import setup
 
 package_name = "khalasi_flow_sim"
 
-# ament_python package: `colcon build` installs the marker and package.xml so
-# ament_index finds it; plain pip users install everything from the top-level
-# pyproject.toml instead.
+# ament_python package for a colcon workspace (`colcon build`, symlinked or not); plain pip users
+# install all six packages from the top-level pyproject.toml instead.  Shipped data files are
+# package data (found next to the modules, as in the pip install) and, where a user passes them
+# to a node by path, also installed under share/<package>/.
 setup(
     name=package_name,
     version="0.1.0",
@@ -13,11 +14,14 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    include_package_data=True,
     install_requires=["setuptools"],
-    zip_safe=True,
+    zip_safe=False,
     maintainer="Khalasi developers",
     maintainer_email="khalasi@example.org",
     description="Flow fields (lattice-Boltzmann cylinder wakes, gyres, NetCDF currents) and the flow sensor simulation node.",
     license="Apache-2.0",
+    entry_points={"console_scripts": [
+        "flow_sim_node = khalasi_flow_sim.node:main",
+        "plot = khalasi_flow_sim.plot:main",
+    ]},
 )

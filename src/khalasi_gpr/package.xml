@@ -15,6 +15,8 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-sklearn</exec_depend>
+  <!-- pip-only (no rosdep key resolves on Ubuntu 24.04 / Jazzy): threadpoolctl.
+       `pip install -e .` at the repository root installs them pinned; see docs/packaging.md. -->
 
   <test_depend>python3-pytest</test_depend>
 

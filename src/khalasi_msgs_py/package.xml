@@ -3,11 +3,12 @@
 <package format="3">
   <name>khalasi_msgs_py</name>
   <version>0.1.0</version>
-  <description>The Khalasi interface contract: topic names, message types, QoS, frames and numpy<->message conversions.</description>
+  <description>The Khalasi interface contract: topic names, message types, QoS, frames and numpy/message conversions.</description>
   <maintainer email="khalasi@example.org">Khalasi developers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>

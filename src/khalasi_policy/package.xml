@@ -16,11 +16,14 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-torch</exec_depend>
-  <exec_depend>python3-gymnasium-pip</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- pip-only (no rosdep key resolves on Ubuntu 24.04 / Jazzy): torch, gymnasium, numba, ray (optional, the ray backend).
+       `pip install -e .` at the repository root installs them pinned; see docs/packaging.md. -->
 
   <test_depend>python3-pytest</test_depend>
 
