@@ -19,11 +19,13 @@ import pytest
 
 from khalasi_flow_sim import (CylinderFlowConfig, FlowError, FlowField, GyreFlow, check_flow,
                               inside, make_flow, peak_speed, phase_period)
-from khalasi_flow_sim.lbm import CX, CY, EAST, OPP, REST, W, WEST, LatticeBoltzmann, _equilibrium, simulate
+from khalasi_flow_sim.lbm import (CX, CY, EAST, MIN_STABLE_TAU, OPP, REST, W, WEST, LatticeBoltzmann, _equilibrium,
+                                  simulate)
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = dict(width=150.0, height=100.0, nx=150, ny=100, diameter=10.0)
-TINY = dict(width=48.0, height=24.0, nx=48, ny=24, diameter=6.0, spinup_flowthroughs=0.05,
+# Re 60: a 6-cell cylinder at Re 100 would need tau 0.515, below the solver's MIN_STABLE_TAU
+TINY = dict(width=48.0, height=24.0, nx=48, ny=24, diameter=6.0, reynolds=60.0, spinup_flowthroughs=0.05,
             record_control_steps=12, record_every=2)
 
 
@@ -168,10 +170,22 @@ def test_no_nan_in_fluid_cells_and_nan_exactly_on_the_cylinder(single_wake):
     assert speed.max() < 3 * cfg.inflow_speed      # no blow-up
 
 
+def test_a_reynolds_number_the_lattice_cannot_solve_is_refused_with_the_reason():
+    with pytest.raises(ValueError, match=r"reynolds 250 needs tau 0\.5100.*takes reynolds <= 150"):
+        make_flow("single_cylinder", reynolds=250, progress=False)
+    assert CylinderFlowConfig(reynolds=150).tau == pytest.approx(MIN_STABLE_TAU)   # the largest it takes
+    # a finer lattice raises tau, so it takes a higher Reynolds number
+    fine = CylinderFlowConfig(nx=600, ny=200, lattice_steps_per_control=6, reynolds=250)
+    assert fine.tau > MIN_STABLE_TAU and fine.max_stable_reynolds > 250
+
+
 def test_a_blow_up_raises_flow_error():
-    # tau = 0.5125 at this resolution is below what the solver keeps stable
+    # tau = 0.5125 at this resolution is below what the solver keeps stable; the config refuses it,
+    # so step past the check to see simulate()'s own detector fire
     cfg = CylinderFlowConfig(width=150.0, height=50.0, nx=150, ny=50, diameter=5.0, record_control_steps=800,
-                             record_every=10)
+                             record_every=10, reynolds=50.0)
+    object.__setattr__(cfg, "reynolds", 100.0)
+    assert cfg.tau < MIN_STABLE_TAU
     with pytest.raises(FlowError, match="blew up"):
         with np.errstate(all="ignore"):
             simulate(cfg, progress=False)
@@ -235,8 +249,8 @@ def test_cylinder_flow_exposes_its_physics_parameters(cache):
     assert f.reynolds == TINY.get("reynolds", 100.0)
     assert f.diameter == 6.0 and f.inflow_speed == 0.5
     p = f.params
-    assert p["reynolds"] == 100.0 and p["diameter"] == 6.0 and p["inflow_speed"] == 0.5
-    assert p["viscosity"] == pytest.approx(0.5 * 6.0 / 100.0)
+    assert p["reynolds"] == 60.0 and p["diameter"] == 6.0 and p["inflow_speed"] == 0.5
+    assert p["viscosity"] == pytest.approx(0.5 * 6.0 / 60.0)
     assert f.bounds == (0.0, 48.0, 0.0, 24.0)
     u, v = f.velocity(np.array([9.6, 9.6]), np.array([8.0, 16.0]), 0.0)   # the two cylinder centres
     assert np.isnan(u).all() and np.isnan(v).all()

@@ -26,8 +26,15 @@ oscillating cylinder; nodes a moving cylinder uncovers restart at equilibrium
 with the wall velocity.
 
 Collision: two-relaxation-time (TRT) with magic parameter 1/4, which stays
-stable at the small tau (about 0.525) these Reynolds numbers need on this grid
-(at D = 5 cells, tau = 0.5125, it blows up; simulate() then raises FlowError).
+stable at the small tau (about 0.525) these Reynolds numbers need on this grid,
+down to :data:`MIN_STABLE_TAU`.  Measured on the shipped 300 x 100 channel
+(full spin-up and 2000-step record, every 150 lattice steps checked): Re 150
+(tau 0.5167) stable in all three layouts, Re 160 stable (single), Re 170
+(tau 0.5147) blew up in all three late in the record, Re 200 and 250 during
+the spin-up.  :class:`CylinderFlowConfig` therefore refuses a configuration
+whose tau is below the bound, naming the largest Reynolds number its lattice
+can take (150 on the shipped one; a finer lattice raises tau); simulate()
+still raises FlowError if a run blows up.
 
 Measured at the defaults (``scripts/flow_physics.py``)
 -----------------------------------------------------
@@ -69,6 +76,9 @@ WEST = np.array([3, 6, 7])   # cx = -1
 _PAIRS = ((slice(1, 3), slice(3, 5)), (slice(5, 7), slice(7, 9)))
 
 LAYOUTS = ("single", "double", "oscillating")
+#: The smallest relaxation time the TRT solver is accepted at: Re 150's on the shipped lattice
+#: (module docstring: its tau 0.5167 held in every layout, Re 170's 0.5147 blew up in every layout).
+MIN_STABLE_TAU = 0.5 + 1.0 / 60.0
 CACHE_VERSION = 1
 
 
@@ -97,6 +107,12 @@ class CylinderFlowConfig:
             raise ValueError(f"layout must be one of {LAYOUTS}, got {self.layout!r}")
         if not 1 <= self.reynolds <= 1000:
             raise ValueError(f"reynolds {self.reynolds} out of the range this solver handles (1-1000)")
+        if self.tau < MIN_STABLE_TAU - 1e-12:   # rounding must not refuse Re 150 itself
+            raise ValueError(
+                f"reynolds {self.reynolds:g} needs tau {self.tau:.4f} on this lattice ({self.dx:g} m cells, "
+                f"D = {self.diameter / self.dx:g} cells, {self.dt_lattice:.4g} s steps), below {MIN_STABLE_TAU:.4f}, "
+                f"where the solver blows up (measured: Re 170 blew up, 150 held on the shipped channel); "
+                f"this lattice takes reynolds <= {self.max_stable_reynolds:.0f} (a finer one, more nx / ny, takes more)")
         if self.record_control_steps % self.record_every:
             raise ValueError("record_control_steps must be a multiple of record_every")
 
@@ -122,6 +138,12 @@ class CylinderFlowConfig:
     def viscosity(self) -> float:
         """Kinematic (eddy) viscosity in m^2/s."""
         return self.inflow_speed * self.diameter / self.reynolds
+
+    @property
+    def max_stable_reynolds(self) -> float:
+        """The largest Reynolds number whose tau on this lattice is :data:`MIN_STABLE_TAU`."""
+        nu_min = (MIN_STABLE_TAU - 0.5) / 3.0 * self.dx ** 2 / self.dt_lattice
+        return self.inflow_speed * self.diameter / nu_min
 
     @property
     def tau(self) -> float:
