@@ -660,7 +660,7 @@ def _bad_files(tmp_path):
     allnan["uo"] = allnan.uo * np.nan
     yield ("all_nan", allnan, "uo", "no finite values")
     units = good.copy()
-    units["vo"] = units.vo.assign_attrs(units="furlongs/fortnight")
+    units["vo"] = units.vo.assign_attrs(units="degC")              # a unit, but not a speed
     yield ("bad_units", units, "vo", "unknown velocity units")
     nocoord = xr.Dataset({"uo": good.uo.drop_vars(["lat", "lon"]), "vo": good.vo.drop_vars(["lat", "lon"])})
     yield ("no_coords", nocoord, "uo", "no horizontal coordinates")

@@ -11,11 +11,14 @@ FLOW_NAMES = tuple(CYLINDER_FLOWS) + ("double_gyre", "quad_gyre")
 
 
 def make_flow(name_or_path, **params):
-    """Build a shipped flow by name, or load a NetCDF file by path.
+    """Build a shipped flow by name, or load ocean currents: a NetCDF file, a folder, a glob, a list or a Zarr store.
 
     Cylinder wakes take any :class:`CylinderFlowConfig` field plus ``progress``
     and ``use_cache``.
     """
+    if isinstance(name_or_path, (list, tuple)):            # files of one product, e.g. one per day
+        from .netcdf import load_netcdf_flow
+        return load_netcdf_flow(list(name_or_path), **params)
     name = str(name_or_path)
     if name in CYLINDER_FLOWS:
         progress = params.pop("progress", True)
@@ -26,7 +29,8 @@ def make_flow(name_or_path, **params):
         from .gyre import GyreFlow
         return GyreFlow.named(name, **params)
     p = Path(name)
-    if p.suffix.lower() in (".nc", ".nc4", ".netcdf", ".cdf") or p.exists():
+    if (p.suffix.lower() in (".nc", ".nc4", ".netcdf", ".cdf", ".zarr") or any(ch in name for ch in "*?[")
+            or p.exists()):                                 # a file, a folder of files, a glob or a Zarr store
         from .netcdf import load_netcdf_flow
-        return load_netcdf_flow(p, **params)
-    raise FlowError(f"unknown flow {name!r}: expected one of {FLOW_NAMES} or a path to a NetCDF file")
+        return load_netcdf_flow(name, **params)
+    raise FlowError(f"unknown flow {name!r}: expected one of {FLOW_NAMES} or a NetCDF/Zarr path, folder or glob")
