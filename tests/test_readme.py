@@ -1,5 +1,6 @@
 """The README's generated blocks: the topic table is the contract's, the results summary is results/'s."""
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -61,3 +62,34 @@ def test_results_block_replacement_and_errors(tmp_path):
     assert readme_results.main(["--results", str(tmp_path), "--readme", str(readme)]) == 0
     assert readme_results.main(["--results", str(tmp_path), "--readme", str(readme), "--check"]) == 0
     assert readme_results.main(["--results", str(tmp_path / "missing"), "--readme", str(readme)]) == 2
+
+
+def _slug(heading: str) -> str:
+    """GitHub's anchor for a markdown heading: lower case, punctuation dropped, spaces to hyphens."""
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+def test_readme_and_docs_links_resolve():
+    """Every relative link in README.md and docs/*.md names a file that exists and, with #anchor, a heading in it."""
+    pages = [README, *sorted((README.parent / "docs").glob("*.md"))]
+    assert len(pages) > 5
+    bad = []
+    for page in pages:
+        for target in re.findall(r"\]\(([^)\s]+)\)", page.read_text()):
+            if re.match(r"[a-z]+://", target):
+                continue
+            path, _, anchor = target.partition("#")
+            dest = (page.parent / path).resolve() if path else page
+            if not dest.exists():
+                bad.append(f"{page.name}: {target} (no such file)")
+            elif anchor and dest.suffix == ".md":
+                heads = {_slug(h) for h in re.findall(r"^#+ (.+)$", dest.read_text(), flags=re.M)}
+                if anchor not in heads:
+                    bad.append(f"{page.name}: {target} (no such heading)")
+    assert not bad, "broken links:\n" + "\n".join(bad)
+
+
+def test_readme_stays_a_users_page():
+    """The README is for users (<= 16 kB); the method, history and measurements live in docs/."""
+    size = len(README.read_bytes())
+    assert size <= 16_000, f"README.md is {size} bytes; move detail to a docs/ page and link it"
