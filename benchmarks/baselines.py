@@ -17,7 +17,7 @@
   (``interpolation="bicubic"``, and ``"monotone"``) next to bilinear, each with its
   greedy relaxed rollout's cost, and the split update (``scheme="split"``)
   beside the direct one: speed ratio and value difference; ``--converge`` prints the refinement table
-  of :func:`khalasi_policy.baselines.converge_oracle` (each level's cost
+  of :func:`khalasi_policy.oracle.converge_oracle` (each level's cost
   capped by ``--max-seconds``).
 """
 from __future__ import annotations
@@ -46,8 +46,8 @@ def main() -> None:
     import torch
     torch.set_num_threads(1)
     from khalasi_flow_sim import make_flow
-    from khalasi_policy.baselines import (AStarConfig, AStarController, GridGraph, OracleConfig, astar,
-                                          converge_oracle, oracle_value, shortest_path_csgraph)
+    from khalasi_policy.oracle import OracleConfig, converge_oracle, oracle_value
+    from khalasi_policy.planning import AStarConfig, AStarController, GridGraph, astar, shortest_path_csgraph
     from khalasi_policy.env import EnvConfig
     from khalasi_policy.evaluation import evaluate
 

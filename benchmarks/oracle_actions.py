@@ -29,7 +29,7 @@ SETS = {"16 x 3 (default)": (16, (0.4, 0.8, 1.2)),
 def _values(flow_name: str, episode: dict, cell: float) -> dict:
     import torch
 
-    from khalasi_policy.baselines import OracleConfig, oracle_value
+    from khalasi_policy.oracle import OracleConfig, oracle_value
     from khalasi_policy.env import EnvConfig
     from khalasi_policy.evaluate import load_flow
 

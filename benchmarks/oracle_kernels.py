@@ -10,14 +10,14 @@ and whether the results agree, for the three kernels that dominate a step of
   ``GriddedFlow.velocity_on_grid`` (separable; must be bit-identical);
 * the band's Catmull-Rom reads (one per node and action at ~5 % of the nodes,
   clustered like the band's arrival points): one whole-array pass against
-  chunks of points (``_catmull_rom(chunk=...)``; bit-identical);
+  chunks of points (``catmull_rom(chunk=...)``; bit-identical);
 * the split step away from the band (the stencil ``G`` and its read at the
   drifted nodes): the torch passes it was (one pass per tap, action and clamp)
-  against the fused numba kernel ``_oracle_kernels.stencil_min`` +
+  against the fused numba kernel ``khalasi_policy.oracle.kernels.stencil_min`` +
   ``read_shifted`` (float32 like the torch passes, so not bit-identical: the
   largest difference relative to the largest value is printed);
 * the direct update at the band's nodes (the direct scheme's step at every
-  node): ``_catmull_rom`` gathers in blocks against ``_direct_update`` (difference printed likewise).
+  node): ``catmull_rom`` gathers in blocks against ``direct_update`` (difference printed likewise).
 
 Wall seconds on a shared machine: the load average is printed with them.
 """
@@ -43,9 +43,9 @@ def best_of(fn, repeats: int):
 
 def torch_split_step(sweep, V, wu, wv, tau):
     """The split step as the torch passes before the numba kernels: one pass per tap, action and clamp."""
-    from khalasi_policy.baselines import _catmull_rom, _with_ghost_nodes
+    from khalasi_policy.oracle.interpolation import catmull_rom, with_ghost_nodes
     ny, nx, P = sweep.ny, sweep.nx, sweep.reach
-    pad = torch.nn.functional.pad(_with_ghost_nodes(V), (P - 1,) * 4)
+    pad = torch.nn.functional.pad(with_ghost_nodes(V), (P - 1,) * 4)
     G = torch.full((ny, nx), float("inf"))
     for a in range(len(sweep.cost)):
         i0, j0 = int(sweep.i0[a]), int(sweep.j0[a])
@@ -67,20 +67,20 @@ def torch_split_step(sweep, V, wu, wv, tau):
     # 1000) can move a monotone read into the next cell (measured: 0.65 on a uniform(0, 100) grid)
     fi = torch.as_tensor(np.arange(nx)[None, :] + wu.reshape(ny, nx) * tau / sweep.hx, dtype=torch.float64)
     fj = torch.as_tensor(np.arange(ny)[:, None] + wv.reshape(ny, nx) * tau / sweep.hy, dtype=torch.float64)
-    return _catmull_rom(G.double(), fi.reshape(-1), fj.reshape(-1), True).clamp(min=0.0).float()
+    return catmull_rom(G.double(), fi.reshape(-1), fj.reshape(-1), True).clamp(min=0.0).float()
 
 
 def torch_direct(V, nodes, wu, wv, tau, xs, ys, ux, uy, cost, goal, radius, penalty, block: int = 4096):
-    """The direct update at ``nodes`` by ``_catmull_rom`` gathers, in blocks, with the ball and bounds fixes."""
-    from khalasi_policy.baselines import _catmull_rom, _with_ghost_nodes
-    ghost = _with_ghost_nodes(V).double()
+    """The direct update at ``nodes`` by ``catmull_rom`` gathers, in blocks, with the ball and bounds fixes."""
+    from khalasi_policy.oracle.interpolation import catmull_rom, with_ghost_nodes
+    ghost = with_ghost_nodes(V).double()
     hx, hy = xs[1] - xs[0], ys[1] - ys[0]
     out = torch.empty(len(nodes))
     for s in range(0, len(nodes), block):
         n = nodes[s:s + block]
         px = xs[n % len(xs), None] + (ux[None] + wu[s:s + block, None]) * tau
         py = ys[n // len(xs), None] + (uy[None] + wv[s:s + block, None]) * tau
-        val = _catmull_rom(V, torch.as_tensor((px - xs[0]) / hx), torch.as_tensor((py - ys[0]) / hy), True,
+        val = catmull_rom(V, torch.as_tensor((px - xs[0]) / hx), torch.as_tensor((py - ys[0]) / hy), True,
                            padded=ghost).numpy()
         d = np.hypot(px - goal[0], py - goal[1])
         outside = (px < xs[0]) | (px > xs[-1]) | (py < ys[0]) | (py > ys[-1])
@@ -91,7 +91,11 @@ def torch_direct(V, nodes, wu, wv, tau, xs, ys, ux, uy, cost, goal, radius, pena
 
 
 def main(argv=None) -> int:
-    from khalasi_policy.baselines import OracleConfig, VesselParams, _actions, _catmull_rom, _direct_update, _SplitSweep
+    from khalasi_policy.oracle import OracleConfig
+    from khalasi_policy.oracle.config import actions
+    from khalasi_policy.oracle.interpolation import catmull_rom
+    from khalasi_policy.oracle.split import SplitSweep, direct_update
+    from khalasi_thrusters import VesselParams
     from khalasi_policy.evaluate import load_flow
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -123,20 +127,20 @@ def main(argv=None) -> int:
     V = torch.as_tensor(rng.uniform(0.0, 100.0, (len(ys), len(xs))), dtype=torch.float32)
     n_nodes = max(1, int(0.05 * xs.size * ys.size))
     cfg = OracleConfig(cell=a.cell, interpolation="monotone", scheme="split")
-    ux, uy = _actions(cfg.headings, cfg.speeds, VesselParams())
+    ux, uy = actions(cfg.headings, cfg.speeds, VesselParams())
     ci = rng.uniform(0, len(xs) - 1, n_nodes)[:, None] + ux[None] * cfg.time_step / a.cell
     cj = rng.uniform(0, len(ys) - 1, n_nodes)[:, None] + uy[None] * cfg.time_step / a.cell
     fi = torch.as_tensor(ci.ravel(), dtype=torch.float32)
     fj = torch.as_tensor(cj.ravel(), dtype=torch.float32)
-    s_whole, r_whole = best_of(lambda: _catmull_rom(V, fi, fj, True, chunk=fi.numel()), a.repeats)
-    s_chunk, r_chunk = best_of(lambda: _catmull_rom(V, fi, fj, True), a.repeats)
+    s_whole, r_whole = best_of(lambda: catmull_rom(V, fi, fj, True, chunk=fi.numel()), a.repeats)
+    s_chunk, r_chunk = best_of(lambda: catmull_rom(V, fi, fj, True), a.repeats)
     rows.append((f"Catmull-Rom, {fi.numel():.1e} reads", "one pass", s_whole, "chunked", s_chunk,
                  "bit-identical" if torch.equal(r_whole, r_chunk) else "DIFFERENT"))
 
     cost = VesselParams().surge_damping * np.hypot(ux, uy) * cfg.time_step
     goal = np.array([x1 - 10.0, 0.5 * (y0 + y1)])
     pen = cfg.shortfall_penalty * VesselParams().surge_damping
-    sweep = _SplitSweep(xs, ys, ux, uy, cost, cfg.time_step, goal, 5.0, "monotone")
+    sweep = SplitSweep(xs, ys, ux, uy, cost, cfg.time_step, goal, 5.0, "monotone")
     wu = np.nan_to_num(gu).ravel()
     wv = np.nan_to_num(gv).ravel()
     sweep.step(V, wu, wv, cfg.time_step)                # compile (numba caches it on disk after the first run)
@@ -150,14 +154,14 @@ def main(argv=None) -> int:
                  s_numba, f"max diff {diff:.1e} of max V"))
 
     def direct(nodes):
-        return _direct_update(V, nodes, wu[nodes], wv[nodes], cfg.time_step, xs, ys, ux, uy, cost, goal, 5.0, pen,
+        return direct_update(V, nodes, wu[nodes], wv[nodes], cfg.time_step, xs, ys, ux, uy, cost, goal, 5.0, pen,
                               "monotone")
     direct(band[:8])
     s_torch, d_torch = best_of(lambda: torch_direct(V, band, wu[band], wv[band], cfg.time_step, xs, ys, ux, uy, cost,
                                                     goal, 5.0, pen), a.repeats)
     s_numba, d_numba = best_of(lambda: direct(band), a.repeats)
     diff = float((d_torch - d_numba).abs().max() / d_torch.abs().max())
-    rows.append((f"direct update at the band ({len(band)} nodes)", "_catmull_rom gathers", s_torch,
+    rows.append((f"direct update at the band ({len(band)} nodes)", "catmull_rom gathers", s_torch,
                  f"numba, {numba.get_num_threads()} threads", s_numba, f"max diff {diff:.1e} of max"))
 
     print("\n| kernel | plain | s | ours | s | plain / ours | results |")

@@ -34,7 +34,7 @@ def _converge(flow_name: str, episode: dict, rows: list, max_seconds: float, sta
     import numba
     import torch
 
-    from khalasi_policy.baselines import OracleConfig, converge_oracle
+    from khalasi_policy.oracle import OracleConfig, converge_oracle
     from khalasi_policy.env import EnvConfig
     from khalasi_policy.evaluate import load_flow
 

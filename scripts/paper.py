@@ -255,13 +255,13 @@ def fig_grid(path, maps, bounds):
 # ---- the oracle ---------------------------------------------------------------------------------
 def rollout_oracle_config(quick: bool):
     """The discretisation of the oracle's rollouts (coarser for --quick)."""
-    from khalasi_policy.baselines import OracleConfig
+    from khalasi_policy.oracle import OracleConfig
     return OracleConfig() if not quick else OracleConfig(cell=5.0, time_step=5.0)
 
 
 def run_oracle(flows, cylinders, S, seed: int, quick: bool):
     """Oracle rollouts (first S['oracle'] vertical episodes) and the convergence table of episode 0, per flow."""
-    from khalasi_policy.baselines import OracleConfig, OracleController, converge_oracle
+    from khalasi_policy.oracle import OracleConfig, OracleController, converge_oracle
     from khalasi_policy.env import EnvConfig
     from khalasi_policy.evaluation import evaluate
 
@@ -391,7 +391,7 @@ def _side_by_side(conv, others, cylinders) -> list[str]:
 
 def convergence_section(oracle, conv, ocfg, cylinders, S, others=None):
     md = ["## Energy oracle: convergence of the lower bound", "",
-          "Semi-Lagrangian dynamic programme on a time-expanded grid (`khalasi_policy.baselines.solve_oracle`): "
+          "Semi-Lagrangian dynamic programme on a time-expanded grid (`khalasi_policy.oracle.solve_oracle`): "
           "the value is the minimum thrust impulse of the relaxed problem (kinematic vessel, free turning, "
           "|u| <= 1.2 m/s, full knowledge of the future flow), a lower bound on any controller's impulse in "
           "the same episode once converged. V is read between nodes by Catmull-Rom interpolation "

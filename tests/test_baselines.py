@@ -7,10 +7,10 @@ import pytest
 from flows_for_tests import UniformFlow, VortexStreet
 from khalasi_flow_sim import make_flow
 from khalasi_policy import GoToGoalController
-from khalasi_policy.baselines import (AStarConfig, AStarController, GridGraph, OracleConfig, OracleController,
-                                      _bilinear, _interpolate,
-                                      astar, converge_oracle, crab_water_velocity, leg_energy,
-                                      shortest_path_csgraph, solve_oracle, track_water_velocity)
+from khalasi_policy.oracle import OracleConfig, OracleController, converge_oracle, solve_oracle
+from khalasi_policy.oracle.interpolation import bilinear, interpolate
+from khalasi_policy.planning import (AStarConfig, AStarController, GridGraph, astar, crab_water_velocity, leg_energy,
+                                     shortest_path_csgraph, track_water_velocity)
 from khalasi_policy.evaluation import evaluate
 from khalasi_policy.layouts import Box, Region
 from khalasi_thrusters import VesselParams, VesselState, action_to_thrust
@@ -128,7 +128,7 @@ def test_monotone_lookup_stays_within_its_cells_nodes_and_keeps_linear_functions
     spike = np.where((X == 5.0) & (Y == 2.0), 1.0, 0.0)       # Catmull-Rom rings around it: negative lobes
     rng = np.random.default_rng(0)
     x, y = rng.uniform(0.0, 10.0, 2000), rng.uniform(0.0, 5.0, 2000)
-    cr, mono = (_interpolate(spike, xs, ys, x, y, m) for m in ("bicubic", "monotone"))
+    cr, mono = (interpolate(spike, xs, ys, x, y, m) for m in ("bicubic", "monotone"))
     assert cr.min() < -0.01                                  # the undershoot a DP's min would pick up
     assert mono.min() >= 0.0 and mono.max() <= 1.0
     i, j = np.minimum(x.astype(int), 9), np.minimum(y.astype(int), 4)
@@ -138,7 +138,7 @@ def test_monotone_lookup_stays_within_its_cells_nodes_and_keeps_linear_functions
     inside = (cr >= lo) & (cr <= hi)
     np.testing.assert_allclose(mono[inside], cr[inside], rtol=1e-12)   # clipped only where it overshoots
     lin = 2.0 * X - 3.0 * Y + 1.0
-    np.testing.assert_allclose(_interpolate(lin, xs, ys, x, y, "monotone"), 2.0 * x - 3.0 * y + 1.0, atol=1e-9)
+    np.testing.assert_allclose(interpolate(lin, xs, ys, x, y, "monotone"), 2.0 * x - 3.0 * y + 1.0, atol=1e-9)
 
 
 ANALYTIC = 35.0 * C_S * 1.2 / 0.9   # 35 m against 0.3 m/s at full speed (0.9 m/s over ground)
@@ -152,12 +152,12 @@ def test_bicubic_lookup_is_exact_for_quadratics_inside_and_linear_functions_to_t
     inner = slice(0, 3)                     # at least one node from every edge
     quad = lambda x, y: 0.5 * x ** 2 - x * y + 2.0 * y ** 2 + 3.0  # noqa: E731
     lin = lambda x, y: 2.0 * x - 3.0 * y + 1.0  # noqa: E731
-    got = _interpolate(quad(X, Y), xs, ys, x, y, "bicubic")
+    got = interpolate(quad(X, Y), xs, ys, x, y, "bicubic")
     np.testing.assert_allclose(got[inner], quad(x, y)[inner], rtol=1e-12)
     # bilinear is not exact for a quadratic: this is what piles up in the DP
-    assert np.max(np.abs(_bilinear(quad(X, Y), xs, ys, x, y)[inner] - quad(x, y)[inner])) > 0.05
-    np.testing.assert_allclose(_interpolate(lin(X, Y), xs, ys, x, y, "bicubic"), lin(x, y), rtol=1e-12)
-    assert np.isnan(_interpolate(lin(X, Y), xs, ys, np.array([10.5]), np.array([1.0]), "bicubic")).all()
+    assert np.max(np.abs(bilinear(quad(X, Y), xs, ys, x, y)[inner] - quad(x, y)[inner])) > 0.05
+    np.testing.assert_allclose(interpolate(lin(X, Y), xs, ys, x, y, "bicubic"), lin(x, y), rtol=1e-12)
+    assert np.isnan(interpolate(lin(X, Y), xs, ys, np.array([10.5]), np.array([1.0]), "bicubic")).all()
     with pytest.raises(ValueError, match="interpolation"):
         OracleConfig(interpolation="nearest")
 
@@ -180,16 +180,17 @@ def test_oracle_converges_to_the_analytic_upstream_value(interpolation, scheme):
 
 def _split_problem(mode, cell=2.0):
     """A 60 m x 40 m grid, a bumpy V and a swirling flow, for the split-step kernels against plain gathers."""
-    from khalasi_policy.baselines import _actions, _SplitSweep
+    from khalasi_policy.oracle.config import actions
+    from khalasi_policy.oracle.split import SplitSweep
     xs, ys = np.arange(0.0, 60.0 + 1e-9, cell), np.arange(0.0, 40.0 + 1e-9, cell)
     X, Y = np.meshgrid(xs, ys)
     goal, radius, penalty, tau = np.array([45.0, 22.0]), 5.0, 5 * C_S, 0.5
     V = np.hypot(X - goal[0], Y - goal[1]) * C_S + 20 * np.sin(X / 7.0) * np.cos(Y / 5.0) + 30.0
     wu = (0.6 * np.sin(Y / 6.0)).ravel()
     wv = (0.5 * np.cos(X / 9.0)).ravel()
-    ux, uy = _actions(16, (0.4, 0.8, 1.2), P)
+    ux, uy = actions(16, (0.4, 0.8, 1.2), P)
     cost = C_S * np.hypot(ux, uy) * tau
-    sweep = _SplitSweep(xs, ys, ux, uy, cost, tau, goal, radius, mode)
+    sweep = SplitSweep(xs, ys, ux, uy, cost, tau, goal, radius, mode)
     return sweep, xs, ys, X, Y, V, wu, wv, ux, uy, cost, goal, radius, penalty, tau
 
 
@@ -200,9 +201,9 @@ def test_split_step_kernel_is_the_stencil_min_read_at_the_drifted_node(mode):
     import torch
     sweep, xs, ys, X, Y, V, wu, wv, ux, uy, cost, goal, radius, penalty, tau = _split_problem(mode)
     got = sweep.step(torch.as_tensor(V, dtype=torch.float32), wu, wv, tau).numpy()
-    arrivals = [_interpolate(V, xs, ys, X + ux[a] * tau, Y + uy[a] * tau, mode) for a in range(len(ux))]
+    arrivals = [interpolate(V, xs, ys, X + ux[a] * tau, Y + uy[a] * tau, mode) for a in range(len(ux))]
     G = np.nanmin([cost[a] + np.maximum(arrivals[a], 0.0) for a in range(len(ux))], axis=0)
-    want = np.maximum(_interpolate(G, xs, ys, X + wu.reshape(X.shape) * tau, Y + wv.reshape(X.shape) * tau, mode), 0)
+    want = np.maximum(interpolate(G, xs, ys, X + wu.reshape(X.shape) * tau, Y + wv.reshape(X.shape) * tau, mode), 0)
     inside = np.ones(X.size, dtype=bool)
     inside[sweep.band(np.zeros(X.size, dtype=bool), wu, wv, tau).numpy()] = False
     assert 0.1 < inside.mean() < 0.9                                 # both parts of the grid are exercised
@@ -213,15 +214,16 @@ def test_split_step_kernel_is_the_stencil_min_read_at_the_drifted_node(mode):
 @pytest.mark.parametrize("mode", ["monotone", "bicubic", "bilinear"])
 def test_direct_update_kernel_reads_every_arrival_point_with_the_ball_and_the_bounds(mode):
     import torch
-    from khalasi_policy.baselines import _direct_update, _lookup
+    from khalasi_policy.oracle.interpolation import lookup
+    from khalasi_policy.oracle.split import direct_update
     sweep, xs, ys, X, Y, V, wu, wv, ux, uy, cost, goal, radius, penalty, tau = _split_problem(mode, cell=1.0)
     nodes = np.flatnonzero((np.hypot(X - goal[0], Y - goal[1]) < radius + 2.0).ravel()
                            | (X.ravel() < 1.5) | (Y.ravel() > 38.5))             # the ball's edge and two bounds
-    got = _direct_update(torch.as_tensor(V, dtype=torch.float32), nodes, wu[nodes], wv[nodes], tau, xs, ys, ux, uy,
+    got = direct_update(torch.as_tensor(V, dtype=torch.float32), nodes, wu[nodes], wv[nodes], tau, xs, ys, ux, uy,
                          cost, goal, radius, penalty, mode).numpy()
     px = X.ravel()[nodes, None] + (ux[None] + wu[nodes, None]) * tau
     py = Y.ravel()[nodes, None] + (uy[None] + wv[nodes, None]) * tau
-    want = (cost[None] + np.maximum(_lookup(V, xs, ys, px, py, goal, radius, penalty, mode), 0.0)).min(axis=1)
+    want = (cost[None] + np.maximum(lookup(V, xs, ys, px, py, goal, radius, penalty, mode), 0.0)).min(axis=1)
     outside = (px < xs[0]) | (px > xs[-1]) | (py < ys[0]) | (py > ys[-1])
     assert outside.any() and (np.hypot(px - goal[0], py - goal[1]) < radius).any()   # both fixes are exercised
     assert np.allclose(got, want, rtol=1e-5, atol=1e-4)

@@ -9,7 +9,7 @@ import pytest
 
 from flows_for_tests import VortexStreet
 from khalasi_policy import GoToGoalController, load_policy
-from khalasi_policy.baselines import AStarController
+from khalasi_policy.planning import AStarController
 from khalasi_policy.env import EnvConfig
 from khalasi_policy.evaluate import check_comparable, main as evaluate_main
 from khalasi_policy.evaluation import evaluate

@@ -47,7 +47,8 @@ OCEAN_SCALE = (300.0, 0.8)   # m wide, m/s peak: the training flows' scale
 
 def make_controller(name: str, oracle_config=None):
     """(controller, env config) for a controller name or policy path (see module docstring)."""
-    from .baselines import AStarConfig, AStarController, OracleConfig, OracleController
+    from .oracle import OracleConfig, OracleController
+    from .planning import AStarConfig, AStarController
     from .controllers import DriftController, GoToGoalController
 
     if name == "astar":

@@ -1,19 +1,19 @@
-"""Fused numba kernels of the oracle's split step (``OracleConfig(scheme="split")``, see ``baselines``).
+"""Fused numba kernels of the oracle's DP step (the direct update and the split scheme, :mod:`.split`).
 
 The split step ``V_m(x) = G(x + w(x) tau)``, ``G(p) = min_a [c_a + V_{m+1}(p + u_a tau)]``
-was a chain of torch passes over the whole grid (one pass per tap, action and
-clamp), bound by memory traffic: at 0.078 m cells a step took 5.3 s on one
-core.  Here each kernel does one node's whole sum in registers, tiles or rows
-in parallel (``numba.prange``).  They compute what the torch passes computed:
-``G`` in float32 as they did, the reads and the direct update from float64
-positions, all float32 out; ``benchmarks/oracle_kernels.py`` times them
-against the torch versions side by side and ``tests/test_baselines.py``
-checks them against the plain gathers of ``_catmull_rom``.
+as a chain of torch passes over the whole grid (one pass per tap, action and
+clamp) is bound by memory traffic.  Here each kernel does one node's whole sum
+in registers, tiles or rows in parallel (``numba.prange``).  They compute what
+the torch passes compute: ``G`` in float32, the reads and the direct update
+from float64 positions, all float32 out; ``benchmarks/oracle_kernels.py``
+times them against the torch versions side by side and
+``tests/test_baselines.py`` checks them against the plain gathers of
+:func:`.interpolation.catmull_rom`.
 
 Interpolation modes: 0 bilinear, 1 Catmull-Rom, 2 monotone Catmull-Rom (clipped
 to the range of the cell's four nodes).  Grids are ghost-padded by one node
-(``_with_ghost_nodes``), so node (j, i) sits at ``padded[j + 1, i + 1]`` and
-the four taps of a read from node i0 are padded columns i0 .. i0 + 3.
+(:func:`.interpolation.with_ghost_nodes`), so node (j, i) sits at
+``padded[j + 1, i + 1]`` and the four taps of a read from node i0 are padded columns i0 .. i0 + 3.
 """
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ import numpy as np
 
 # numba's own thread pool, not OpenMP: its OpenMP layer shares torch's libgomp, where
 # numba.set_num_threads(n) also sets torch's thread count, and a process forked after
-# that (scripts/converge_oracle.py's workers) then hung in libgomp's barrier (measured).
+# that (scripts/converge_oracle.py's workers) hangs in libgomp's barrier.
 if "NUMBA_THREADING_LAYER" not in os.environ:
     numba.config.THREADING_LAYER = "workqueue"
 
