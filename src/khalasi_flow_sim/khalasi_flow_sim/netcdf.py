@@ -596,5 +596,7 @@ def _load(ds, info, refine, time_refine, rescale_to, rescale_time, grid_relative
                "length_scale": length_scale}
         lat0, lon0 = fr.inverse(x_shift, y_shift)
         params.update(origin_lat=float(lat0), origin_lon=float(lon0), centre_lat=lat_c, centre_lon=lon_c)
-    return NetCDFFlow(u, v, bounds, dt_record, loop=False, params=params,
+    flow = NetCDFFlow(u, v, bounds, dt_record, loop=False, params=params,
                       phase_period=max(duration - episode_s, 0.0), geo=geo, water_cells=water_cells)
+    flow.gap_frames_per_cell = gaps["per_cell"]          # on the native grid (before refine), over the same bounds
+    return flow

@@ -88,8 +88,9 @@ def record_water(u, v) -> tuple[np.ndarray, int]:
 def fill_gaps(u, v, water, gap_cells: float = 3.0, gap_frames: int = 6):
     """Fill NaNs of ``u``/``v`` (n_t, n_y, n_x) inside ``water`` (n_y, n_x); land becomes NaN.
 
-    Returns (u, v, stats) with stats = {"gap_fraction", "space", "time", "far"}
-    (the last three: cell-frames filled by each rule).  Without gaps the
+    Returns (u, v, stats) with stats = {"gap_fraction", "space", "time", "far",
+    "per_cell"} ("space"/"time"/"far": cell-frames filled by each rule;
+    "per_cell": gap frames of each cell, (n_y, n_x)).  Without gaps the
     arrays come back unchanged.
     """
     from scipy.ndimage import distance_transform_edt
@@ -102,7 +103,8 @@ def fill_gaps(u, v, water, gap_cells: float = 3.0, gap_frames: int = 6):
     valid = np.isfinite(u) & np.isfinite(v)
     gap = ~valid & water[None]
     n_water = int(water.sum()) * n_t
-    stats = {"gap_fraction": float(gap.sum() / n_water) if n_water else 0.0, "space": 0, "time": 0, "far": 0}
+    stats = {"gap_fraction": float(gap.sum() / n_water) if n_water else 0.0, "space": 0, "time": 0, "far": 0,
+             "per_cell": gap.sum(axis=0)}
     if not gap.any():
         return u, v, stats
     u[gap] = np.nan

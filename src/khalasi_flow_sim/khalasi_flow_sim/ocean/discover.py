@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import re
 
+import cf_xarray  # noqa: F401 - registers the .cf accessor used below
 import numpy as np
 
 from ..field import FlowError
@@ -59,8 +60,6 @@ Z_NAMES = {"depth", "z", "lev", "level", "levels", "deptht", "depthu", "depthv",
 
 def cf_view(ds):
     """The dataset with coordinates labelled by cf-xarray's name-based guess (a shallow copy)."""
-    import cf_xarray  # noqa: F401 - registers the .cf accessor
-
     try:
         return ds.cf.guess_coord_axis(verbose=False)
     except Exception:  # noqa: BLE001 - a guess that fails leaves the metadata as it is
