@@ -56,8 +56,9 @@ class Probe:
         self.true, self.measured, self.markers = {}, {}, []
         self.sub_true = c.make_subscription(n, c.FLOW_TRUE, lambda m: self.true.setdefault(
             c.stamp_ns(m), c.msg_to_flow(m, allow_nan=True)))
+        # (NaN, NaN) = "no sample for this stamp" is kept as None
         self.sub_meas = c.make_subscription(n, c.FLOW_MEASURED, lambda m: self.measured.setdefault(
-            c.stamp_ns(m), c.msg_to_flow(m)))
+            c.stamp_ns(m), None if math.isnan(m.vector.x) else c.msg_to_flow(m)))
         self.sub_markers = c.make_subscription(n, c.MARKERS, self.markers.append)
 
     def connect(self, proc, timeout=30.0):
@@ -117,19 +118,19 @@ def test_node_handles_dry_outside_and_malformed_poses(ros_session):
         outside = probe.send(3, 150.0, 50.0)        # east of the domain
         wet = [probe.send(k, 10.0 + 3.0 * k, 20.0 + k) for k in range(4, 24)]
         probe.wait_true([dry, outside, *wet], proc)
-        ros_session.spin_for(0.3)
+        assert ros_session.spin_until(lambda: all(t in probe.measured for t in (dry, outside, *wet)), 5.0)
         assert proc.alive
         log = proc.log_text()
     assert 0 not in probe.true and 500_000_000 not in probe.true     # malformed: no answer
     assert "rejected odom" in log and "no water" in log
-    for ts in (dry, outside):
-        assert all(math.isnan(x) for x in probe.true[ts]) and ts not in probe.measured
+    for ts in (dry, outside):    # no water: NaN flow/true and an explicit "no sample"
+        assert all(math.isnan(x) for x in probe.true[ts]) and probe.measured[ts] is None
     kept = 0
     for k, ts in zip(range(4, 24), wet):
         u, v = (float(a[0]) for a in flow.velocity(np.array([10.0 + 3.0 * k]), np.array([20.0 + k]), ts / 1e9))
         assert probe.true[ts] == (u, v)
         expected = sensor.measure(u, v, ts)
-        assert probe.measured.get(ts) == expected
+        assert probe.measured[ts] == expected      # a dropout is published as "no sample", never left out
         kept += expected is not None
     assert 0 < kept < 20                        # the dropout really removed some
 
@@ -150,7 +151,8 @@ def test_node_survives_a_failing_user_flow(ros_session):
         broken = probe.send(0, 95.0, 20.0)
         fine = probe.send(1, 20.0, 20.0)
         probe.wait_true([fine], proc)
-        assert proc.alive and broken not in probe.true
+        assert ros_session.spin_until(lambda: broken in probe.measured, 5.0)
+        assert proc.alive and broken not in probe.true and probe.measured[broken] is None
         assert "flow evaluation failed" in proc.log_text()
 
 

@@ -76,6 +76,32 @@ def test_a_missing_measurement_counts_as_dropped_after_measurement_wait():
     assert [k for k, _ in h.warnings] == ["flow_dropped"]
 
 
+def test_the_sensors_no_sample_is_acted_on_at_once_without_waiting_or_warning():
+    h = Harness(measurement_wait=0.2)
+    h.sync.set_goal((1.0, 1.0))
+    h.step(1, now=10.0, flow=None, order=("odom", "grid"))
+    h.sync.no_sample(1 * DT)                  # no tick needed: the sensor said so
+    assert h.sent == [(DT, 1.0, -1.0)] and h.calls[0][2] is None
+    assert h.sync.counts["no_sample"] == 1 and h.sync.counts["flow_dropped"] == 0 and h.warnings == []
+    h.sync.measured_flow(2 * DT, (0.3, 0.4))  # a sample that came wins over a later contradicting "none"
+    h.sync.no_sample(2 * DT)
+    h.step(2, now=10.5, flow=None, order=("odom", "grid"))
+    assert h.calls[-1] == (2 * DT, (1.0, 1.0), (0.3, 0.4))
+
+
+def test_a_failing_controller_flies_zero_but_raises_under_strict():
+    def broken(stamp, od, grid, goal, flow):
+        raise RuntimeError("bug")
+
+    h = Harness(decide=broken)
+    h.sync.set_goal((1.0, 1.0))
+    h.step(1)
+    assert h.sent == [(DT, 0.0, 0.0)] and h.sync.counts["zero_policy_error"] == 1
+    h.sync.strict = True
+    with pytest.raises(RuntimeError, match="bug"):
+        h.step(2)
+
+
 def test_incomplete_inputs_get_zero_thrust_after_input_timeout_naming_what_is_missing():
     h = Harness(input_timeout=1.0)
     h.sync.set_goal((1.0, 1.0))

@@ -14,15 +14,27 @@ odometry stamp:
   comes;
 * ``flow/measured``: the sensor's reading, true flow plus seeded Gaussian
   noise (``noise_std``), dropped with probability ``dropout`` (see
-  :class:`khalasi_flow_sim.sensor.FlowSensor`: reproducible per stamp); never
-  published where there is no water.
+  :class:`khalasi_flow_sim.sensor.FlowSensor`: reproducible per stamp).  One
+  message per odometry stamp: a dropped sample, a pose with no water and a
+  failed flow evaluation are published as ``(NaN, NaN, 0)`` = "no sample for
+  this stamp", so the GPR and the policy go on at once instead of waiting.
 
 The ``flow`` parameter is a shipped flow name (``make_flow``), a NetCDF path,
 or ``module:attribute`` naming a user's flow object (or a zero-argument
 callable returning one) with ``bounds`` and ``velocity(x, y, t)``.
 
-Malformed odometry or a failing flow evaluation is logged (rate-limited) and
-skipped; the node never dies of bad input.  With ``field_markers_period_s`` >
+Faults (each counted on ``diagnostics`` as ``khalasi/flow_sim``, logged
+rate-limited per kind; the node never dies of bad input):
+
+* ``rejected_odom``: odometry the contract refuses (NaN / inf / implausible
+  pose or twist, negative stamp, wrong frame): nothing is published;
+* ``replayed_odom``: a stamp not newer than the last one (duplicate, out of
+  order): answered again (the sensor is a function of stamp and pose);
+* ``flow_errors``: the flow raised, or gave one NaN component or a speed above
+  the contract's ``MAX_FLOW_SPEED``: ``flow/measured`` says "no sample", no
+  ``flow/true`` (the thrusters node times out and holds the last flow).
+
+Dropouts and dry poses are counted too (``dropouts``, ``dry_poses``).  With ``field_markers_period_s`` >
 0 it also publishes the whole field as arrows on ``markers`` (namespace
 ``flow``) every that many seconds of node time (sim time under
 ``use_sim_time``).
@@ -37,7 +49,8 @@ import numpy as np
 from rclpy.node import Node
 
 from khalasi_msgs_py import contract as c
-from khalasi_msgs_py.node_utils import declare_parameter_table, frange, irange, run_node
+from khalasi_msgs_py.node_utils import (STRICT_PARAMETER, FaultCounters, declare_parameter_table, frange, guarded,
+                                        irange, run_node, strict_default)
 
 from .field import FlowError, check_flow, peak_speed
 from .flows import make_flow
@@ -74,7 +87,11 @@ PARAMETERS = {
     "field_markers_period_s": (0.0, "publish the whole field as arrows every this many s (0 = never)",
                                frange(0.0, 1e6)),
     "field_markers_spacing": (10.0, "arrow spacing of the field markers, m", frange(1e-3, 1e6)),
+    "diagnostics_period": (1.0, "wall s between two diagnostics messages (when a counter changed)",
+                           frange(0.01, 3600.0)),
+    STRICT_PARAMETER[0]: (strict_default(), STRICT_PARAMETER[1], None),
 }
+FAULT_KEYS = ("rejected_odom", "replayed_odom", "flow_errors", "dry_poses", "dropouts")
 
 
 class FlowSimNode(Node):
@@ -92,8 +109,10 @@ class FlowSimNode(Node):
         self.time_offset = float(p["time_offset"])
         self.last_t = 0.0
         self.last_stamp = c.time_from_ns(0)
-        self.n_dry = 0
-        self.n_rejected = 0
+        self.last_stamp_ns = -1
+        self.strict = bool(p["strict"])
+        self.diagnostics = FaultCounters(self, FAULT_KEYS, p["diagnostics_period"])
+        self.faults = self.diagnostics.counts
         self.pub_true = c.make_publisher(self, c.FLOW_TRUE)
         self.pub_measured = c.make_publisher(self, c.FLOW_MEASURED)
         self.pub_markers = c.make_publisher(self, c.MARKERS)
@@ -109,34 +128,62 @@ class FlowSimNode(Node):
         u, v = self.flow.velocity(np.array([x]), np.array([y]), t)
         return float(np.asarray(u).reshape(-1)[0]), float(np.asarray(v).reshape(-1)[0])
 
+    def _no_sample(self, stamp) -> None:
+        self.pub_measured.publish(c.flow_to_msg(stamp, math.nan, math.nan, allow_nan=True))
+
+    # Each fault kind logs through its own call site, so rclpy's per-site throttle never hides one behind another.
+    @guarded("odom callback")
     def _on_odom(self, msg) -> None:
         try:
             o = c.msg_to_odom(msg)
         except c.ContractError as err:
-            self.n_rejected += 1
-            self.get_logger().warn(f"rejected odom ({self.n_rejected} so far): {err}", throttle_duration_sec=10.0)
+            self.faults["rejected_odom"] += 1
+            self.get_logger().warn(f"rejected odom ({self.faults['rejected_odom']} so far): {err}",
+                                   throttle_duration_sec=10.0)
             return
+        if o.stamp_ns <= self.last_stamp_ns:
+            self.faults["replayed_odom"] += 1
+            self.get_logger().warn(f"odom stamped {o.stamp_ns} ns is not newer than {self.last_stamp_ns} ns "
+                                   f"(duplicate or out of order): answered again", throttle_duration_sec=10.0)
+        self.last_stamp_ns = max(self.last_stamp_ns, o.stamp_ns)
         t = o.t + self.time_offset
         self.last_t = t
-        self.last_stamp = msg.header.stamp
+        stamp = c.time_from_ns(o.stamp_ns)
+        self.last_stamp = stamp
         try:
             u, v = self._sample(o.x, o.y, t)
-        except Exception as err:  # a user's flow may raise anything; the sensor must not die
-            self.get_logger().error(f"flow evaluation failed at ({o.x}, {o.y}, t={t}): {err!r}",
-                                    throttle_duration_sec=10.0)
+            if math.isnan(u) != math.isnan(v):   # no water is both NaN; one alone is the flow's bug
+                raise FlowError(f"one velocity component is NaN: ({u}, {v})")
+            true_msg = c.flow_to_msg(stamp, u, v, allow_nan=True)   # refuses inf and implausible speeds
+        except Exception as err:  # noqa: BLE001 - a user's flow may raise anything; the sensor must not die
+            self.faults["flow_errors"] += 1
+            self.get_logger().error(f"flow evaluation failed at ({o.x}, {o.y}, t={t}): {err!r}: no sample, "
+                                    f"no flow/true ({self.faults['flow_errors']} so far)", throttle_duration_sec=10.0)
+            self._no_sample(stamp)
             return
-        stamp = msg.header.stamp
-        if not (math.isfinite(u) and math.isfinite(v)):
-            self.n_dry += 1
-            self.get_logger().warn(f"no water at ({o.x:.2f}, {o.y:.2f}) m, t = {t} s: flow/true NaN, no measurement "
-                                   f"({self.n_dry} such poses)", throttle_duration_sec=10.0)
-            self.pub_true.publish(c.flow_to_msg(stamp, math.nan, math.nan, allow_nan=True))
+        if math.isnan(u):
+            self.faults["dry_poses"] += 1
+            self.get_logger().warn(f"no water at ({o.x:.2f}, {o.y:.2f}) m, t = {t} s: flow/true NaN, no sample "
+                                   f"({self.faults['dry_poses']} such poses)", throttle_duration_sec=10.0)
+            self.pub_true.publish(true_msg)
+            self._no_sample(stamp)
             return
-        self.pub_true.publish(c.flow_to_msg(stamp, u, v))
+        self.pub_true.publish(true_msg)
         meas = self.sensor.measure(u, v, o.stamp_ns)
-        if meas is not None:
-            self.pub_measured.publish(c.flow_to_msg(stamp, *meas))
+        if meas is None:
+            self.faults["dropouts"] += 1
+            self._no_sample(stamp)
+            return
+        try:
+            meas_msg = c.flow_to_msg(stamp, *meas)
+        except c.ContractError as err:   # noise pushed the reading past the plausibility bound
+            self.faults["flow_errors"] += 1
+            self.get_logger().error(f"measurement refused: {err}: no sample", throttle_duration_sec=10.0)
+            self._no_sample(stamp)
+            return
+        self.pub_measured.publish(meas_msg)
 
+    @guarded("field markers timer")
     def _publish_field(self) -> None:
         x0, x1, y0, y1 = (float(b) for b in self.flow.bounds)
         s = self.p["field_markers_spacing"]
@@ -146,7 +193,8 @@ class FlowSimNode(Node):
         try:
             u, v = self.flow.velocity(xx, yy, self.last_t)
             peak = peak_speed(self.flow)
-        except Exception as err:
+        except Exception as err:  # noqa: BLE001 - a user's flow may raise anything
+            self.faults["flow_errors"] += 1
             self.get_logger().error(f"field markers: flow evaluation failed: {err!r}", throttle_duration_sec=30.0)
             return
         self.pub_markers.publish(c.markers_msg([c.flow_arrows_marker(self.last_stamp, xx, yy, u, v,
@@ -154,7 +202,8 @@ class FlowSimNode(Node):
 
 
 def main(args=None) -> int:
-    return run_node(FlowSimNode, "flow_sim", fatal=(ValueError, FlowError), args=args)
+    return run_node(FlowSimNode, "flow_sim", fatal=(ValueError, FlowError), args=args,
+                    before_destroy=lambda n: n.diagnostics.publish())
 
 
 if __name__ == "__main__":

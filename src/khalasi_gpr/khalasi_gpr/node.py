@@ -17,6 +17,12 @@ back in time (a replay restarting) and the end of an episode (a final
 ``mission/status``) empty the window.  Everything dropped is counted and
 reported in a periodic log line (``report_period``); the node never dies of
 bad input.  The pairing rules are :class:`khalasi_gpr.stream.ReconstructionStream`.
+A ``flow/measured`` of ``(NaN, NaN)`` is the sensor's "no sample for this
+stamp": that pose's grid goes out at once.  A pose that jumps more than
+``max_pose_speed`` (default the contract's ``MAX_POSE_SPEED``, 50 m/s) from
+the previous one keeps its sample out of the window.  The counters are
+published on ``diagnostics`` (``khalasi/gpr``); an unexpected exception in a
+callback is ``callback_errors`` (``strict``: a named failure, exit 3).
 
 Parameters (read-only): ``t_limit``, ``grid_size``, ``extent`` (m),
 ``length_scale`` (m), ``signal_std`` and ``noise_std`` (m/s) as [vx, vy]
@@ -33,7 +39,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from khalasi_msgs_py import contract as c
-from khalasi_msgs_py.node_utils import declare_parameter_table, frange, irange, run_node
+from khalasi_msgs_py.node_utils import (STRICT_PARAMETER, FaultCounters, declare_parameter_table, frange, guarded,
+                                        irange, run_node, strict_default)
 
 from .reconstructor import FlowReconstructor, GPRConfig
 from .stream import ReconstructionStream
@@ -59,6 +66,11 @@ PARAMETERS = {
     "refit_every": (0, "re-fit the hyperparameters by marginal likelihood every K samples (0 = fixed, as trained)",
                     irange(0, 1_000_000)),
     "blas_threads": (1, "BLAS threads for the reconstruction (threadpoolctl); 0 = leave as is", irange(0, 256)),
+    "max_pose_speed": (c.MAX_POSE_SPEED, "m/s over ground two consecutive poses may imply; a jump beyond it keeps "
+                       "that pose's sample out of the window", frange(1e-3, 1e6)),
+    "diagnostics_period": (1.0, "wall s between two diagnostics messages (when a counter changed)",
+                           frange(0.01, 3600.0)),
+    STRICT_PARAMETER[0]: (strict_default(), STRICT_PARAMETER[1], None),
 }
 
 
@@ -81,7 +93,10 @@ class GPRNode(Node):
             except ImportError:
                 self.get_logger().warn("threadpoolctl is not installed: BLAS threads left as they are")
         self.stream = ReconstructionStream(FlowReconstructor(self.config, refit_every=p["refit_every"]), p["measurement_wait"],
-                                           p["pairing_timeout"])
+                                           p["pairing_timeout"], max_pose_speed=p["max_pose_speed"])
+        self.strict = bool(p["strict"])
+        self.diagnostics = FaultCounters(self, (), p["diagnostics_period"], counts=self.stream.counts)
+        self.faults = self.stream.counts
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.pub_info = c.make_publisher(self, c.FLOW_RECONSTRUCTION_INFO)
         self.pub_image = c.make_publisher(self, c.FLOW_RECONSTRUCTION)
@@ -102,59 +117,60 @@ class GPRNode(Node):
     def _now(self) -> float:
         return self.steady.now().nanoseconds / c.NS_PER_S
 
-    # ---- callbacks (never raise) --------------------------------------------------------
+    # ---- callbacks: bad input is counted (diagnostics) and logged; a bug is guarded ------
+    @guarded("odom callback")
     def _on_odom(self, msg) -> None:
         try:
-            try:
-                od = c.msg_to_odom(msg)
-            except c.ContractError as err:
-                self.stream.on_bad_odometry()
-                self.get_logger().warn(f"rejected odom: {err}", throttle_duration_sec=5.0)
-                return
-            before = self.stream.counts["time_resets"]
-            updates = self.stream.on_odometry(od.stamp_ns, od.x, od.y, self._now())
-            if self.stream.counts["time_resets"] != before:
-                self.get_logger().info(f"odometry went back in time to {od.t:.3f} s: window emptied")
-            self._publish(updates)
-        except Exception as err:  # noqa: BLE001 - a bug must not take the node down
-            self.get_logger().error(f"odom callback failed: {err!r}", throttle_duration_sec=5.0)
+            od = c.msg_to_odom(msg)
+        except c.ContractError as err:
+            self.stream.on_bad_odometry()
+            self.get_logger().warn(f"rejected odom: {err}", throttle_duration_sec=5.0)
+            return
+        before = self.stream.counts["time_resets"], self.stream.counts["pose_jumps"]
+        updates = self.stream.on_odometry(od.stamp_ns, od.x, od.y, self._now())
+        if self.stream.counts["time_resets"] != before[0]:
+            self.get_logger().info(f"odometry went back in time to {od.t:.3f} s: window emptied")
+        if self.stream.counts["pose_jumps"] != before[1]:
+            self.get_logger().warn(f"pose ({od.x}, {od.y}) at {od.t:.3f} s jumped beyond "
+                                   f"{self.stream.max_pose_speed} m/s from the previous one: its sample stays out "
+                                   "of the window", throttle_duration_sec=5.0)
+        self._publish(updates)
 
+    @guarded("flow/measured callback")
     def _on_flow(self, msg) -> None:
+        stamp = self._stamp(msg)
         try:
-            stamp = self._stamp(msg)
-            try:
-                u, v = c.msg_to_flow(msg)
-            except c.ContractError as err:
-                vec = msg.vector
-                kind = "non_finite" if not all(map(math.isfinite, (vec.x, vec.y, vec.z))) else "malformed"
-                self.get_logger().warn(f"dropped measurement ({kind}): {err}", throttle_duration_sec=5.0)
-                self._publish(self.stream.on_bad_measurement(stamp, kind))
-                return
-            if stamp is None:
-                self._publish(self.stream.on_bad_measurement(None, "malformed"))
-                return
-            self._publish(self.stream.on_measurement(stamp, u, v, self._now()))
-        except Exception as err:  # noqa: BLE001
-            self.get_logger().error(f"flow callback failed: {err!r}", throttle_duration_sec=5.0)
+            u, v = c.msg_to_flow(msg, allow_nan=True)
+        except c.ContractError as err:
+            vec = msg.vector
+            kind = "non_finite" if not all(map(math.isfinite, (vec.x, vec.y, vec.z))) else "malformed"
+            self.get_logger().warn(f"dropped measurement ({kind}): {err}", throttle_duration_sec=5.0)
+            self._publish(self.stream.on_bad_measurement(stamp, kind))
+            return
+        if stamp is None:
+            self.get_logger().warn("dropped measurement with an unreadable stamp", throttle_duration_sec=5.0)
+            self._publish(self.stream.on_bad_measurement(None, "malformed"))
+            return
+        if math.isnan(u):                # (NaN, NaN): the sensor has no sample for this stamp
+            self._publish(self.stream.on_no_sample(stamp))
+            return
+        self._publish(self.stream.on_measurement(stamp, u, v, self._now()))
 
+    @guarded("mission/status callback")
     def _on_status(self, msg) -> None:
         try:
             st = c.msg_to_status(msg)
             stamp = c.stamp_ns(msg)
         except c.ContractError as err:
+            self.stream.counts["bad_status"] += 1
             self.get_logger().warn(f"ignored malformed mission/status: {err}", throttle_duration_sec=5.0)
-            return
-        except Exception as err:  # noqa: BLE001
-            self.get_logger().error(f"status callback failed: {err!r}", throttle_duration_sec=5.0)
             return
         if st.done:
             self.stream.mark_episode_end(stamp)
 
+    @guarded("poll timer")
     def _on_poll(self) -> None:
-        try:
-            self._publish(self.stream.poll(self._now()))
-        except Exception as err:  # noqa: BLE001
-            self.get_logger().error(f"poll failed: {err!r}", throttle_duration_sec=5.0)
+        self._publish(self.stream.poll(self._now()))
 
     # ---- output ---------------------------------------------------------------------------
     @staticmethod
@@ -171,6 +187,7 @@ class GPRNode(Node):
                 image, info_msg = c.grid_to_msg(g.mean.transpose(1, 2, 0), g.std.transpose(1, 2, 0), (g.cx, g.cy),
                                                 self.config.resolution, c.time_from_ns(g.stamp_ns))
             except c.ContractError as err:
+                self.stream.counts["encode_errors"] += 1
                 self.get_logger().error(f"cannot encode the grid for t = {g.stamp_ns / c.NS_PER_S:.3f} s: {err}",
                                         throttle_duration_sec=5.0)
                 continue
@@ -191,7 +208,11 @@ class GPRNode(Node):
 
 
 def main(args=None) -> int:
-    return run_node(GPRNode, "gpr", fatal=(ValueError,), args=args, before_destroy=GPRNode._report)
+    def before_destroy(n):
+        n.diagnostics.publish()
+        n._report()
+
+    return run_node(GPRNode, "gpr", fatal=(ValueError,), args=args, before_destroy=before_destroy)
 
 
 if __name__ == "__main__":

@@ -16,6 +16,10 @@ sequence of updates, one per odometry stamp, in stamp order:
 * a measurement older than the last update (late, duplicated, out of order)
   is dropped; one whose odometry never comes (a newer odometry arrived first,
   or ``pairing_timeout`` wall seconds passed) is dropped;
+* a pose more than ``max_pose_speed`` m/s (over the stamp difference) from the
+  previous one is a jump (a broken or hostile pose): its sample is kept out
+  of the window, its grid still goes out around it; the first pose after an
+  episode end or a time reset is exempt (a simulator puts the vessel back);
 * odometry going back in time (a replay restarting; one publisher's messages
   arrive in order, so this is never reordering) empties the window;
 * the end of an episode (a final ``mission/status`` at t_k) empties the
@@ -28,6 +32,7 @@ wall-clock seconds (any monotonic clock), passed in so tests control time.
 """
 from __future__ import annotations
 
+import math
 from collections import Counter
 from dataclasses import dataclass
 
@@ -42,6 +47,8 @@ COUNT_KEYS = (
     "grids",              # updates produced (one per odometry stamp)
     "samples",            # measurements added to the window
     "no_measurement",     # updates without a sample (dropout, late, rejected)
+    "no_sample",          # the sensor said it has no sample for a stamp (dropout, no water)
+    "pose_jumps",         # poses implying more than max_pose_speed from the previous one: sample kept out
     "non_finite",         # measurements with NaN/inf dropped
     "malformed",          # measurements that broke the contract otherwise
     "bad_odometry",       # odometry messages rejected
@@ -70,7 +77,7 @@ class ReconstructionStream:
     """See the module docstring."""
 
     def __init__(self, reconstructor: FlowReconstructor, measurement_wait: float = 0.25,
-                 pairing_timeout: float = 2.0, pending_limit: int = 200):
+                 pairing_timeout: float = 2.0, pending_limit: int = 200, max_pose_speed: float = math.inf):
         if not measurement_wait >= 0 or not pairing_timeout >= 0 or pending_limit < 1:
             raise ValueError(f"invalid stream settings: measurement_wait={measurement_wait}, "
                              f"pairing_timeout={pairing_timeout}, pending_limit={pending_limit}")
@@ -78,6 +85,9 @@ class ReconstructionStream:
         self.measurement_wait = float(measurement_wait)
         self.pairing_timeout = float(pairing_timeout)
         self.pending_limit = int(pending_limit)
+        self.max_pose_speed = float(max_pose_speed)
+        self._prev_pose: tuple[int, float, float] | None = None   # (stamp, x, y) of the previous odometry
+        self._jumped: set[int] = set()                            # stamps whose pose jumped
         self.counts: Counter = Counter({k: 0 for k in COUNT_KEYS})
         self._odoms: dict[int, tuple[float, float, float]] = {}     # stamp -> (x, y, arrival)
         self._meas: dict[int, tuple[float, float, float]] = {}      # stamp -> (u, v, arrival)
@@ -95,6 +105,12 @@ class ReconstructionStream:
             self.counts["duplicate_odometry"] += 1
             return out
         self.newest_odom = stamp_ns
+        prev, self._prev_pose = self._prev_pose, (stamp_ns, float(x), float(y))
+        if prev is not None and not self._exempt(prev[0]):
+            dt = (stamp_ns - prev[0]) / NS_PER_S
+            if math.hypot(x - prev[1], y - prev[2]) > self.max_pose_speed * dt:
+                self.counts["pose_jumps"] += 1
+                self._jumped.add(stamp_ns)
         # older odometry still waiting for its measurement: a newer pose came first
         for s in sorted(k for k in self._odoms if k < stamp_ns):
             out += self._update(s, None)
@@ -138,6 +154,13 @@ class ReconstructionStream:
             return out + self._update(stamp_ns, None)
         return []
 
+    def on_no_sample(self, stamp_ns: int) -> list[GridUpdate]:
+        """The sensor has no sample for ``stamp_ns`` (dropout, no water): its pose's update goes out now."""
+        return self.on_bad_measurement(stamp_ns, "no_sample")
+
+    def _exempt(self, prev_stamp: int) -> bool:
+        return self._episode_end is not None and prev_stamp <= self._episode_end
+
     def on_bad_odometry(self) -> None:
         self.counts["bad_odometry"] += 1
 
@@ -160,6 +183,8 @@ class ReconstructionStream:
     # ---- internals --------------------------------------------------------------------
     def _restart(self, stamp_ns: int) -> None:
         self.rec.reset()
+        self._prev_pose = None
+        self._jumped.clear()
         self.counts["time_resets"] += 1
         self._odoms.clear()
         for s in [k for k in self._meas if k > stamp_ns]:
@@ -173,6 +198,9 @@ class ReconstructionStream:
             self.rec.reset()
             self._episode_end = None
             self.counts["episode_resets"] += 1
+        if stamp_ns in self._jumped:
+            self._jumped.discard(stamp_ns)
+            sample = None
         if sample is not None:
             self.rec.add(x, y, stamp_ns / NS_PER_S, sample[0], sample[1])
             self.counts["samples"] += 1

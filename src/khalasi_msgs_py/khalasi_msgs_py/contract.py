@@ -28,11 +28,15 @@ Message mappings
 ``flow/measured``, ``flow/true`` ``geometry_msgs/Vector3Stamped``
     ``frame_id = "map"``, ``vector = (u east, v north, 0)`` m/s at the pose of
     the odometry message with the same stamp.  ``flow/measured`` is what the
-    flow sensor reports (noise, dropout: a dropped sample is simply not
-    published) and is never NaN; ``flow/true`` is what the vessel physics
+    flow sensor reports (noise, dropout), one message per odometry stamp:
+    ``(NaN, NaN, 0)`` says "no sample for this stamp" (a dropout, or no
+    water), so the GPR and the policy act on a lost sample at once instead of
+    waiting for it (a lockstep graph with a lossy sensor stays fast and
+    deterministic); ``flow/true`` is what the vessel physics
     uses and is ``(NaN, NaN, 0)`` where there is no water (land, a cylinder,
     outside the flow's data), so the thrusters node can end the episode as
-    collided / left the domain instead of waiting.
+    collided / left the domain instead of waiting.  Both are refused above
+    ``MAX_FLOW_SPEED`` = 15 m/s (plausibility bound).
 ``flow/reconstruction`` ``sensor_msgs/Image`` + ``flow/reconstruction/info`` ``nav_msgs/MapMetaData``
     the GPR's agent-centred grid.  Image: encoding ``32FC4``, little-endian,
     channels ``(vx, vy, std vx, std vy)`` m/s, ``frame_id = "map"``; row ``j``
@@ -68,8 +72,25 @@ Message mappings
     integrated in this episode), ``episode`` (0-based), ``distance_to_goal``
     (m), ``bad_commands`` (NaN / out-of-range commands sanitised),
     ``missed_commands`` (command timeouts, last command held),
-    ``missing_flow`` (true-flow timeouts, last value used).  Floats are
-    written with ``repr`` so they round-trip exactly.
+    ``missing_flow`` (true-flow timeouts, last value used), then the fault
+    counters :data:`STATUS_FAULT_KEYS`: ``rejected_flow`` (malformed or
+    implausible ``flow/true``), ``rejected_commands`` (malformed
+    ``thrust/command``), ``ignored_stamps`` (a flow or command not stamped for
+    the current step: late, repeated or ahead), ``callback_errors``.  Floats
+    are written with ``repr`` so they round-trip exactly.
+``diagnostics`` ``diagnostic_msgs/DiagnosticArray``
+    one status ``name = "khalasi/<node>"`` per message (flow_sim, gpr,
+    policy), ``values`` = that node's fault counters (integers, sorted by
+    key), ``level`` WARN once any is non-zero; sent when a counter changes, at
+    most every ``diagnostics_period`` wall s, and once at shutdown.  Latched.
+
+Plausibility bounds: a decoder refuses a finite value no real source sends:
+``|(u, v)|`` > :data:`MAX_FLOW_SPEED` (15 m/s) on either flow topic, ``|x|``
+or ``|y|`` > :data:`MAX_COORDINATE` (1e7 m) on ``odom`` and ``goal``, surge
+> :data:`MAX_SURGE` (100 m/s) or yaw rate > :data:`MAX_YAW_RATE` (100 rad/s)
+on ``odom``; stamps before time 0 are refused everywhere.  Two consecutive
+poses implying more than :data:`MAX_POSE_SPEED` (50 m/s) over ground are a
+jump: the GPR keeps that pose's sample out of its window.
 ``markers`` ``visualization_msgs/MarkerArray``
     namespaces ``goal`` (cylinder of the goal radius), ``trajectory``
     (line strip), ``flow`` (arrows as a coloured line list); see
@@ -105,6 +126,9 @@ grid pairing) and :mod:`.markers` (RViz markers).
 """
 from __future__ import annotations
 
+from .conversions import (DIAGNOSTICS_PREFIX, MAX_COORDINATE, MAX_FLOW_SPEED, MAX_POSE_SPEED, MAX_SURGE,
+                          MAX_YAW_RATE,
+                          STATUS_FAULT_KEYS, faults_to_msg, msg_to_faults)
 from .conversions import (ENERGY_NAMES, GRID_CHANNELS, GRID_ENCODING, MISSION_STATES, MISSION_STATUS_NAME,
                           EnergyReport, FlowGrid, GridPairer, MissionStatus, VesselOdometry, clock_to_msg,
                           energy_to_msg, flow_grid_to_msg, flow_to_msg, goal_to_msg, grid_to_msg, msg_to_clock,
@@ -115,6 +139,7 @@ from .markers import (MARKER_NS_FLOW, MARKER_NS_GOAL, MARKER_NS_TRAJECTORY, flow
                       markers_msg, trajectory_marker)
 from .stamps import (NS_PER_S, Stamp, as_time, ns_from_time, seconds_from_time, stamp_ns, step_time,
                      time_from_ns, time_from_seconds)
+from .topics import DIAGNOSTICS
 from .topics import (BASE_FRAME, CLOCK, ENERGY, FLOW_MEASURED, FLOW_RECONSTRUCTION, FLOW_RECONSTRUCTION_INFO,
                      FLOW_TRUE, GOAL, MAP_FRAME, MARKERS, MISSION_STATUS, ODOM, QOS_CLOCK, QOS_DESCRIPTIONS,
                      QOS_LATCHED, QOS_LATCHED_STREAM, QOS_MARKERS, QOS_NAMES, QOS_STREAM, STREAM_DEPTH,
@@ -139,6 +164,9 @@ __all__ = [
     "ENERGY_NAMES", "EnergyReport", "energy_to_msg", "msg_to_energy", "MISSION_STATES", "MISSION_STATUS_NAME",
     "MissionStatus", "status_to_msg", "msg_to_status", "GRID_ENCODING", "GRID_CHANNELS", "FlowGrid",
     "grid_to_msg", "flow_grid_to_msg", "msg_to_grid", "GridPairer",
+    # plausibility bounds, node fault counters
+    "MAX_FLOW_SPEED", "MAX_COORDINATE", "MAX_SURGE", "MAX_YAW_RATE", "MAX_POSE_SPEED", "DIAGNOSTICS", "DIAGNOSTICS_PREFIX",
+    "STATUS_FAULT_KEYS", "faults_to_msg", "msg_to_faults",
     # markers
     "MARKER_NS_GOAL", "MARKER_NS_TRAJECTORY", "MARKER_NS_FLOW", "goal_marker", "trajectory_marker",
     "flow_arrows_marker", "markers_msg",

@@ -22,12 +22,35 @@ from sensor_msgs.msg import Image, JointState
 from .stamps import NS_PER_S, Stamp, as_time, ns_from_time, seconds_from_time, stamp_ns, time_from_ns
 from .topics import BASE_FRAME, MAP_FRAME, STREAM_DEPTH, ContractError
 
+# --------------------------------------------------------------------------- plausibility bounds
+
+#: m/s: the largest |(u, v)| a flow message may carry.  Above the fastest tidal races
+#: measured (Saltstraumen, ~10 m/s) and 19x the cylinder wakes' 0.8 m/s design peak, so
+#: only a broken source exceeds it; a finite 1e6 m/s flow would move the vessel 500 km
+#: in one step.
+MAX_FLOW_SPEED = 15.0
+#: m: the largest |x|, |y| of a pose or goal in ``map`` (a local ENU frame; 10 000 km).
+MAX_COORDINATE = 1e7
+#: m/s and rad/s: the largest |surge| and |yaw rate| on ``odom`` (no surface vessel is near).
+MAX_SURGE = 100.0
+MAX_YAW_RATE = 100.0
+#: m/s: the largest speed over ground two consecutive poses may imply (the vessel's 1.2 m/s
+#: through the water plus a current up to MAX_FLOW_SPEED stays under 20); a jump beyond it
+#: is a broken or hostile pose (checked by the GPR, whose window a wrong pose would corrupt).
+MAX_POSE_SPEED = 50.0
+
 # --------------------------------------------------------------------------- helpers
 
 def _finite(name: str, *values: float) -> None:
     for v in values:
         if not math.isfinite(v):
             raise ContractError(f"{name}: non-finite value {v}")
+
+
+def _coordinates(what: str, x: float, y: float) -> None:
+    if abs(x) > MAX_COORDINATE or abs(y) > MAX_COORDINATE:
+        raise ContractError(f"{what}: ({x}, {y}) m is beyond the plausibility bound |x|, |y| <= "
+                            f"{MAX_COORDINATE:g} m")
 
 
 def _check_frame(what: str, got: str, expected: str | None) -> None:
@@ -137,6 +160,10 @@ def msg_to_odom(msg: Odometry, frame_id: str | None = MAP_FRAME,
     tw = msg.twist.twist
     _finite("odom pose", p.x, p.y, p.z)
     _finite("odom twist", tw.linear.x, tw.linear.y, tw.linear.z, tw.angular.x, tw.angular.y, tw.angular.z)
+    _coordinates("odom pose", p.x, p.y)
+    if abs(tw.linear.x) > MAX_SURGE or abs(tw.angular.z) > MAX_YAW_RATE:
+        raise ContractError(f"odom twist: surge {tw.linear.x} m/s or yaw rate {tw.angular.z} rad/s beyond the "
+                            f"plausibility bounds {MAX_SURGE} m/s, {MAX_YAW_RATE} rad/s")
     yaw = quaternion_to_yaw(msg.pose.pose.orientation)
     return VesselOdometry(stamp_ns(msg), p.x, p.y, yaw, tw.linear.x, tw.angular.z)
 
@@ -146,7 +173,9 @@ def msg_to_odom(msg: Odometry, frame_id: str | None = MAP_FRAME,
 def flow_to_msg(stamp: Stamp, u: float, v: float, allow_nan: bool = False) -> Vector3Stamped:
     """Flow (u east, v north) m/s -> Vector3Stamped in ``map``.
 
-    ``allow_nan=True`` (``flow/true`` only) permits ``u = v = NaN`` = no water.
+    ``allow_nan=True`` permits ``u = v = NaN``: on ``flow/true`` no water, on
+    ``flow/measured`` no sample for this stamp (a dropout, or no water).  A
+    speed above :data:`MAX_FLOW_SPEED` is a ContractError.
     """
     u, v = float(u), float(v)
     _check_flow_values(u, v, allow_nan)
@@ -168,10 +197,13 @@ def _check_flow_values(u: float, v: float, allow_nan: bool) -> None:
             raise ContractError(f"flow: no-water is u = v = NaN, got u={u}, v={v}")
         return
     _finite("flow", u, v)
+    if math.hypot(u, v) > MAX_FLOW_SPEED:
+        raise ContractError(f"flow: |(u, v)| = {math.hypot(u, v):.6g} m/s is beyond the plausibility bound "
+                            f"{MAX_FLOW_SPEED} m/s")
 
 
 def msg_to_flow(msg: Vector3Stamped, allow_nan: bool = False) -> tuple[float, float]:
-    """Vector3Stamped -> (u, v) m/s; NaN only with ``allow_nan`` (``flow/true``)."""
+    """Vector3Stamped -> (u, v) m/s; ``(NaN, NaN)`` only with ``allow_nan`` (see :func:`flow_to_msg`)."""
     _check_frame("flow", msg.header.frame_id, MAP_FRAME)
     u, v, z = msg.vector.x, msg.vector.y, msg.vector.z
     _check_flow_values(u, v, allow_nan)
@@ -198,6 +230,7 @@ def msg_to_goal(msg: PoseStamped) -> tuple[float, float]:
     _check_frame("goal", msg.header.frame_id, MAP_FRAME)
     p = msg.pose.position
     _finite("goal", p.x, p.y, p.z)
+    _coordinates("goal", p.x, p.y)
     if p.z != 0.0:
         raise ContractError(f"goal: position.z must be 0, got {p.z}")
     _identity(msg.pose.orientation, "goal")
@@ -279,8 +312,13 @@ def msg_to_energy(msg: JointState) -> EnergyReport:
 
 MISSION_STATES = ("running", "reached", "left_domain", "collided", "timed_out")
 MISSION_STATUS_NAME = "khalasi/mission"
-_STATUS_INT_KEYS = ("step", "episode", "bad_commands", "missed_commands", "missing_flow")
-_STATUS_KEYS = ("state", "step", "episode", "distance_to_goal", "bad_commands", "missed_commands", "missing_flow")
+#: The thrusters node's fault counters, published in every status after the fixed keys.
+STATUS_FAULT_KEYS = ("rejected_flow", "rejected_commands", "ignored_stamps", "callback_errors")
+_STATUS_INT_KEYS = ("step", "episode", "bad_commands", "missed_commands", "missing_flow", *STATUS_FAULT_KEYS)
+_STATUS_KEYS = ("state", "step", "episode", "distance_to_goal", "bad_commands", "missed_commands", "missing_flow",
+                *STATUS_FAULT_KEYS)
+# a status from before the fault counters (an older bag) decodes with them at 0
+_STATUS_OPTIONAL = frozenset(STATUS_FAULT_KEYS)
 
 
 @dataclass(frozen=True)
@@ -294,6 +332,10 @@ class MissionStatus:
     bad_commands: int = 0
     missed_commands: int = 0
     missing_flow: int = 0
+    rejected_flow: int = 0        # flow/true messages refused (malformed, implausible)
+    rejected_commands: int = 0    # thrust/command messages refused (malformed)
+    ignored_stamps: int = 0       # flow/true or thrust/command not stamped for the current step (late, repeated, ahead)
+    callback_errors: int = 0      # unexpected exceptions in a callback (non-strict mode)
 
     @property
     def done(self) -> bool:
@@ -327,7 +369,7 @@ def msg_to_status(msg: DiagnosticArray) -> MissionStatus:
         raise ContractError(f"mission/status: expected one status named {MISSION_STATUS_NAME!r}, "
                             f"got {[s.name for s in msg.status]}")
     values = {kv.key: kv.value for kv in mine[0].values}
-    missing = [k for k in _STATUS_KEYS if k not in values]
+    missing = [k for k in _STATUS_KEYS if k not in values and k not in _STATUS_OPTIONAL]
     if missing:
         raise ContractError(f"mission/status: missing keys {missing}")
     state = values["state"]
@@ -336,13 +378,58 @@ def msg_to_status(msg: DiagnosticArray) -> MissionStatus:
     ints = {}
     for k in _STATUS_INT_KEYS:
         try:
-            ints[k] = int(values[k])
+            ints[k] = int(values.get(k, 0))
         except ValueError:
             raise ContractError(f"mission/status: {k} = {values[k]!r} is not an integer") from None
         if ints[k] < 0:
             raise ContractError(f"mission/status: {k} must be >= 0, got {ints[k]}")
     dist = _float(values["distance_to_goal"], "mission/status distance_to_goal")
     return MissionStatus(state=state, distance_to_goal=dist, **ints)
+
+
+# --------------------------------------------------------------------------- node fault counters
+
+#: ``diagnostics`` status names are this prefix + the node name (``khalasi/flow_sim``).
+DIAGNOSTICS_PREFIX = "khalasi/"
+
+
+def faults_to_msg(stamp: Stamp, node: str, counts) -> DiagnosticArray:
+    """A node's fault counters (name -> integer >= 0) -> DiagnosticArray with one status.
+
+    ``name = "khalasi/<node>"``, ``message`` = the total, ``level`` OK when it
+    is 0 else WARN, ``values`` the counters sorted by name.
+    """
+    items = sorted((str(k), int(v)) for k, v in dict(counts).items())
+    if any(v < 0 for _, v in items):
+        raise ContractError(f"diagnostics: counters must be >= 0, got {dict(items)}")
+    total = sum(v for _, v in items)
+    msg = DiagnosticArray()
+    msg.header.stamp = as_time(stamp)
+    st = DiagnosticStatus()
+    st.name = DIAGNOSTICS_PREFIX + str(node)
+    st.level = DiagnosticStatus.OK if total == 0 else DiagnosticStatus.WARN
+    st.message = f"{total} faults"
+    st.values = [KeyValue(key=k, value=str(v)) for k, v in items]
+    msg.status = [st]
+    return msg
+
+
+def msg_to_faults(msg: DiagnosticArray) -> dict[str, dict[str, int]]:
+    """DiagnosticArray -> {node: {counter: value}} for every ``khalasi/<node>`` status in it."""
+    out: dict[str, dict[str, int]] = {}
+    for st in msg.status:
+        if not st.name.startswith(DIAGNOSTICS_PREFIX) or st.name == MISSION_STATUS_NAME:
+            continue
+        vals = {}
+        for kv in st.values:
+            try:
+                vals[kv.key] = int(kv.value)
+            except ValueError:
+                raise ContractError(f"diagnostics {st.name}: {kv.key} = {kv.value!r} is not an integer") from None
+            if vals[kv.key] < 0:
+                raise ContractError(f"diagnostics {st.name}: {kv.key} must be >= 0, got {vals[kv.key]}")
+        out[st.name[len(DIAGNOSTICS_PREFIX):]] = vals
+    return out
 
 
 # --------------------------------------------------------------------------- reconstruction grid

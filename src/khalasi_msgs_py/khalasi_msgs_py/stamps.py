@@ -27,9 +27,15 @@ def time_from_ns(ns: int) -> Time:
 
 
 def ns_from_time(t: Time) -> int:
-    """Integer nanoseconds of a Time (exact; use it to compare stamps)."""
+    """Integer nanoseconds of a Time (exact; use it to compare stamps).
+
+    Stamps are simulation time from 0 (or wall time since 1970): a negative
+    ``sec`` is a ContractError, as is a ``nanosec`` outside [0, 1e9).
+    """
     if not (0 <= t.nanosec < NS_PER_S):
         raise ContractError(f"Time.nanosec must be in [0, 1e9), got {t.nanosec}")
+    if t.sec < 0:
+        raise ContractError(f"Time.sec must be >= 0 (stamps are never before time 0), got {t.sec}")
     return int(t.sec) * NS_PER_S + int(t.nanosec)
 
 

@@ -40,6 +40,7 @@ THRUST_COMMAND = "thrust/command"
 ENERGY = "energy"
 MISSION_STATUS = "mission/status"
 MARKERS = "markers"
+DIAGNOSTICS = "diagnostics"
 
 # --------------------------------------------------------------------------- QoS
 
@@ -103,8 +104,8 @@ TOPICS: tuple[TopicSpec, ...] = (
               "pose x, y (m), yaw (rad); twist in base_link: linear.x surge through water (m/s), "
               "angular.z yaw rate (rad/s)", "khalasi_thrusters"),
     TopicSpec(FLOW_MEASURED, Vector3Stamped, "stream", MAP_FRAME,
-              "sensed flow (u east, v north, 0) m/s at the odom pose, odom stamp; never NaN, "
-              "dropouts not published", "khalasi_flow_sim"),
+              "sensed flow (u east, v north, 0) m/s at the odom pose, odom stamp, one per odom; "
+              "(NaN, NaN, 0) = no sample for this stamp (dropout, no water)", "khalasi_flow_sim"),
     TopicSpec(FLOW_TRUE, Vector3Stamped, "stream", MAP_FRAME,
               "true flow (u, v, 0) m/s at the odom pose for the physics; (NaN, NaN, 0) = no water",
               "khalasi_flow_sim"),
@@ -127,6 +128,10 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(MISSION_STATUS, DiagnosticArray, "latched_stream", "-",
               "status khalasi/mission: state (running, reached, left_domain, collided, timed_out), "
               "step, episode, distance_to_goal, counters", "khalasi_thrusters"),
+    # Latched (depth 1 per publisher): a monitor joining late gets each node's latest counters.
+    TopicSpec(DIAGNOSTICS, DiagnosticArray, "latched", "-",
+              "status khalasi/<node>: fault counters (inputs rejected, callback errors), sent when one "
+              "changes (at most every diagnostics_period s)", "khalasi_flow_sim, khalasi_gpr, khalasi_policy"),
     TopicSpec(MARKERS, MarkerArray, "markers", MAP_FRAME,
               "namespaces goal, trajectory, flow (arrows)", "khalasi_thrusters, khalasi_flow_sim"),
 )

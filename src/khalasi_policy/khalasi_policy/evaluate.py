@@ -16,8 +16,12 @@ names (``single_cylinder``, ``double_cylinder``, ``oscillating_cylinder``,
 (300 m wide, 0.8 m/s peak) unless ``--ocean-native``.
 
 Every (controller, flow, layout) job is split into chunks of ``--chunk``
-episodes run by ``--workers`` processes; ``evaluate(..., first_episode=k)``
-makes the chunked records identical to one call's.  Writes ``records.json``
+episodes run by ``--workers`` processes (``--backend local``) or as Ray tasks
+(``--backend ray``: a local Ray of ``--workers`` CPUs, default all, or the
+cluster at ``--address``; see :mod:`khalasi_policy.backends`);
+``evaluate(..., first_episode=k)`` makes the chunked records identical to one
+call's, and the episode seeds, not the worker, decide an episode, so both
+backends give the same records.  Writes ``records.json``
 (every episode), ``summary.csv`` and ``summary.md`` under ``--out``.
 Policies are evaluated under the env configuration they were trained with
 (observation and GPR grid), baselines under the default one; the vessel,
@@ -151,7 +155,7 @@ def run_chunk(controller: str, flow: str, layout: str, first: int, n: int, seed:
 
 def run_jobs(jobs, episodes, seed: int = 0, workers: int = 1, chunk: int = 10, trajectories: bool = False,
              ocean_native: bool = False, desc: str = "evaluate", max_steps: int | None = None,
-             first_episode: int = 0):
+             first_episode: int = 0, backend: str = "local", address: str | None = None):
     """Run (controller, flow, layout) jobs of ``episodes`` each; returns (records, timing dict).
 
     Episodes are ``first_episode .. first_episode + episodes - 1`` of ``seed``
@@ -160,6 +164,8 @@ def run_jobs(jobs, episodes, seed: int = 0, workers: int = 1, chunk: int = 10, t
     ``episodes`` is an int or a dict job -> int.  Chunks are spread over
     ``workers`` processes (1 = in this process) with one tqdm bar over episodes.
     ``max_steps`` overrides the step limit (default: each controller's config).
+    ``backend="ray"`` runs the same chunks as Ray tasks (``workers`` > 1 caps a
+    local Ray's CPUs; ``address`` joins a cluster): the same records.
     """
     from tqdm import tqdm
 
@@ -180,7 +186,13 @@ def run_jobs(jobs, episodes, seed: int = 0, workers: int = 1, chunk: int = 10, t
         replan.extend(extras.get("replan_ms", []))
         bar.update(task[4])
 
-    if workers <= 1:
+    kw = dict(seed=seed, trajectories=trajectories, ocean_native=ocean_native, max_steps=max_steps)
+    if backend == "ray":
+        from .backends import ray_map
+        for i, result in ray_map(run_chunk, [(t, kw) for t in tasks], init=_init_worker, address=address,
+                                 num_cpus=workers if workers > 1 else None):
+            collect(tasks[i], result)
+    elif workers <= 1:
         _init_worker(quiet_flows=False)
         for task in tasks:
             collect(task, run_chunk(*task, seed=seed, trajectories=trajectories, ocean_native=ocean_native,
@@ -261,7 +273,12 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--first-episode", type=int, default=0,
                     help="evaluate episodes FIRST .. FIRST + episodes - 1 of the seed (held-out sets)")
-    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--workers", type=int, default=1,
+                    help="worker processes (local), or the CPUs of a local Ray (default there: all)")
+    ap.add_argument("--backend", choices=("local", "ray"), default="local",
+                    help="local process pool or Ray tasks (pip install -e '.[ray]')")
+    ap.add_argument("--address", default=None,
+                    help="with --backend ray: join this cluster (auto, HOST:PORT, ray://HOST:PORT)")
     ap.add_argument("--chunk", type=int, default=10,
                     help="episodes per worker task, stepped together (a chunk runs until its longest episode ends)")
     ap.add_argument("--trajectories", action="store_true", help="store every episode's trajectory")
@@ -277,23 +294,31 @@ def main(argv=None) -> int:
         ap.error("--first-episode must be >= 0")
     episodes = 2 if a.quick else a.episodes
     from khalasi_flow_sim import FlowError
+    from .backends import BackendError, check_backend
     from .policy import PolicyLoadError
     try:   # fail early, in this process, on unknown names or bad files
+        check_backend(a.backend, a.address)
         for c in a.controllers:
             if c not in BASELINES:
                 make_controller(c)
         for f in a.flows:
             load_flow(f, a.ocean_native)
-    except (PolicyLoadError, FlowError, ValueError) as e:
+    except (PolicyLoadError, FlowError, ValueError, BackendError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     jobs = [(c, f, l) for c in a.controllers for f in a.flows for l in a.layouts]
     t0 = time.perf_counter()
-    records, timing = run_jobs(jobs, episodes, a.seed, a.workers, a.chunk, a.trajectories, a.ocean_native,
-                               max_steps=a.max_steps, first_episode=a.first_episode)
+    try:
+        records, timing = run_jobs(jobs, episodes, a.seed, a.workers, a.chunk, a.trajectories, a.ocean_native,
+                                   max_steps=a.max_steps, first_episode=a.first_episode, backend=a.backend,
+                                   address=a.address)
+    except BackendError as e:      # a cluster address that does not answer
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     timing["wall_s"] = time.perf_counter() - t0
     meta = {"controllers": a.controllers, "flows": a.flows, "layouts": a.layouts, "episodes": episodes,
-            "seed": a.seed, "first_episode": a.first_episode, "workers": a.workers, "max_steps": a.max_steps or EnvConfig().max_steps}
+            "seed": a.seed, "first_episode": a.first_episode, "workers": a.workers, "backend": a.backend,
+            "max_steps": a.max_steps or EnvConfig().max_steps}
     rows = write_outputs(a.out, records, timing, meta)
     print(summary_markdown(rows))
     print(f"wrote {a.out}/records.json, summary.csv, summary.md in {timing['wall_s']:.1f} s")

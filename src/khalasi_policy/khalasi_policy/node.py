@@ -24,7 +24,13 @@ every buffer (the goal is kept: it is latched).
 When odometry stops for ``input_timeout`` s the node sends one zero command
 (stamped with the last odometry stamp), so a realtime consumer holding the
 last command does not keep a stale thrust.  Warnings are rate-limited per
-kind (``warn_period``).  The node never raises out of a callback.
+kind (``warn_period``).  The node never raises out of a callback for bad
+input: every rejection is counted in :attr:`CommandSync.counts`, published on
+``diagnostics`` (``khalasi/policy``).  A ``flow/measured`` of ``(NaN, NaN)``
+is the sensor's "no sample for this stamp": the stamp is answered at once
+without it.  An unexpected exception (a bug) is counted as
+``callback_errors``; under ``strict`` it stops the node with a named failure
+(exit 3), as does a failing controller (otherwise: zero thrust).
 
 The node only decodes messages and publishes; when to answer which stamp is
 decided by the pure :class:`khalasi_policy.sync.CommandSync` (unit-tested
@@ -45,7 +51,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from khalasi_msgs_py import contract as c
-from khalasi_msgs_py.node_utils import declare_parameter_table, frange, irange, run_node
+from khalasi_msgs_py.node_utils import (STRICT_PARAMETER, FaultCounters, declare_parameter_table, frange, guarded,
+                                        irange, run_node, strict_default)
 
 from .pilot import Pilot, StepInputs, load_controller
 from .sync import CommandSync
@@ -61,7 +68,13 @@ PARAMETERS = {
     "centre_tolerance": (0.01, "m; the grid centre must be this close to the vessel", frange(0.0, 1e3)),
     "warn_period": (5.0, "s between two warnings of the same kind", frange(0.0, 3600.0)),
     "torch_threads": (1, "torch intra-op threads", irange(1, 64)),
+    "diagnostics_period": (1.0, "wall s between two diagnostics messages (when a counter changed)",
+                           frange(0.01, 3600.0)),
+    STRICT_PARAMETER[0]: (strict_default(), STRICT_PARAMETER[1] + "; also a failing controller", None),
 }
+#: counters published on ``diagnostics`` from the start (CommandSync adds more as they happen)
+FAULT_KEYS = ("bad_odometry", "bad_measured flow", "bad_reconstruction", "bad_goal", "no_sample", "flow_dropped",
+              "dropped_old", "zero_bad_input", "zero_mismatch", "zero_missing_input", "zero_policy_error")
 
 
 class PolicyNode(Node):
@@ -85,7 +98,11 @@ class PolicyNode(Node):
         self.sync = CommandSync(self._decide, self._publish, self._warn,
                                 max_age_ns=int(float(p["max_age"]) * c.NS_PER_S),
                                 input_timeout=float(p["input_timeout"]),
-                                measurement_wait=float(p["measurement_wait"]), on_restart=self._on_restart)
+                                measurement_wait=float(p["measurement_wait"]), on_restart=self._on_restart,
+                                strict=bool(p["strict"]))
+        self.strict = bool(p["strict"])
+        self.diagnostics = FaultCounters(self, FAULT_KEYS, p["diagnostics_period"], counts=self.sync.counts)
+        self.faults = self.sync.counts
 
         self.pub = c.make_publisher(self, c.THRUST_COMMAND)
         self.subs = [
@@ -128,9 +145,10 @@ class PolicyNode(Node):
     def _stamp_or_none(msg) -> int | None:
         try:
             return c.stamp_ns(msg)
-        except Exception:  # noqa: BLE001 - a header too broken to read
+        except c.ContractError:  # a stamp before time 0, nanosec out of range
             return None
 
+    @guarded("odom callback")
     def _on_odom(self, msg) -> None:
         try:
             od = c.msg_to_odom(msg)
@@ -139,27 +157,33 @@ class PolicyNode(Node):
             return
         self.sync.odometry(od, time.monotonic())
 
+    @guarded("flow/measured callback")
     def _on_flow(self, msg) -> None:
         stamp = self._stamp_or_none(msg)
         try:
-            uv = c.msg_to_flow(msg)
+            uv = c.msg_to_flow(msg, allow_nan=True)
             if stamp is None:
                 raise c.ContractError("unreadable header stamp")
         except c.ContractError as e:
             self.sync.bad_input(stamp, "measured flow", e)
             return
-        self.sync.measured_flow(stamp, uv)
+        if uv[0] != uv[0]:                 # (NaN, NaN): the sensor has no sample for this stamp
+            self.sync.no_sample(stamp)
+        else:
+            self.sync.measured_flow(stamp, uv)
 
     def _on_grid(self, grid: c.FlowGrid | None) -> None:
         if grid is not None:
             self.sync.grid(grid, time.monotonic())
 
+    @guarded("flow/reconstruction callback")
     def _on_image(self, msg) -> None:
         try:
             self._on_grid(self.pairer.add_image(msg))
         except c.ContractError as e:
             self.sync.bad_input(self._stamp_or_none(msg), "reconstruction", e)
 
+    @guarded("flow/reconstruction/info callback")
     def _on_info(self, msg) -> None:
         try:
             self._on_grid(self.pairer.add_info(msg))
@@ -167,10 +191,11 @@ class PolicyNode(Node):
             stamp = None
             try:
                 stamp = c.ns_from_time(msg.map_load_time)
-            except Exception:  # noqa: BLE001 - a stamp too broken to read
+            except c.ContractError:  # a stamp too broken to read
                 pass
             self.sync.bad_input(stamp, "reconstruction", e)
 
+    @guarded("goal callback")
     def _on_goal(self, msg) -> None:
         try:
             goal = c.msg_to_goal(msg)
@@ -180,11 +205,9 @@ class PolicyNode(Node):
         self.get_logger().info(f"goal ({goal[0]:.2f}, {goal[1]:.2f}) m")
         self.sync.set_goal(goal)
 
+    @guarded("watchdog timer")
     def _on_watchdog(self) -> None:
-        try:
-            self.sync.tick(time.monotonic())
-        except Exception as e:  # noqa: BLE001 - the watchdog must keep running
-            self._warn("watchdog", f"watchdog error {type(e).__name__}: {e}")
+        self.sync.tick(time.monotonic())
 
     def summary(self) -> str:
         return self.sync.summary()
@@ -192,8 +215,11 @@ class PolicyNode(Node):
 
 def main(args=None) -> int:
     # any start-up error (e.g. PolicyLoadError) is one fatal line and exit code 1
-    return run_node(PolicyNode, "policy", fatal=(Exception,), fatal_code=1, args=args,
-                    before_destroy=lambda n: print(f"khalasi_policy: {n.summary()}", flush=True))
+    def before_destroy(n):
+        n.diagnostics.publish()
+        print(f"khalasi_policy: {n.summary()}", flush=True)
+
+    return run_node(PolicyNode, "policy", fatal=(Exception,), fatal_code=1, args=args, before_destroy=before_destroy)
 
 
 if __name__ == "__main__":

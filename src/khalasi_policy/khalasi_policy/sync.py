@@ -9,7 +9,9 @@ exactly once:
 * with the controller's thrust (``decide``) as soon as the odometry, grid and
   goal of that stamp are in and the measured flow of that stamp too; a
   measured flow that has not come ``measurement_wait`` s after the grid counts
-  as dropped and the controller runs without it;
+  as dropped and the controller runs without it, and so does one the sensor
+  said it has no sample for (:meth:`CommandSync.no_sample`: a dropout, no
+  water), at once;
 * with zero thrust when an input of that stamp was malformed, the goal is
   malformed, ``decide`` rejects the inputs (:class:`~khalasi_policy.pilot.InputError`)
   or fails, or the inputs are still incomplete ``input_timeout`` s after the
@@ -59,8 +61,10 @@ class CommandSync:
 
     def __init__(self, decide: Callable, publish: Callable[[int, float, float], None],
                  warn: Callable[[str, str], None], max_age_ns: int, input_timeout: float,
-                 measurement_wait: float, on_restart: Callable[[int], None] | None = None):
+                 measurement_wait: float, on_restart: Callable[[int], None] | None = None,
+                 strict: bool = False):
         self.decide = decide
+        self.strict = bool(strict)   # a controller that fails (not InputError) raises instead of flying zero
         self.publish = publish
         self.warn = warn
         self.on_restart = on_restart
@@ -111,6 +115,13 @@ class CommandSync:
     def measured_flow(self, stamp: int, uv: tuple) -> None:
         _bounded_put(self.flows, stamp, uv)
         self._try(stamp)
+
+    def no_sample(self, stamp: int) -> None:
+        """The sensor has no sample for ``stamp`` (dropout, no water): answer without waiting for one."""
+        if stamp not in self.flows:          # a sample that did come wins over a contradicting "none"
+            _bounded_put(self.flows, stamp, None)
+            self.counts["no_sample"] += 1
+            self._try(stamp)
 
     def grid(self, grid, now: float) -> None:
         """A complete (paired) reconstruction grid (``grid.stamp_ns``)."""
@@ -183,7 +194,8 @@ class CommandSync:
             self._zero(stamp, f"malformed goal: {self.goal_bad}", "bad_input")
             return
         od, grid, flow = self.odoms.get(stamp), self.grids.get(stamp), self.flows.get(stamp)
-        if od is None or grid is None or self.goal is None or (flow is None and not timed_out):
+        known = stamp in self.flows            # a sample, or the sensor's "no sample" (None)
+        if od is None or grid is None or self.goal is None or (not known and not timed_out):
             return
         try:
             left, right = self.decide(stamp, od, grid, self.goal, flow)
@@ -191,11 +203,14 @@ class CommandSync:
             self._zero(stamp, str(e), "mismatch")
             return
         except Exception as e:  # noqa: BLE001 - the controller itself failed: never crash, never hold thrust
+            if self.strict:
+                raise
             self._zero(stamp, f"policy error {type(e).__name__}: {e}", "policy_error")
             return
-        if flow is None:
+        if flow is None and not known:
             self.counts["flow_dropped"] += 1
-            self.warn("flow_dropped", f"no measured flow for {_t(stamp)}: using the reconstruction at the vessel")
+            self.warn("flow_dropped", f"no measured flow for {_t(stamp)} after {self.measurement_wait} s: "
+                                      "using the reconstruction at the vessel")
         self._answer(stamp, left, right, "policy")
 
     def _drop_superseded(self) -> None:
