@@ -13,8 +13,11 @@ measurement (dropout, NaN/inf, malformed, or not there ``measurement_wait``
 wall seconds after its odometry) gets the grid of the unchanged window (the
 prior-only grid while the window is empty).  Late, repeated or out-of-order
 samples and samples whose odometry never comes are dropped; odometry going
-back in time (a replay restarting) and the end of an episode (a final
-``mission/status``) empty the window.  Everything dropped is counted and
+back in time (a replay restarting) empties the window.  The window carries
+over from one episode to the next (a new goal is flown from where the boat
+is, with what it has measured there); ``reset_on_episode_end:=true`` empties
+it after a final ``mission/status`` instead, for a simulator that puts the
+vessel back at a start pose (the thrusters node's ``on_end:=reset``).  Everything dropped is counted and
 reported in a periodic log line (``report_period``); the node never dies of
 bad input.  The pairing rules are :class:`khalasi_gpr.stream.ReconstructionStream`.
 A ``flow/measured`` of ``(NaN, NaN)`` is the sensor's "no sample for this
@@ -62,7 +65,8 @@ PARAMETERS = {
     "pairing_timeout": (2.0, "wall s a measurement may wait for its odometry before it is dropped",
                         frange(0.0, 3600.0)),
     "report_period": (10.0, "wall s between two counter log lines (when something changed)", frange(0.1, 86400.0)),
-    "reset_on_episode_end": (True, "empty the window after a final mission/status, as the env does", None),
+    "reset_on_episode_end": (False, "empty the window after a final mission/status (for a simulator that "
+                             "puts the vessel back at a start pose; default: the window carries over)", None),
     "refit_every": (0, "re-fit the hyperparameters by marginal likelihood every K samples (0 = fixed, as trained)",
                     irange(0, 1_000_000)),
     "blas_threads": (1, "BLAS threads for the reconstruction (threadpoolctl); 0 = leave as is", irange(0, 256)),

@@ -54,7 +54,13 @@ Message mappings
     :class:`GridPairer` pairs the two streams by stamp in any arrival order.
 ``goal`` ``geometry_msgs/PoseStamped``
     ``frame_id = "map"``, position ``(x, y, 0)``, identity orientation (a goal
-    has no heading).  Latched.
+    has no heading).  Latched: always the goal being flown (or the last one).
+``goal_pose`` ``geometry_msgs/PoseStamped``
+    a goal sent while the graph runs, what RViz's "2D Goal Pose" and
+    Foxglove's goal tool publish: ``frame_id = "map"``, position x, y m; the
+    orientation and z are ignored.  The vessel node takes it as the next
+    episode's goal (from where the boat is, when idle) or as the new goal of
+    the episode being flown; ``goal`` then re-publishes it.
 ``thrust/command`` ``geometry_msgs/Vector3Stamped``
     ``frame_id = "base_link"``, ``vector.x`` = LEFT thrust N, ``vector.y`` =
     RIGHT thrust N, ``vector.z`` = 0; stamped with the odometry stamp it
@@ -140,6 +146,8 @@ from .markers import (MARKER_NS_FLOW, MARKER_NS_GOAL, MARKER_NS_TRAJECTORY, flow
 from .stamps import (NS_PER_S, Stamp, as_time, ns_from_time, seconds_from_time, stamp_ns, step_time,
                      time_from_ns, time_from_seconds)
 from .topics import DIAGNOSTICS
+from .conversions import msg_to_goal_pose
+from .topics import GOAL_POSE, QOS_INPUT
 from .topics import (BASE_FRAME, CLOCK, ENERGY, FLOW_MEASURED, FLOW_RECONSTRUCTION, FLOW_RECONSTRUCTION_INFO,
                      FLOW_TRUE, GOAL, MAP_FRAME, MARKERS, MISSION_STATUS, ODOM, QOS_CLOCK, QOS_DESCRIPTIONS,
                      QOS_LATCHED, QOS_LATCHED_STREAM, QOS_MARKERS, QOS_NAMES, QOS_STREAM, STREAM_DEPTH,
@@ -167,6 +175,8 @@ __all__ = [
     # plausibility bounds, node fault counters
     "MAX_FLOW_SPEED", "MAX_COORDINATE", "MAX_SURGE", "MAX_YAW_RATE", "MAX_POSE_SPEED", "DIAGNOSTICS", "DIAGNOSTICS_PREFIX",
     "STATUS_FAULT_KEYS", "faults_to_msg", "msg_to_faults",
+    # run-time goals
+    "GOAL_POSE", "QOS_INPUT", "msg_to_goal_pose",
     # markers
     "MARKER_NS_GOAL", "MARKER_NS_TRAJECTORY", "MARKER_NS_FLOW", "goal_marker", "trajectory_marker",
     "flow_arrows_marker", "markers_msg",

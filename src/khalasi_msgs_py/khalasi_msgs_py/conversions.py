@@ -237,6 +237,20 @@ def msg_to_goal(msg: PoseStamped) -> tuple[float, float]:
     return p.x, p.y
 
 
+def msg_to_goal_pose(msg: PoseStamped) -> tuple[float, float]:
+    """A goal sent at run time (``goal_pose``) -> (x, y) m in ``map``.
+
+    Lenient where ``goal`` is strict, because people and tools send it: RViz's and Foxglove's goal
+    tools put the drag direction in the orientation and may set z, both of which a position goal
+    ignores.  The frame must be ``map`` (set the viewer's fixed frame to ``map``).
+    """
+    _check_frame("goal_pose", msg.header.frame_id, MAP_FRAME)
+    p = msg.pose.position
+    _finite("goal_pose", p.x, p.y)
+    _coordinates("goal_pose", p.x, p.y)
+    return p.x, p.y
+
+
 # --------------------------------------------------------------------------- thrust
 
 def thrust_to_msg(stamp: Stamp, left: float, right: float) -> Vector3Stamped:

@@ -36,6 +36,7 @@ FLOW_TRUE = "flow/true"
 FLOW_RECONSTRUCTION = "flow/reconstruction"
 FLOW_RECONSTRUCTION_INFO = "flow/reconstruction/info"
 GOAL = "goal"
+GOAL_POSE = "goal_pose"
 THRUST_COMMAND = "thrust/command"
 ENERGY = "energy"
 MISSION_STATUS = "mission/status"
@@ -60,18 +61,22 @@ QOS_LATCHED_STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STREAM_DE
 #: /clock: only the newest time matters (data alignment uses message stamps).
 QOS_CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+#: Commands from people and tools (RViz's and Foxglove's goal tools publish reliable, volatile).
+QOS_INPUT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 #: Visualization.
 QOS_MARKERS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 QOS_NAMES = {"stream": QOS_STREAM, "latched": QOS_LATCHED, "latched_stream": QOS_LATCHED_STREAM,
-             "clock": QOS_CLOCK, "markers": QOS_MARKERS}
+             "clock": QOS_CLOCK, "markers": QOS_MARKERS, "input": QOS_INPUT}
 QOS_DESCRIPTIONS = {
     "stream": f"reliable, volatile, depth {STREAM_DEPTH}",
     "latched": "reliable, transient local, depth 1",
     "latched_stream": f"reliable, transient local, depth {STREAM_DEPTH}",
     "clock": "reliable, volatile, depth 1",
     "markers": "reliable, volatile, depth 10",
+    "input": "reliable, volatile, depth 10",
 }
 
 
@@ -117,6 +122,9 @@ TOPICS: tuple[TopicSpec, ...] = (
               "origin = lower-left corner", "khalasi_gpr"),
     TopicSpec(GOAL, PoseStamped, "latched", MAP_FRAME,
               "mission goal position x, y (m), identity orientation", "khalasi_thrusters"),
+    TopicSpec(GOAL_POSE, PoseStamped, "input", MAP_FRAME,
+              "a new goal x, y (m) at run time (RViz / Foxglove goal tool; orientation ignored): starts the "
+              "next episode when idle, replaces the goal being flown", "user, khalasi_bringup mission"),
     TopicSpec(THRUST_COMMAND, Vector3Stamped, "stream", BASE_FRAME,
               "thrust in N: x = left, y = right, z = 0; stamped with the odom stamp it answers",
               "khalasi_policy"),
