@@ -78,8 +78,9 @@ from .gridded import GriddedFlow
 from .ocean import FlowWarning, attr, sources, timeaxis, warn
 from .ocean import chart as chartmod
 from .ocean import discover as disc
-from .ocean.frame import EARTH_RADIUS, FRAMES, Frame, centre, grid_axes, latlon_from_grid_mapping
-from .ocean.regrid import delaunay_regrid, lerp_axis, uniform_axis
+from .ocean.frame import EARTH_RADIUS, FRAMES, latlon_from_grid_mapping
+from .ocean.grid import Grid, regular_grid, scale_error
+from .ocean.regrid import lerp_axis, uniform_axis
 from .ocean.units import speed_factor, speed_units_from_long_name
 
 __all__ = ["EARTH_RADIUS", "FlowWarning", "NetCDFFlow", "load_netcdf_flow", "open_source"]
@@ -347,56 +348,50 @@ def _values(U, V, factors, info):
     return u, v
 
 
-def _load(ds, info, refine, time_refine, rescale_to, rescale_time, grid_relative, episode_s, bbox, frame_kind,
-          land, gap_cells, gap_frames):
-    where, un, vn, tdim = info["where"], info["u"], info["v"], info["tdim"]
-    U, V, cf, ydim, xdim = _layout(ds, info)
-    # ---- horizontal coordinates (metadata only: nothing is read yet)
-    xc_var = ds[xdim] if xdim in ds.variables and ds[xdim].ndim == 1 else None
-    yc_var = ds[ydim] if ydim in ds.variables and ds[ydim].ndim == 1 else None
-    latlon_1d = (xc_var is not None and yc_var is not None and disc.is_lon(cf, xc_var, xdim)
-                 and disc.is_lat(cf, yc_var, ydim))
-    lat2 = lon2 = None
-    fx = fy = None
-    if not latlon_1d:
-        fx = disc.projected_length_factor(xc_var) if xc_var is not None else None
-        fy = disc.projected_length_factor(yc_var) if yc_var is not None else None
+def _coordinates(ds, info, cf, ydim, xdim) -> dict:
+    """The horizontal coordinates of the velocity's grid (metadata and small 2D fields only)."""
+    xc = ds[xdim] if xdim in ds.variables and ds[xdim].ndim == 1 else None
+    yc = ds[ydim] if ydim in ds.variables and ds[ydim].ndim == 1 else None
+    c = {"xdim": xdim, "ydim": ydim, "xc": xc, "yc": yc, "lat2": None, "lon2": None, "fx": None, "fy": None,
+         "latlon_1d": xc is not None and yc is not None and disc.is_lon(cf, xc, xdim) and disc.is_lat(cf, yc, ydim)}
+    if not c["latlon_1d"]:
+        c["fx"] = disc.projected_length_factor(xc) if xc is not None else None
+        c["fy"] = disc.projected_length_factor(yc) if yc is not None else None
         ln, lo = disc.find_2d_latlon(ds, cf, ydim, xdim)
         if ln is not None:
-            lat2 = np.asarray(ds[ln].transpose(ydim, xdim).values, dtype=np.float64)
-            lon2 = np.asarray(ds[lo].transpose(ydim, xdim).values, dtype=np.float64)
-        elif fx is not None and fy is not None:
-            lat2, lon2 = latlon_from_grid_mapping(ds, ds[un], np.asarray(xc_var.values, dtype=np.float64),
-                                                  np.asarray(yc_var.values, dtype=np.float64))
-    mask_name, mask_sea = (None, None)
-    if land in ("auto", "variable"):
-        mask_name, mask_sea = chartmod.find_mask_variable(ds, ydim, xdim)
-        if land == "variable" and mask_name is None:
-            raise _err(where, "mask", "land='variable' but no land/sea mask variable on the grid (looked for "
-                                      "standard_name sea_binary_mask / land_binary_mask and names "
-                                      f"{sorted(chartmod.SEA_MASK_NAMES | chartmod.LAND_MASK_NAMES)})")
-    # ---- region
-    if bbox is not None:
-        if latlon_1d:
-            LAT, LON = np.meshgrid(np.asarray(yc_var.values, float), np.asarray(xc_var.values, float), indexing="ij")
-        elif lat2 is not None:
-            LAT, LON = lat2, lon2
-        else:
-            raise FlowError(f"{where}: bbox needs latitude/longitude, and this grid has none")
-        rs, cs = _bbox_index(LAT, LON, bbox, where)
-        U, V = U.isel({ydim: rs, xdim: cs}), V.isel({ydim: rs, xdim: cs})
-        xc_var = xc_var.isel({xdim: cs}) if xc_var is not None else None
-        yc_var = yc_var.isel({ydim: rs}) if yc_var is not None else None
-        if lat2 is not None:
-            lat2, lon2 = lat2[rs, cs], lon2[rs, cs]
-        if mask_sea is not None:
-            mask_sea = mask_sea[rs, cs]
-    # ---- units and values (the data are read here)
-    factors, units_seen = _speed_factors(U, V, info)
-    u, v = _values(U, V, factors, info)
-    n_src = u.shape[0]
-    mask = np.where(mask_sea, 1.0, np.nan)[None] if mask_sea is not None else None
-    # ---- time
+            c["lat2"] = np.asarray(ds[ln].transpose(ydim, xdim).values, dtype=np.float64)
+            c["lon2"] = np.asarray(ds[lo].transpose(ydim, xdim).values, dtype=np.float64)
+        elif c["fx"] is not None and c["fy"] is not None:
+            c["lat2"], c["lon2"] = latlon_from_grid_mapping(ds, ds[info["u"]], np.asarray(xc.values, np.float64),
+                                                            np.asarray(yc.values, np.float64))
+    return c
+
+
+def _cut_region(U, V, coords, mask_sea, bbox, where):
+    """U, V, coords and mask cut to the index box of ``bbox`` (nothing read but the coordinates)."""
+    xdim, ydim = coords["xdim"], coords["ydim"]
+    if coords["latlon_1d"]:
+        LAT, LON = np.meshgrid(np.asarray(coords["yc"].values, float), np.asarray(coords["xc"].values, float),
+                               indexing="ij")
+    elif coords["lat2"] is not None:
+        LAT, LON = coords["lat2"], coords["lon2"]
+    else:
+        raise FlowError(f"{where}: bbox needs latitude/longitude, and this grid has none")
+    rs, cs = _bbox_index(LAT, LON, bbox, where)
+    coords = dict(coords)
+    if coords["xc"] is not None:
+        coords["xc"] = coords["xc"].isel({xdim: cs})
+    if coords["yc"] is not None:
+        coords["yc"] = coords["yc"].isel({ydim: rs})
+    if coords["lat2"] is not None:
+        coords["lat2"], coords["lon2"] = coords["lat2"][rs, cs], coords["lon2"][rs, cs]
+    return (U.isel({ydim: rs, xdim: cs}), V.isel({ydim: rs, xdim: cs}), coords,
+            mask_sea[rs, cs] if mask_sea is not None else None)
+
+
+def _time_axis(ds, tdim, u, v, info):
+    """(u, v on a uniform time axis, step in s, ISO time of the first frame)."""
+    where = info["where"]
     tsec = np.asarray(ds[tdim].values, dtype=np.float64)
     time_origin = timeaxis.iso(tsec[0], info["calendar"])
     tsec = tsec - tsec[0]
@@ -405,172 +400,99 @@ def _load(ds, info, refine, time_refine, rescale_to, rescale_time, grid_relative
     else:
         dt = 1.0
         warn(f"{where}: variable {tdim!r}: a single time step ({time_origin}); the flow is steady")
-    # ---- horizontal grid -> a regular grid of the local frame
-    rotated = False
-    notes = {}
-    footprint = None                                     # cells inside the source's data (regridded grids)
-    if latlon_1d and frame_kind == "equirectangular":
-        lat1 = np.asarray(yc_var.values, dtype=np.float64)
-        lon1 = np.asarray(xc_var.values, dtype=np.float64)
-        lat_c, lon_c = centre(lat1, lon1)
-        fr = Frame(frame_kind, lat_c, lon_c)
-        xs, _ = fr.forward(np.full_like(lon1, lat_c), lon1)
-        _, ys = fr.forward(lat1, np.full_like(lat1, lon_c))
-        arrays = [u, v] + ([mask] if mask is not None else [])
-        if xs[-1] < xs[0]:
-            xs, arrays = xs[::-1], [a[:, :, ::-1] for a in arrays]
-        if ys[-1] < ys[0]:
-            ys, lat1, arrays = ys[::-1], lat1[::-1], [a[:, ::-1] for a in arrays]
-        xs, arrays, dx = uniform_axis(xs, arrays, 2, f"longitude {xdim!r}", where)
-        ys, arrays, dy = uniform_axis(ys, arrays, 1, f"latitude {ydim!r}", where)
-        u, v = arrays[0], arrays[1]
-        mask = arrays[2] if mask is not None else None
-        if grid_relative:
-            warn(f"{where}: grid_relative=True on a regular latitude/longitude grid: its axes are east/north, "
-                 "no rotation needed")
-        lat_range = (float(lat1.min()), float(lat1.max()))
-        grid_type = "latlon"
-    elif latlon_1d or lat2 is not None:
-        if latlon_1d:
-            lat2, lon2 = np.meshgrid(np.asarray(yc_var.values, float), np.asarray(xc_var.values, float),
-                                     indexing="ij")
-            grid_type = "latlon"
-            grid_relative = False
-        else:
-            grid_type = "curvilinear" if fx is None else "projected+latlon"
-            sx = sy = 1.0
-            if fx is not None and fy is not None:
-                sx = float(np.sign(xc_var.values[-1] - xc_var.values[0]) or 1.0)
-                sy = float(np.sign(yc_var.values[-1] - yc_var.values[0]) or 1.0)
-            if grid_relative is None:
-                grid_relative = info["kind"]
-            if grid_relative is None:
-                grid_relative = fx is not None  # u/v on a projected grid: ROMS-style grid-relative
-                warn(f"{where}: variables {un!r}/{vn!r} do not say whether they are east/north or grid-relative; "
-                     f"treating them as {'grid-relative (projected grid)' if grid_relative else 'east/north'}; "
-                     "pass grid_relative= to choose")
-            if grid_relative:
-                ex, nx_, ey, ny_ = grid_axes(lat2, lon2, sx, sy)
-                u, v = u * ex + v * ey, u * nx_ + v * ny_
-                rotated = True
-                notes["grid_rotation_deg"] = (float(np.degrees(np.nanmin(np.arctan2(nx_, ex)))),
-                                              float(np.degrees(np.nanmax(np.arctan2(nx_, ex)))))
-        lat_c, lon_c = centre(lat2, lon2)
-        fr = Frame(frame_kind, lat_c, lon_c)
-        px, py = fr.forward(lat2, lon2)
-        if frame_kind != "equirectangular":             # east/north onto the frame's axes
-            ex, ey, nx_, ny_ = fr.east_north_axes(lat2, lon2)
-            u, v = u * ex + v * nx_, u * ey + v * ny_
-        spacing = float(np.nanmedian(np.concatenate([np.hypot(np.diff(px, axis=1), np.diff(py, axis=1)).ravel(),
-                                                     np.hypot(np.diff(px, axis=0), np.diff(py, axis=0)).ravel()])))
-        n_t = u.shape[0]
-        fields = [u.reshape(n_t, -1), v.reshape(n_t, -1), np.ones((1, px.size))]
-        if mask is not None:
-            fields.append(mask.reshape(1, -1))
-        xs, ys, out = delaunay_regrid(px.ravel(), py.ravel(), fields, spacing)
-        u, v, footprint = out[0], out[1], np.isfinite(out[2][0])
-        mask = out[3] if mask is not None else None
-        both = np.isnan(u) | np.isnan(v)
-        u[both] = np.nan
-        v[both] = np.nan
-        dx = dy = spacing
-        lat_range = (float(np.nanmin(lat2)), float(np.nanmax(lat2)))
-    else:
-        if fx is None or fy is None:
-            raise _err(where, un, f"no horizontal coordinates: dimensions {ydim!r}/{xdim!r} are neither "
-                                  "latitude/longitude in degrees nor projected x/y in a length unit, and no 2D "
-                                  "latitude/longitude variables or CF grid_mapping were found")
-        warn(f"{where}: projected grid without latitude/longitude or grid_mapping: the local frame uses the file's "
-             "own x/y axes, which need not point east/north")
-        xs = np.asarray(xc_var.values, dtype=np.float64) * fx
-        ys = np.asarray(yc_var.values, dtype=np.float64) * fy
-        arrays = [u, v] + ([mask] if mask is not None else [])
-        if xs[-1] < xs[0]:
-            xs, arrays = xs[::-1], [a[:, :, ::-1] for a in arrays]
-        if ys[-1] < ys[0]:
-            ys, arrays = ys[::-1], [a[:, ::-1] for a in arrays]
-        xs, arrays, dx = uniform_axis(xs, arrays, 2, f"x coordinate {xdim!r}", where)
-        ys, arrays, dy = uniform_axis(ys, arrays, 1, f"y coordinate {ydim!r}", where)
-        u, v = arrays[0], arrays[1]
-        mask = arrays[2] if mask is not None else None
-        grid_type = "projected"
-        lat_range = None
-        fr = None
-    if not np.isfinite(u).any():
-        raise _err(where, un, "has no finite values on the horizontal grid")
-    x_shift = float(xs[0] - 0.5 * dx)
-    y_shift = float(ys[0] - 0.5 * dy)
-    # ---- the chart and the gaps inside it
-    if mask is not None:
-        water, land_source = np.isfinite(mask[0]), f"variable {mask_name!r}"
-    elif land == "globe" or (land == "auto" and n_src == 1 and fr is not None):
-        if fr is None:
-            raise _err(where, un, "land='globe' needs latitude/longitude, and this grid has none")
-        gx, gy = np.meshgrid(xs, ys)
-        glat, glon = fr.inverse(gx, gy)
-        water = chartmod.globe_water(glat, glon)
-        if footprint is not None:
-            water &= footprint
-        land_source = "global-land-mask"
-    else:
-        water, n_zero = chartmod.record_water(u, v)
-        land_source = "never wet over the record"
-        if n_zero:
-            warn(f"{where}: {n_zero} cells are exactly 0 m/s in every frame; treated as land")
-    if not water.any():
-        raise _err(where, un, f"no water cells (chart from {land_source})")
-    u, v, gaps = chartmod.fill_gaps(u, v, water, gap_cells, gap_frames)
-    if gaps["far"]:
-        warn(f"{where}: {gaps['far']} water cell-frames ({100 * gaps['far'] / (water.sum() * u.shape[0]):.2g} %) had "
-             f"no valid data within {gap_cells:g} cells or {gap_frames} frames; filled from the nearest valid data "
-             "at any distance")
-    # ---- frame: bounds from (0, 0); remember the shift for lat/lon conversion
-    n_t, n_y, n_x = u.shape
-    width, height = n_x * dx, n_y * dy
-    max_scale_error = 0.0
-    if lat_range is not None and frame_kind == "equirectangular":
-        c = np.cos(np.radians(lat_c))
-        max_scale_error = float(max(abs(c / np.cos(np.radians(la)) - 1.0) for la in lat_range))
-        if max_scale_error > 0.10:
-            warn(f"{where}: the data span latitudes {lat_range[0]:.2f}-{lat_range[1]:.2f}; the equirectangular "
-                 f"local frame distorts east-west distances by up to {100 * max_scale_error:.0f}% at its edges "
-                 "(frame='aeqd' does not)")
-    elif lat_range is not None:
-        from pyproj import Proj
+    return u, v, dt, time_origin
 
-        f = Proj(f"+proj=aeqd +lat_0={lat_c} +lon_0={lon_c} +datum=WGS84").get_factors(
-            lon2.ravel(), lat2.ravel())
-        max_scale_error = float(np.nanmax(np.abs(np.concatenate([np.asarray(f.parallel_scale) - 1,
-                                                                 np.asarray(f.meridional_scale) - 1]))))
-    # ---- the paper's refinement
+
+def _chart(grid: Grid, land, n_src, where):
+    """(water cells of the regular grid, where the chart came from)."""
+    if grid.mask is not None:
+        return np.isfinite(grid.mask[0]), f"variable {grid.mask_name!r}"
+    if land == "globe" or (land == "auto" and n_src == 1 and grid.frame is not None):
+        if grid.frame is None:
+            raise _err(where, "u", "land='globe' needs latitude/longitude, and this grid has none")
+        gx, gy = np.meshgrid(grid.xs, grid.ys)
+        water = chartmod.globe_water(*grid.frame.inverse(gx, gy))
+        if grid.footprint is not None:
+            water &= grid.footprint
+        return water, "global-land-mask"
+    water, n_zero = chartmod.record_water(grid.u, grid.v)
+    if n_zero:
+        warn(f"{where}: {n_zero} cells are exactly 0 m/s in every frame; treated as land")
+    return water, "never wet over the record"
+
+
+def _refine(u, v, dt, refine, time_refine):
+    """The paper's refinement: bilinear onto an r times finer grid, linear onto r times more frames."""
+    n_t, n_y, n_x = u.shape
     if refine > 1:
         s_x = (np.arange(n_x * refine) + 0.5) / refine - 0.5
         s_y = (np.arange(n_y * refine) + 0.5) / refine - 0.5
         u = lerp_axis(lerp_axis(u, s_x, 2), s_y, 1)
         v = lerp_axis(lerp_axis(v, s_x, 2), s_y, 1)
-        n_y, n_x = u.shape[1:]
     if time_refine > 1 and n_t > 1:
         s_t = np.arange((n_t - 1) * time_refine + 1) / time_refine
         u = lerp_axis(u, s_t, 0)
         v = lerp_axis(v, s_t, 0)
         dt = dt / time_refine
-        n_t = u.shape[0]
-    native_peak = float(np.nanmax(np.hypot(u, v)))
-    # ---- rescaling to the training flows' scale
+    return u, v, dt
+
+
+def _scales(rescale_to, width, native_peak, where):
+    """(length scale, speed scale) that put the record on ``rescale_to = (width_m, peak_speed)``."""
     length_scale = speed_scale = 1.0
-    if rescale_to is not None:
-        try:
-            target_w, target_peak = rescale_to
-        except (TypeError, ValueError):
-            raise FlowError(f"{where}: rescale_to must be (width_m, peak_speed), got {rescale_to!r}") from None
-        if target_w is not None:
-            if not (np.isfinite(target_w) and target_w > 0):
-                raise FlowError(f"{where}: rescale_to width must be positive, got {target_w!r}")
-            length_scale = float(target_w) / width
-        if target_peak is not None:
-            if not (np.isfinite(target_peak) and target_peak > 0):
-                raise FlowError(f"{where}: rescale_to peak speed must be positive, got {target_peak!r}")
-            speed_scale = float(target_peak) / native_peak
+    if rescale_to is None:
+        return length_scale, speed_scale
+    try:
+        target_w, target_peak = rescale_to
+    except (TypeError, ValueError):
+        raise FlowError(f"{where}: rescale_to must be (width_m, peak_speed), got {rescale_to!r}") from None
+    if target_w is not None:
+        if not (np.isfinite(target_w) and target_w > 0):
+            raise FlowError(f"{where}: rescale_to width must be positive, got {target_w!r}")
+        length_scale = float(target_w) / width
+    if target_peak is not None:
+        if not (np.isfinite(target_peak) and target_peak > 0):
+            raise FlowError(f"{where}: rescale_to peak speed must be positive, got {target_peak!r}")
+        speed_scale = float(target_peak) / native_peak
+    return length_scale, speed_scale
+
+
+def _load(ds, info, refine, time_refine, rescale_to, rescale_time, grid_relative, episode_s, bbox, frame_kind,
+          land, gap_cells, gap_frames):
+    where, un, vn, tdim = info["where"], info["u"], info["v"], info["tdim"]
+    U, V, cf, ydim, xdim = _layout(ds, info)
+    coords = _coordinates(ds, info, cf, ydim, xdim)
+    mask_name, mask_sea = (None, None)
+    if land in ("auto", "variable"):
+        mask_name, mask_sea = chartmod.find_mask_variable(ds, ydim, xdim)
+        if land == "variable" and mask_name is None:
+            raise _err(where, "mask", "land='variable' but no land/sea mask variable on the grid (looked for "
+                                      "standard_name sea_binary_mask / land_binary_mask and names "
+                                      f"{sorted(chartmod.SEA_MASK_NAMES | chartmod.LAND_MASK_NAMES)})")
+    if bbox is not None:
+        U, V, coords, mask_sea = _cut_region(U, V, coords, mask_sea, bbox, where)
+    factors, units_seen = _speed_factors(U, V, info)
+    u, v = _values(U, V, factors, info)                  # the data are read here
+    n_src = u.shape[0]
+    u, v, dt, time_origin = _time_axis(ds, tdim, u, v, info)
+    mask = np.where(mask_sea, 1.0, np.nan)[None] if mask_sea is not None else None
+    grid = regular_grid(u, v, mask, coords, frame_kind, grid_relative, info)
+    grid.mask_name = mask_name
+    if not np.isfinite(grid.u).any():
+        raise _err(where, un, "has no finite values on the horizontal grid")
+    water, land_source = _chart(grid, land, n_src, where)
+    if not water.any():
+        raise _err(where, un, f"no water cells (chart from {land_source})")
+    u, v, gaps = chartmod.fill_gaps(grid.u, grid.v, water, gap_cells, gap_frames)
+    if gaps["far"]:
+        warn(f"{where}: {gaps['far']} water cell-frames ({100 * gaps['far'] / (water.sum() * u.shape[0]):.2g} %) had "
+             f"no valid data within {gap_cells:g} cells or {gap_frames} frames; filled from the nearest valid data "
+             "at any distance")
+    width, height = u.shape[2] * grid.dx, u.shape[1] * grid.dy
+    u, v, dt = _refine(u, v, dt, refine, time_refine)
+    n_t = u.shape[0]
+    native_peak = float(np.nanmax(np.hypot(u, v)))
+    length_scale, speed_scale = _scales(rescale_to, width, native_peak, where)
     time_scale = length_scale / speed_scale if rescale_time else 1.0
     u = (u * speed_scale).astype(np.float32)
     v = (v * speed_scale).astype(np.float32)
@@ -579,23 +501,25 @@ def _load(ds, info, refine, time_refine, rescale_to, rescale_time, grid_relative
     duration = (n_t - 1) * dt_record
     bounds = (0.0, width * length_scale, 0.0, height * length_scale)
     params = {"file": where, "files": [str(p) for p in info["files"]], "u_var": str(un), "v_var": str(vn),
-              "found_by": info["found_by"], "units": units_seen, "grid": grid_type, "frame": frame_kind,
-              "grid_relative_rotated": rotated, "velocity_units_factor": factors,
-              "native_dx": float(dx), "native_dy": float(dy), "native_dt": float(dt),
+              "found_by": info["found_by"], "units": units_seen, "grid": grid.kind, "frame": frame_kind,
+              "grid_relative_rotated": grid.rotated, "velocity_units_factor": factors,
+              "native_dx": float(grid.dx), "native_dy": float(grid.dy), "native_dt": float(dt),
               "native_width": float(width), "native_height": float(height), "native_peak_speed": native_peak,
               "refine": refine, "time_refine": time_refine, "rescale_to": rescale_to,
               "length_scale": length_scale, "speed_scale": speed_scale, "time_scale": time_scale,
               "dt_record": dt_record, "n_frames": n_t, "n_source_frames": n_src, "time_origin": time_origin,
-              "max_scale_error": max_scale_error, "land_fraction": float(np.isnan(u).mean()),
+              "max_scale_error": scale_error(grid, frame_kind, where), "land_fraction": float(np.isnan(u).mean()),
               "land_source": land_source, "water_fraction": float(water_cells.mean()),
               "gap_fraction": gaps["gap_fraction"], "gaps_filled": {k: gaps[k] for k in ("space", "time", "far")},
-              **notes}
+              **grid.notes}
     geo = None
-    if fr is not None:
-        geo = {"lat_c": lat_c, "lon_c": lon_c, "frame": fr, "x_shift": x_shift, "y_shift": y_shift,
-               "length_scale": length_scale}
-        lat0, lon0 = fr.inverse(x_shift, y_shift)
-        params.update(origin_lat=float(lat0), origin_lon=float(lon0), centre_lat=lat_c, centre_lon=lon_c)
+    if grid.frame is not None:
+        x_shift = float(grid.xs[0] - 0.5 * grid.dx)      # bounds start at (0, 0): the shift for lat/lon conversion
+        y_shift = float(grid.ys[0] - 0.5 * grid.dy)
+        geo = {"frame": grid.frame, "x_shift": x_shift, "y_shift": y_shift, "length_scale": length_scale}
+        lat0, lon0 = grid.frame.inverse(x_shift, y_shift)
+        params.update(origin_lat=float(lat0), origin_lon=float(lon0), centre_lat=grid.frame.lat_c,
+                      centre_lon=grid.frame.lon_c)
     flow = NetCDFFlow(u, v, bounds, dt_record, loop=False, params=params,
                       phase_period=max(duration - episode_s, 0.0), geo=geo, water_cells=water_cells)
     flow.gap_frames_per_cell = gaps["per_cell"]          # on the native grid (before refine), over the same bounds
