@@ -1,4 +1,4 @@
-"""evaluate(): determinism and chunking; the evaluation CLI; the paper script's quick pipeline."""
+"""evaluate(): determinism and chunking; the evaluation CLI; the paper report's quick pipeline."""
 import importlib.util
 import json
 import sys
@@ -90,9 +90,7 @@ def test_go_to_goal_cruise_spec():
 
 
 def test_paper_script_quick_pipeline_writes_tables_and_figures(tmp_path, monkeypatch):
-    spec = importlib.util.spec_from_file_location("paper_script", REPO / "scripts" / "paper.py")
-    paper = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(paper)
+    from khalasi_policy.report import run as paper
     tiny = dict(paper.SCALES["quick"], vertical=1, l_shaped=1, grid=1, energy=1, traj=1, oracle=1,
                 converge_levels=2, converge_seconds=2.0)
     monkeypatch.setitem(paper.SCALES, "quick", tiny)
@@ -160,9 +158,7 @@ def test_paper_script_quick_pipeline_writes_tables_and_figures(tmp_path, monkeyp
 
 
 def test_converged_bound_table_takes_the_finest_converged_level_and_flags_a_controller_below_it():
-    spec = importlib.util.spec_from_file_location("paper_script", REPO / "scripts" / "paper.py")
-    paper = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(paper)
+    from khalasi_policy.report import markdown as paper
 
     def level(cell, value, change, converged=False):
         return {"cell_m": cell, "value_Ns": value, "change": change, "converged": converged}

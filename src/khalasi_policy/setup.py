@@ -11,7 +11,8 @@ package_name = "khalasi_policy"
 setup(
     name=package_name,
     version="0.1.0",
-    packages=[package_name, package_name + ".planning", package_name + ".oracle"],
+    packages=[package_name, package_name + ".planning", package_name + ".oracle",
+              package_name + ".report"],
     package_data={package_name: ["policies/*.pt", "policies/*.yaml", "policies/*.json", "configs/*.yaml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
