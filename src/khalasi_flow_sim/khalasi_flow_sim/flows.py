@@ -25,6 +25,11 @@ def make_flow(name_or_path, **params):
         use_cache = params.pop("use_cache", True)
         return CylinderFlow(CylinderFlowConfig(layout=CYLINDER_FLOWS[name], **params),
                             progress=progress, use_cache=use_cache)
+    if name.startswith("family:"):
+        from .family import make_family_flow
+        if params:
+            raise FlowError(f"{name}: a family world takes no parameters (its seed draws them), got {sorted(params)}")
+        return make_family_flow(name)
     if name in ("double_gyre", "quad_gyre"):
         from .gyre import GyreFlow
         return GyreFlow.named(name, **params)
@@ -33,4 +38,5 @@ def make_flow(name_or_path, **params):
             or p.exists()):                                 # a file, a folder of files, a glob or a Zarr store
         from .netcdf import load_netcdf_flow
         return load_netcdf_flow(name, **params)
-    raise FlowError(f"unknown flow {name!r}: expected one of {FLOW_NAMES} or a NetCDF/Zarr path, folder or glob")
+    raise FlowError(f"unknown flow {name!r}: expected one of {FLOW_NAMES}, 'family:SEED' or a NetCDF/Zarr path, "
+                    "folder or glob")

@@ -24,14 +24,14 @@ from dataclasses import dataclass, field, replace
 import gymnasium as gym
 import numpy as np
 
-from khalasi_flow_sim import check_flow, phase_period
+from khalasi_flow_sim import check_flow, is_water, phase_period
 from khalasi_gpr import BatchedFlowReconstructor, GPRConfig
 from khalasi_thrusters import (RUNNING, REACHED, STATUS_NAMES, TIMED_OUT, VesselParams, VesselState,
                                action_to_thrust, classify, sanitize_thrust, step_energy)
 from khalasi_thrusters import step as vessel_step
 
 from .layouts import make_layout
-from .observation import GRID_CHANNELS, STATE_DIM, ObservationConfig, build_observation, grid_gradients
+from .observation import ObservationConfig, build_observation, centre_flow, grid_gradients
 from .reward import TERMS, make_reward, reward_terms
 
 # The policy's GPR grid: the map is smooth at its ~9.5 m length scale, so the
@@ -51,6 +51,7 @@ class EnvConfig:
     goal_radius: float = 5.0            # m
     heading_noise: float = np.pi / 4    # initial heading = bearing to goal + U(-h, h)
     sensor_noise: float = 0.0           # m/s, std of Gaussian noise on the measured flow
+    sensor_dropout: float = 0.0         # probability that a step's measurement is lost (the flow sim's dropout)
     gpr: GPRConfig = POLICY_GPR
     vessel: VesselParams = field(default_factory=VesselParams)
     observation: ObservationConfig = field(default_factory=ObservationConfig)
@@ -59,16 +60,27 @@ class EnvConfig:
 class NavigationCore:
     """B navigation episodes stepped together (see module docstring).
 
-    ``flows[i % len(flows)]`` is episode slot i's flow.
+    ``flows[i % len(flows)]`` is episode slot i's flow, unless ``pools`` gives
+    slot i a list of flow indices: then each episode in that slot draws its flow
+    from that list with the episode's own generator (so the seed decides it).
+    ``layouts`` (one per flow, None = ``config.layout``) lets flows of one batch
+    use different spawn layouts.
     """
 
-    def __init__(self, flows, n: int = 1, config: EnvConfig = EnvConfig()):
+    def __init__(self, flows, n: int = 1, config: EnvConfig = EnvConfig(), layouts=None, pools=None):
         self.flows = list(flows) if isinstance(flows, (list, tuple)) else [flows]
         for f in self.flows:
             check_flow(f)
         self.n = int(n)
         self.cfg = config
         self.layout = make_layout(config.layout)
+        self.layouts = [self.layout if lay is None else make_layout(lay)
+                        for lay in (layouts if layouts is not None else [None] * len(self.flows))]
+        if len(self.layouts) != len(self.flows):
+            raise ValueError(f"layouts: {len(self.layouts)} given for {len(self.flows)} flows")
+        self.pools = None if pools is None else [np.asarray(p, dtype=np.int64) for p in pools]
+        if self.pools is not None and len(self.pools) != self.n:
+            raise ValueError(f"pools: {len(self.pools)} given for {self.n} slots")
         self.reward_cfg = make_reward(config.reward)
         self.flow_index = np.arange(self.n) % len(self.flows)
         self.gpr = BatchedFlowReconstructor(self.n, config.gpr)
@@ -95,12 +107,24 @@ class NavigationCore:
     def sample_flow(self, x, y, t, idx):
         """True flow (B', 2) for the slots ``idx`` (an index array)."""
         out = np.full((len(idx), 2), np.nan)
-        for f_i, flow in enumerate(self.flows):
-            sel = self.flow_index[idx] == f_i
-            if sel.any():
-                u, v = flow.velocity(x[sel], y[sel], t[sel])
-                out[sel, 0] = u
-                out[sel, 1] = v
+        fi = self.flow_index[idx]
+        for f_i in np.unique(fi):
+            sel = fi == f_i
+            u, v = self.flows[f_i].velocity(x[sel], y[sel], t[sel])
+            out[sel, 0] = u
+            out[sel, 1] = v
+        return out
+
+    def chart(self):
+        """Navigable water (B, N, N) on each slot's observation grid (rows y, columns x)."""
+        off = self.cfg.gpr.offsets()
+        X = self.state.x[:, None, None] + off[None, None, :]
+        Y = self.state.y[:, None, None] + off[None, :, None]
+        X, Y = np.broadcast_arrays(X, Y)
+        out = np.ones(X.shape, dtype=bool)
+        for f_i in np.unique(self.flow_index):
+            sel = self.flow_index == f_i
+            out[sel] = is_water(self.flows[f_i], X[sel], Y[sel])
         return out
 
     def _measure(self, idx):
@@ -112,6 +136,10 @@ class NavigationCore:
         if self.cfg.sensor_noise > 0:
             for j, i in enumerate(idx):
                 meas[j] += self.rngs[i].normal(0.0, self.cfg.sensor_noise, 2)
+        if self.cfg.sensor_dropout > 0:     # khalasi_flow_sim.FlowSensor's rule: lost iff uniform < dropout
+            for j, i in enumerate(idx):
+                if self.rngs[i].random() < self.cfg.sensor_dropout:
+                    meas[j] = np.nan        # no sample: the GPR skips it, as the node's does
         self.flow_measured[idx] = meas
         ok = np.all(np.isfinite(meas), axis=1)
         mask = np.zeros(self.n, dtype=bool)
@@ -125,12 +153,18 @@ class NavigationCore:
     def observe(self):
         mean, std = self.gpr.predict(self.state.x, self.state.y)
         grads = grid_gradients(mean, self.cfg.gpr.resolution)
-        return build_observation(self.cfg.observation, mean=mean, std=std, prior_std=self.gpr.signal_std,
+        ocfg = self.cfg.observation
+        flow = self.flow_measured
+        if self.cfg.sensor_dropout > 0:     # a lost sample reads the reconstruction at the vessel (the node's rule)
+            flow = np.where(np.isfinite(flow), flow, centre_flow(mean))
+        return build_observation(ocfg, mean=mean, std=std, prior_std=self.gpr.signal_std,
+                                 water=self.chart() if ocfg.chart else None,
+                                 time_left=1.0 - self.steps / self.cfg.max_steps if ocfg.time_left else None,
                                  gradients=grads, x=self.state.x, y=self.state.y, yaw=self.state.yaw,
                                  surge=self.state.surge, yaw_rate=self.state.yaw_rate,
                                  goal_x=self.goal[:, 0], goal_y=self.goal[:, 1],
-                                 flow_u=np.nan_to_num(self.flow_measured[:, 0]),
-                                 flow_v=np.nan_to_num(self.flow_measured[:, 1]))
+                                 flow_u=np.nan_to_num(flow[:, 0]),
+                                 flow_v=np.nan_to_num(flow[:, 1]))
 
     # ---- episode control ------------------------------------------------------------
     def reset(self, idx, seeds=None, episode_index=None, start=None, goal=None, t0=None, yaw=None):
@@ -145,9 +179,14 @@ class NavigationCore:
             if episode_index is not None:
                 self.episode_index[i] = episode_index[j]
             rng = self.rngs[i]
+            if self.pools is not None and len(self.pools[i]) > 1:
+                self.flow_index[i] = self.pools[i][rng.integers(len(self.pools[i]))]
+            elif self.pools is not None:
+                self.flow_index[i] = self.pools[i][0]
             flow = self.flows[self.flow_index[i]]
             self.t0[i] = rng.uniform(0.0, phase_period(flow)) if t0 is None else t0[j]
-            s, g, valid = self.layout.sample(flow, rng, index=int(self.episode_index[i]), t=self.t0[i])
+            s, g, valid = self.layouts[self.flow_index[i]].sample(flow, rng, index=int(self.episode_index[i]),
+                                                                    t=self.t0[i])
             if start is not None:
                 s = np.asarray(start[j], dtype=float)
             if goal is not None:
@@ -191,17 +230,18 @@ class NavigationCore:
         all_idx = np.arange(self.n)
         self._measure(all_idx)
         status = np.empty(self.n, dtype=np.int64)
-        for f_i, fl in enumerate(self.flows):
+        for f_i in np.unique(self.flow_index):
             sel = self.flow_index == f_i
             status[sel] = classify(new.x[sel], new.y[sel], self.goal[sel, 0], self.goal[sel, 1], cfg.goal_radius,
-                                   fl.bounds, self.flow_true[sel, 0], self.flow_true[sel, 1], self.steps[sel],
-                                   cfg.max_steps)
+                                   self.flows[f_i].bounds, self.flow_true[sel, 0], self.flow_true[sel, 1],
+                                   self.steps[sel], cfg.max_steps)
         d_now = np.hypot(*(self.goal - np.stack([new.x, new.y], -1)).T)
         failed = (status != RUNNING) & (status != REACHED) & (status != TIMED_OUT)
         terms = reward_terms(self.reward_cfg, d_prev=d_prev, d_now=d_now, reached=status == REACHED,
                              failed=failed, action=a_clean, prev_action=self.prev_action,
                              thrust_left=thrust[:, 0], thrust_right=thrust[:, 1],
-                             max_thrust=cfg.vessel.max_thrust, ground_speed=ground_speed, flow_speed=flow_speed)
+                             max_thrust=cfg.vessel.max_thrust, ground_speed=ground_speed, flow_speed=flow_speed,
+                             timed_out=status == TIMED_OUT)
         reward = sum(terms.values())
         for k in TERMS:
             self.term_sums[k] += terms[k]
@@ -218,11 +258,16 @@ class NavigationCore:
                 "return": float(sum(v[i] for v in self.term_sums.values()))}
 
 
+def timeout_is_terminal(cfg: EnvConfig) -> bool:
+    """A time-out ends the episode as an outcome (not a truncation) iff the state shows the time left."""
+    return bool(cfg.observation.time_left)
+
+
 def _spaces(cfg: EnvConfig):
     N = cfg.gpr.grid_size
     obs = gym.spaces.Dict({
-        "grid": gym.spaces.Box(-np.inf, np.inf, (GRID_CHANNELS, N, N), np.float32),
-        "state": gym.spaces.Box(-np.inf, np.inf, (STATE_DIM,), np.float32),
+        "grid": gym.spaces.Box(-np.inf, np.inf, (cfg.observation.grid_channels, N, N), np.float32),
+        "state": gym.spaces.Box(-np.inf, np.inf, (cfg.observation.state_dim,), np.float32),
     })
     act = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
     return obs, act
@@ -266,8 +311,9 @@ class NavigationEnv(gym.Env):
     def step(self, action):
         reward, status, info = self.core.step(np.asarray(action).reshape(1, 2))
         s = int(status[0])
-        terminated = s not in (RUNNING, TIMED_OUT)
-        truncated = s == TIMED_OUT
+        terminal_timeout = timeout_is_terminal(self.config)
+        terminated = s != RUNNING and (s != TIMED_OUT or terminal_timeout)
+        truncated = s == TIMED_OUT and not terminal_timeout
         out = self._info(s)
         out["thrust"] = info["thrust"][0]
         if terminated or truncated:
@@ -284,8 +330,8 @@ class VectorNavigationEnv:
     ``infos["episodes"]`` their episode records.
     """
 
-    def __init__(self, flows, n: int, config: EnvConfig = EnvConfig(), seed: int = 0):
-        self.core = NavigationCore(flows, n, config)
+    def __init__(self, flows, n: int, config: EnvConfig = EnvConfig(), seed: int = 0, layouts=None, pools=None):
+        self.core = NavigationCore(flows, n, config, layouts=layouts, pools=pools)
         self.num_envs = n
         self.single_observation_space, self.single_action_space = _spaces(config)
         self._seq = np.random.SeedSequence(seed)
@@ -304,8 +350,10 @@ class VectorNavigationEnv:
     def step(self, actions):
         reward, status, _ = self.core.step(actions)
         done = status != RUNNING
-        terminated = done & (status != TIMED_OUT)
-        truncated = status == TIMED_OUT
+        if timeout_is_terminal(self.core.cfg):
+            terminated, truncated = done, np.zeros_like(done)
+        else:
+            terminated, truncated = done & (status != TIMED_OUT), status == TIMED_OUT
         infos = {"status": status}
         if done.any():
             final = self.core.observe()

@@ -1,6 +1,6 @@
 """Batched evaluation of any controller in any flow, on any layout.
 
-``evaluate(controller, flow, layout, episodes, seed)`` runs ``episodes``
+``evaluate_controller(controller, flow, layout, episodes, seed)`` runs ``episodes``
 episodes at once through :class:`NavigationCore` (one batched GPR and one
 batched policy call per step) and returns one record per episode.  Episode i
 uses seed ``seed + i`` and episode index i (the grid layout's spawn point), so
@@ -25,12 +25,13 @@ from khalasi_thrusters import RUNNING, STATUS_NAMES
 from .env import EnvConfig, NavigationCore
 
 
-def evaluate(controller, flow, layout="vertical", episodes: int = 20, seed: int = 0,
+def evaluate_controller(controller, flow, layout="vertical", episodes: int = 20, seed: int = 0,
              config: EnvConfig = EnvConfig(), trajectories: bool = False, progress=None,
              first_episode: int = 0):
     """Per-episode records: success, status, steps, both energies, path length (+ trajectory)."""
     cfg = replace(config, layout=layout) if isinstance(layout, str) else replace(config, layout=layout)
-    core = NavigationCore([flow], episodes, cfg)
+    # a list of flows puts episode i in flows[i % len(flows)] (e.g. one episode per held-out world)
+    core = NavigationCore(list(flow) if isinstance(flow, (list, tuple)) else [flow], episodes, cfg)
     idx = np.arange(episodes)
     first = int(first_episode)
     core.reset(idx, seeds=[seed + first + int(i) for i in idx], episode_index=idx + first)

@@ -19,6 +19,18 @@ at any heading, and the heading as (cos, sin) so it does not jump at +-pi:
     7    divergence du/dx + dv/dy at the vessel * gradient_scale / flow_scale
     8-9  cos(yaw), sin(yaw)
 
+Two optional extensions (off in the shipped policies, on in the generalist):
+
+* ``chart=True`` appends grid channel 4, the chart: 1 where the cell centre is
+  navigable water (``khalasi_flow_sim.is_water``: the flow's static land mask and
+  the domain, i.e. the ``map`` topic), 0 elsewhere.  A boat knows its shore
+  from a chart; without a map, all is water.
+* ``time_left=True`` appends state entry 10, the fraction of the mission's step
+  budget still left (1 at the start, 0 at the deadline).  With a hard step
+  limit, an observation without it is not Markov: the same pose is worth less
+  near the deadline, and a time-out can then be a terminal failure instead of
+  a bootstrapped truncation.
+
 The paper lists "two local flow-gradient terms"; we take vorticity and
 divergence of the reconstructed mean (the GP mean is not divergence-free, and
 real surface currents are not either), by central differences of the mean
@@ -31,8 +43,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-STATE_DIM = 10
-GRID_CHANNELS = 4
+STATE_DIM = 10          # the base state; time_left adds one entry (state_dim)
+GRID_CHANNELS = 4       # the base grid; chart adds one channel (grid_channels)
 
 
 @dataclass(frozen=True)
@@ -41,9 +53,19 @@ class ObservationConfig:
     distance_scale: float = 100.0    # m
     yaw_rate_scale: float = 0.5      # rad/s
     gradient_scale: float = 10.0     # m (a cylinder diameter)
+    chart: bool = False              # grid channel 4: navigable water
+    time_left: bool = False          # state entry 10: fraction of the step budget left
 
     def as_dict(self):
         return asdict(self)
+
+    @property
+    def grid_channels(self) -> int:
+        return GRID_CHANNELS + int(self.chart)
+
+    @property
+    def state_dim(self) -> int:
+        return STATE_DIM + int(self.time_left)
 
 
 def grid_gradients(mean, resolution: float):
@@ -60,19 +82,34 @@ def grid_gradients(mean, resolution: float):
     return np.stack([ddx, ddy], axis=-1)
 
 
+def centre_flow(mean):
+    """The reconstruction at the vessel: the mean of the 2 x 2 centre cells (N even), (B, 2) m/s.
+
+    ``mean`` (B, 2, N, N).  What the observation's measured flow is when the
+    sensor has no sample for a stamp (a dropout), in the env and the node alike.
+    """
+    m = np.asarray(mean, dtype=np.float64)
+    n = m.shape[-1] // 2
+    return m[..., n - 1:n + 1, n - 1:n + 1].mean(axis=(-2, -1))
+
+
 def build_observation(cfg: ObservationConfig, *, mean, std, prior_std, gradients, x, y, yaw, surge, yaw_rate,
-                      goal_x, goal_y, flow_u, flow_v):
-    """Batched observation dict: grid (B, 4, N, N), state (B, 10), float32.
+                      goal_x, goal_y, flow_u, flow_v, water=None, time_left=None):
+    """Batched observation dict: grid (B, C, N, N), state (B, D), float32 (C, D: the config's).
 
     ``mean``, ``std`` (B, 2, N, N) in m/s; ``prior_std`` (2,); ``gradients``
-    (B, 2, 2) with ``g[:, c, axis] = d v_c / d axis``; the rest (B,) arrays.
+    (B, 2, 2) with ``g[:, c, axis] = d v_c / d axis``; ``water`` (B, N, N) bool
+    on the grid's cells (needed with ``cfg.chart``; None = all water);
+    ``time_left`` (B,) in [0, 1] (needed with ``cfg.time_left``); the rest (B,) arrays.
     """
     mean = np.asarray(mean)
     std = np.asarray(std)
     B = mean.shape[0]
-    grid = np.empty((B, GRID_CHANNELS) + mean.shape[2:], dtype=np.float32)
+    grid = np.empty((B, cfg.grid_channels) + mean.shape[2:], dtype=np.float32)
     grid[:, 0:2] = mean / cfg.flow_scale
     grid[:, 2:4] = std / np.asarray(prior_std, dtype=np.float64)[None, :, None, None]
+    if cfg.chart:
+        grid[:, 4] = 1.0 if water is None else np.asarray(water, dtype=np.float32)
     c, s = np.cos(yaw), np.sin(yaw)
     dx, dy = np.asarray(goal_x) - x, np.asarray(goal_y) - y
     g = np.asarray(gradients)
@@ -86,5 +123,6 @@ def build_observation(cfg: ObservationConfig, *, mean, std, prior_std, gradients
         (g[:, 1, 0] - g[:, 0, 1]) * cfg.gradient_scale / cfg.flow_scale,
         (g[:, 0, 0] + g[:, 1, 1]) * cfg.gradient_scale / cfg.flow_scale,
         c, s,
-    ], axis=-1).astype(np.float32)
+    ] + ([np.clip(np.broadcast_to(np.asarray(1.0 if time_left is None else time_left, dtype=np.float64), (B,)), 0, 1)]
+         if cfg.time_left else []), axis=-1).astype(np.float32)
     return {"grid": grid, "state": np.nan_to_num(state, nan=0.0, posinf=3.0, neginf=-3.0)}

@@ -22,7 +22,9 @@ T_l, T_r the thrust in N and T the max thrust:
   condition excludes), never for lingering, and scales it down (surf_weight);
 * ``jitter``   -jitter_weight * ||a - a_prev||_1;
 * ``failure``  -failure_penalty on leaving the domain or hitting a cylinder / land
-  (the paper has none: leaving was free).
+  (the paper has none: leaving was free), and -timeout_penalty on running out of
+  steps (0 unless the observation carries the time left, without which a
+  time-out is a truncation, not an outcome the policy could see coming).
 
 Presets: ``paper`` (the literal paper reward, unit weights, constants of the
 training probe), ``khalasi`` (shipped), ``khalasi_linear`` (the first shipped
@@ -57,6 +59,7 @@ class RewardConfig:
     surf_needs_speed: bool = False       # paper: ground speed must exceed the flow speed
     jitter_weight: float = 0.05
     failure_penalty: float = 50.0
+    timeout_penalty: float = 0.0
 
     def __post_init__(self):
         if self.progress_mode not in ("sign", "continuous"):
@@ -78,6 +81,10 @@ PRESETS = {
     # Shipped: electrical (duty-squared) thrust charge at weight 1.4, an interior optimum
     # duty of about 0.2 against the residual policy's 0.35 go-to-goal prior.
     "khalasi": RewardConfig(thrust_on="electrical", thrust_weight=1.4, failure_penalty=200.0),
+    # The generalist's: khalasi's, and a time-out is a failure like any other (its
+    # observation has the time left, so the deadline is part of the state).
+    "khalasi_general": RewardConfig(thrust_on="electrical", thrust_weight=1.4, failure_penalty=200.0,
+                                    timeout_penalty=200.0),
     # The first shipped policy's reward (linear thrust charge at 0.5, below the 0.6
     # break-even, so it thrusts at full power; kept to reproduce docs/training/khalasi_v1).
     "khalasi_linear": RewardConfig(thrust_weight=0.5, failure_penalty=200.0),
@@ -106,7 +113,7 @@ def _vessel_with(max_thrust: float) -> VesselParams:
 
 
 def reward_terms(cfg: RewardConfig, *, d_prev, d_now, reached, failed, action, prev_action,
-                 thrust_left, thrust_right, max_thrust, ground_speed, flow_speed) -> dict:
+                 thrust_left, thrust_right, max_thrust, ground_speed, flow_speed, timed_out=False) -> dict:
     """Each reward term as an array of shape (B,) (see module docstring)."""
     d_prev = np.asarray(d_prev)
     d_now = np.asarray(d_now)
@@ -133,5 +140,5 @@ def reward_terms(cfg: RewardConfig, *, d_prev, d_now, reached, failed, action, p
     out["surf"] = np.where(surfing, cfg.surf_weight * (cfg.surf_r_max - u * (cfg.surf_r_max - cfg.surf_r_min)
                                                         / cfg.surf_u_max), 0.0)
     out["jitter"] = -cfg.jitter_weight * np.abs(a - np.asarray(prev_action)).sum(-1)
-    out["failure"] = np.where(failed, -cfg.failure_penalty, 0.0)
+    out["failure"] = np.where(failed, -cfg.failure_penalty, 0.0) - np.where(timed_out, cfg.timeout_penalty, 0.0)
     return out

@@ -215,3 +215,35 @@ class SAC(nn.Module):
         self._soft_update_targets()
         return {"q_loss": q_loss.item(), "pi_loss": pi_loss.item(), "alpha": alpha.item(),
                 "q_mean": q1.mean().item(), "entropy": -logp.mean().item()}
+
+
+def widen_state_dict(state: dict, agent: SAC) -> tuple[dict, bool]:
+    """A saved agent's weights fitted to ``agent``'s wider inputs; returns (state, widened).
+
+    A policy that gains observation inputs (grid channels, state entries) starts
+    from an older one exactly: the new inputs get zero weights, so the networks
+    compute what they computed before until training moves those weights.  Grid
+    channels are appended to the first conv; state entries are inserted after
+    the old state entries of each first linear layer (feature | state | action).
+    Only growth is supported.
+    """
+    ours = agent.state_dict()
+    out, widened = {}, False
+    fd = agent.cfg.feature_dim
+    for k, v in state.items():
+        want = ours.get(k)
+        if want is None or tuple(v.shape) == tuple(want.shape):
+            out[k] = v
+            continue
+        if v.ndim == 4 and k.endswith("conv.0.weight") and v.shape[1] < want.shape[1]:
+            pad = torch.zeros((v.shape[0], want.shape[1] - v.shape[1]) + tuple(v.shape[2:]), dtype=v.dtype)
+            out[k] = torch.cat([v, pad], 1)
+        elif v.ndim == 2 and k.endswith(".0.weight") and v.shape[0] == want.shape[0] and v.shape[1] < want.shape[1]:
+            extra = want.shape[1] - v.shape[1]
+            old_state = agent.cfg.state_dim - extra
+            cut = fd + old_state
+            out[k] = torch.cat([v[:, :cut], torch.zeros((v.shape[0], extra), dtype=v.dtype), v[:, cut:]], 1)
+        else:
+            raise ValueError(f"cannot fit saved weights {k} {tuple(v.shape)} to {tuple(want.shape)}")
+        widened = True
+    return out, widened

@@ -17,7 +17,18 @@ with the best (success, -energy) is kept as ``best.pt`` (and with
 counters; not the replay buffer) is written every ``checkpoint_every`` steps
 and ``--resume`` continues from it (the buffer refills with the current policy).
 ``train.init_from: PATH`` starts from another run's ``checkpoint.pt`` instead
-(networks and optimisers; counters from zero, no warm-up).
+(networks and optimisers; counters from zero, no warm-up); when this run's
+observation is wider (``env.observation: {chart, time_left}``) the loaded
+weights are widened with zeros for the new inputs (``sac.widen_state_dict``)
+and the optimisers start fresh.
+
+An optional top-level ``family:`` section adds the procedural training worlds
+(``khalasi_flow_sim.family``): ``slots`` of the ``num_envs`` slots draw a world
+per episode from ``family:SEED`` for SEED in ``train_seeds: [first, end)``, on
+``layout`` (default random); the other slots run ``flows`` on ``env.layout``.
+The evaluation then also flies one episode in each of ``eval_worlds`` held-out
+worlds (seeds from ``family.VALIDATION_SEED0``), and the snapshot key is the
+success over all evaluation episodes together.
 ``train.init_policy_from: NAME_OR_PATH`` starts from a *policy file* (a shipped
 policy or a run's ``best.pt``: encoder and actor only); the critic starts fresh
 and the first ``train.critic_warmup_updates`` updates fit only the critic on the
@@ -48,13 +59,15 @@ import yaml
 from tqdm import tqdm
 
 from khalasi_flow_sim import make_flow
+from khalasi_flow_sim.family import VALIDATION_SEED0, FamilyFlow
 from khalasi_gpr import GPRConfig
 
 from .controllers import GoToGoalController
 from .env import EnvConfig, VectorNavigationEnv
-from .evaluation import evaluate, summarize
+from .evaluation import evaluate_controller, summarize
 from .policy import Policy, apply_prior, load_policy, save_policy
-from .sac import SAC, ReplayBuffer, SACConfig
+from .observation import ObservationConfig
+from .sac import SAC, ReplayBuffer, SACConfig, widen_state_dict
 
 DEFAULT_TRAIN = dict(total_env_steps=600_000, num_envs=12, warmup_steps=12_000, updates_per_vector_step=2,
                      eval_every=40_000, eval_episodes_per_flow=8, checkpoint_every=20_000, max_wall_minutes=0,
@@ -75,20 +88,52 @@ def env_config_from(cfg: dict) -> EnvConfig:
     e = dict(cfg["env"])
     gpr = GPRConfig(grid_size=int(e.pop("grid_size", 16)), extent=float(e.pop("extent", 64.0)),
                     t_limit=int(e.pop("t_limit", 55)))
-    return replace(EnvConfig(), gpr=gpr, **e)
+    obs = ObservationConfig(**e.pop("observation", {}))
+    return replace(EnvConfig(), gpr=gpr, observation=obs, **e)
 
 
 def sac_config_from(cfg: dict, env_cfg: EnvConfig) -> SACConfig:
     s = dict(cfg["sac"])
     if "channels" in s:
         s["channels"] = tuple(s["channels"])
-    return SACConfig(grid_size=env_cfg.gpr.grid_size, **s)
+    return SACConfig(grid_size=env_cfg.gpr.grid_size, grid_channels=env_cfg.observation.grid_channels,
+                     state_dim=env_cfg.observation.state_dim, **s)
 
 
-def run_eval(agent_policy, flows, env_cfg, episodes, seed=10_000):
+FAMILY_KEYS = {"train_seeds", "slots", "layout", "eval_worlds"}
+
+
+def training_worlds(cfg: dict, num_envs: int):
+    """(flows, layouts, pools, eval_worlds) of a config: the named flows plus its ``family:`` worlds."""
+    names = list(cfg["flows"])
+    flows = [make_flow(n) for n in names]
+    fam = cfg.get("family")
+    if not fam:
+        return names, flows, None, None, []
+    unknown = set(fam) - FAMILY_KEYS
+    if unknown:
+        raise ValueError(f"family: unknown keys {sorted(unknown)}; expected {sorted(FAMILY_KEYS)}")
+    first, end = (int(v) for v in fam["train_seeds"])
+    if not 0 <= first < end <= VALIDATION_SEED0:
+        raise ValueError(f"family.train_seeds must satisfy 0 <= first < end <= {VALIDATION_SEED0}, got {[first, end]}")
+    slots = int(fam["slots"])
+    if not 0 < slots < num_envs:
+        raise ValueError(f"family.slots must be in 1..{num_envs - 1} (num_envs {num_envs}), got {slots}")
+    worlds = [FamilyFlow(s) for s in range(first, end)]
+    layouts = [None] * len(flows) + [fam.get("layout", "random")] * len(worlds)
+    n_named = num_envs - slots
+    pools = [[i % len(flows)] for i in range(n_named)] + [list(range(len(flows), len(flows) + len(worlds)))] * slots
+    evals = [FamilyFlow(VALIDATION_SEED0 + i) for i in range(int(fam.get("eval_worlds", 0)))]
+    return names, flows + worlds, layouts, pools, evals
+
+
+def run_eval(agent_policy, flows, env_cfg, episodes, seed=10_000, worlds=(), worlds_layout="random"):
+    """Per-flow summaries (vertical) plus, with ``worlds``, one episode in each held-out world as "family"."""
     out = {}
     for name, flow in flows.items():
-        out[name] = summarize(evaluate(agent_policy, flow, "vertical", episodes, seed, env_cfg))
+        out[name] = summarize(evaluate_controller(agent_policy, flow, "vertical", episodes, seed, env_cfg))
+    if worlds:
+        out["family"] = summarize(evaluate_controller(agent_policy, list(worlds), worlds_layout, len(worlds), seed, env_cfg))
     return out
 
 
@@ -101,8 +146,10 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
     out.mkdir(parents=True, exist_ok=True)
     env_cfg = env_config_from(cfg)
     sac_cfg = sac_config_from(cfg, env_cfg)
-    flows = {name: make_flow(name) for name in cfg["flows"]}
-    venv = VectorNavigationEnv(list(flows.values()), int(tc["num_envs"]), env_cfg, seed=seed)
+    names, all_flows, layouts, pools, eval_worlds = training_worlds(cfg, int(tc["num_envs"]))
+    flows = dict(zip(names, all_flows))
+    venv = VectorNavigationEnv(all_flows, int(tc["num_envs"]), env_cfg, seed=seed, layouts=layouts, pools=pools)
+    worlds_layout = (cfg.get("family") or {}).get("layout", "random")
     agent = SAC(sac_cfg)
     buffer = ReplayBuffer(sac_cfg, seed=seed)
     env_steps, updates, best_key = 0, 0, None
@@ -120,9 +167,14 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
         # Curriculum: start from another run's networks and optimisers (e.g. the
         # naive policy, which has learned to arrive) and go on under this reward.
         state = torch.load(tc["init_from"], weights_only=True)
-        agent.load_state_dict(state["agent"])
-        for k in ("q_opt", "pi_opt", "a_opt"):
-            getattr(agent, k).load_state_dict(state[k])
+        weights, widened = widen_state_dict(state["agent"], agent)
+        agent.load_state_dict(weights)
+        if widened:
+            print("observation wider than the loaded run's: new inputs start at zero weight, "
+                  "optimisers start fresh", flush=True)
+        else:
+            for k in ("q_opt", "pi_opt", "a_opt"):
+                getattr(agent, k).load_state_dict(state[k])
         _use_config_lr(agent, sac_cfg)
         print(f"initialised from {tc['init_from']} ({state['env_steps']} env steps there)", flush=True)
     elif tc.get("init_policy_from"):
@@ -212,13 +264,15 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
             next_log = env_steps + tc["log_every"]
         if env_steps >= next_eval:
             agent.eval()
-            res = run_eval(make_policy(), flows, env_cfg, int(tc["eval_episodes_per_flow"]))
+            res = run_eval(make_policy(), flows, env_cfg, int(tc["eval_episodes_per_flow"]), worlds=eval_worlds,
+                           worlds_layout=worlds_layout)
             agent.train()
             for name, r in res.items():
                 evw.writerow([env_steps, updates, name, r["success"], r["thrust_impulse_mean"],
                               r["electrical_mean"], r["steps_mean"]])
             eval_f.flush()
-            succ = float(np.mean([r["success"] for r in res.values()]))
+            # success over all evaluation episodes together (each flow's and the held-out worlds')
+            succ = float(sum(r["success"] * r["episodes"] for r in res.values()) / sum(r["episodes"] for r in res.values()))
             energies = np.array([r["thrust_impulse_mean"] for r in res.values()], dtype=float)
             energy = float(np.nanmean(energies)) if np.isfinite(energies).any() else float("nan")
             key = (round(succ, 3), -energy if np.isfinite(energy) else -1e9)
