@@ -471,6 +471,28 @@ class CylinderFlow(GriddedFlow):
     def diameter(self) -> float:
         return self.cfg.diameter
 
+    def water(self, x, y):
+        """The chart: outside every cylinder; for the oscillating one, outside all it ever covers.
+
+        The moving cylinder sweeps a stadium (its disc slid along its vertical
+        path), which a static chart marks as not navigable.  The lattice's solid
+        nodes and the bilinear read beside them reach up to ~1.5 cells past the
+        disc, so the chart keeps that margin: charted water always has a flow.
+        """
+        x = np.asarray(x, dtype=np.float64)
+        y = np.asarray(y, dtype=np.float64)
+        cfg = self.cfg
+        r = 0.5 * cfg.diameter + 1.5 * cfg.dx
+        if cfg.layout == "oscillating":
+            cx, cy = cfg.cylinder_centres(0.0)[0]
+            amp = cfg.osc_amplitude_frac * cfg.height
+            dy = np.maximum(np.abs(y - cy) - amp, 0.0)
+            return np.hypot(x - cx, dy) > r
+        wet = np.ones(np.broadcast(x, y).shape, dtype=bool)
+        for cx, cy in cfg.cylinder_centres(0.0):
+            wet &= np.hypot(x - cx, y - cy) > r
+        return wet
+
     @property
     def inflow_speed(self) -> float:
         return self.cfg.inflow_speed
