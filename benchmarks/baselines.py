@@ -49,7 +49,7 @@ def main() -> None:
     from khalasi_policy.oracle import OracleConfig, converge_oracle, oracle_value
     from khalasi_policy.planning import AStarConfig, AStarController, GridGraph, astar, shortest_path_csgraph
     from khalasi_policy.env import EnvConfig
-    from khalasi_policy.evaluation import evaluate
+    from khalasi_policy.evaluation import evaluate_controller
 
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
           f"load average {os.getloadavg()[0]:.2f} (shared machine: numbers depend on what else runs)")
@@ -88,7 +88,7 @@ def main() -> None:
     for method in ("astar", "dijkstra"):
         ctl = AStarController(AStarConfig(cell=a.cell, method=method))
         t0 = time.perf_counter()
-        recs = evaluate(ctl, flow, "vertical", a.episodes, seed=a.seed)
+        recs = evaluate_controller(ctl, flow, "vertical", a.episodes, seed=a.seed)
         wall = time.perf_counter() - t0
         steps = sum(r["steps"] for r in recs)
         print(f"\nAStarController(method={method}) in {a.episodes} vertical episodes: {len(ctl.replan_ms)} replans, "

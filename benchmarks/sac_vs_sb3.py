@@ -24,7 +24,7 @@ channels -> 64 features) and the single-cylinder wake:
    ours collects them itself, SB3's buffer is prefilled with the identical
    transitions and it learns with ``learning_starts=0``), then both run
    deterministically on the same fixed evaluation episodes
-   (:func:`khalasi_policy.evaluation.evaluate`, seeds 10000 + i).
+   (:func:`khalasi_policy.evaluation.evaluate_controller`, seeds 10000 + i).
 
 Timed measurements alternate between the contenders in short chunks, so that
 a busy machine slows them alike; both wall-clock and process CPU time are
@@ -121,7 +121,7 @@ def sb3_vec_env(flow, env_cfg, n: int):
 
 
 class SB3Controller:
-    """``act(obs, deterministic)`` for :func:`evaluate` over an SB3 model."""
+    """``act(obs, deterministic)`` for :func:`~khalasi_policy.evaluation.evaluate_controller` over an SB3 model."""
 
     name = "sb3_sac"
 
@@ -294,9 +294,9 @@ def train_sb3(cfg, env_cfg, sac_cfg, flow, steps, shared, seed):
 
 
 def eval_summary(controller, flow, env_cfg, episodes, seed):
-    from khalasi_policy.evaluation import evaluate, summarize
+    from khalasi_policy.evaluation import evaluate_controller, summarize
 
-    recs = evaluate(controller, flow, "vertical", episodes, seed, env_cfg)
+    recs = evaluate_controller(controller, flow, "vertical", episodes, seed, env_cfg)
     s = summarize(recs)
     s["return_mean"] = float(np.mean([r["return"] for r in recs]))
     return s

@@ -11,7 +11,7 @@ from khalasi_policy.oracle import OracleConfig, OracleController, converge_oracl
 from khalasi_policy.oracle.interpolation import bilinear, interpolate
 from khalasi_policy.planning import (AStarConfig, AStarController, GridGraph, astar, crab_water_velocity, leg_energy,
                                      shortest_path_csgraph, track_water_velocity)
-from khalasi_policy.evaluation import evaluate
+from khalasi_policy.evaluation import evaluate_controller
 from khalasi_policy.layouts import Box, Region
 from khalasi_thrusters import VesselParams, VesselState, action_to_thrust
 
@@ -95,7 +95,7 @@ def test_tracker_cruises_straight_turns_in_place_and_drifts():
 def test_astar_controller_reaches_the_goal_in_uniform_currents():
     for flow in (UniformFlow(0.3, 0.0), UniformFlow(0.2, 0.25)):
         ctl = AStarController()
-        recs = evaluate(ctl, flow, "vertical", episodes=3, seed=1)
+        recs = evaluate_controller(ctl, flow, "vertical", episodes=3, seed=1)
         assert all(r["success"] for r in recs), [r["status"] for r in recs]
         assert len(ctl.replan_ms) > 100 and np.all(np.isfinite(ctl.replan_ms))
         for r in recs:
@@ -109,7 +109,7 @@ def test_astar_controller_reaches_the_goal_in_uniform_currents():
 
 def test_astar_controller_in_a_cylinder_wake():
     flow = make_flow("single_cylinder", progress=False)
-    recs = evaluate(AStarController(AStarConfig(method="dijkstra")), flow, "vertical", episodes=2, seed=3)
+    recs = evaluate_controller(AStarController(AStarConfig(method="dijkstra")), flow, "vertical", episodes=2, seed=3)
     assert all(r["success"] for r in recs)
 
 
@@ -293,9 +293,9 @@ def test_oracle_value_is_below_every_feasible_rollout(oracle_cfg):
     layout = Region(start=(Box(20.0, 30.0, 20.0, 30.0),), goal=(Box(120.0, 130.0, 110.0, 130.0),), absolute=True)
     horizon_cfg = oracle_cfg
     oracle = OracleController(horizon_cfg)
-    rec_o = evaluate(oracle, flow, layout, episodes=2, seed=4)
-    rec_g = evaluate(GoToGoalController(), flow, layout, episodes=2, seed=4)
-    rec_a = evaluate(AStarController(), flow, layout, episodes=2, seed=4)
+    rec_o = evaluate_controller(oracle, flow, layout, episodes=2, seed=4)
+    rec_g = evaluate_controller(GoToGoalController(), flow, layout, episodes=2, seed=4)
+    rec_a = evaluate_controller(AStarController(), flow, layout, episodes=2, seed=4)
     for i in range(2):
         bound = oracle.values[i]
         assert np.isfinite(bound) and bound >= 0

@@ -29,7 +29,7 @@ from khalasi_bringup.bag import bag_info, is_finalised, read_messages, read_mess
 from khalasi_flow_sim import make_flow  # noqa: E402
 from khalasi_msgs_py import contract as c  # noqa: E402
 from khalasi_msgs_py.testing import RosSession, isolated_ros_env, spawn_node  # noqa: E402
-from khalasi_policy.evaluation import evaluate  # noqa: E402
+from khalasi_policy.evaluation import evaluate_controller  # noqa: E402
 from khalasi_policy.pilot import load_controller  # noqa: E402
 
 FLOW, SEED = "double_gyre", 0
@@ -51,7 +51,7 @@ def run(tmp_path_factory):
 def test_graph_reproduces_the_env_episode(run):
     res, pfile, out = run
     controller, cfg, _ = load_controller(str(pfile))
-    (env,) = evaluate(controller, make_flow(FLOW), cfg.layout, 1, SEED, cfg, trajectories=True)
+    (env,) = evaluate_controller(controller, make_flow(FLOW), cfg.layout, 1, SEED, cfg, trajectories=True)
     assert res.state == env["status"] and res.steps == env["steps"], (res, env["status"], env["steps"])
     assert res.steps > 50                         # a real episode, ended by the env's own rule
     traj = np.array(env["trajectory"])            # (steps + 1, 4): x, y, thrust left, right
@@ -92,7 +92,7 @@ def test_go_to_goal_is_bit_identical_to_the_env(tmp_path):
     with isolated_ros_env(log_dir=tmp_path / "roslog"):
         (res,) = mission.run_mission(FLOW, 5, None, 1, tmp_path / "run", "go_to_goal", progress=False,
                                      overrides={"thrusters": {"max_steps": 120}}, echo=lambda *a: None)
-    (env,) = evaluate(controller, make_flow(FLOW), cfg.layout, 1, 5, cfg, trajectories=True)
+    (env,) = evaluate_controller(controller, make_flow(FLOW), cfg.layout, 1, 5, cfg, trajectories=True)
     od = load_series(res.bag).odom
     traj = np.array(env["trajectory"])
     assert (res.state, res.steps) == (env["status"], env["steps"])

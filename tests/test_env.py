@@ -7,7 +7,7 @@ from gymnasium.utils.env_checker import check_env
 from flows_for_tests import UniformFlow, VortexStreet
 from khalasi_policy import ENV_IDS, GoToGoalController, NavigationEnv, VectorNavigationEnv, make_layout
 from khalasi_policy.env import EnvConfig, NavigationCore
-from khalasi_policy.evaluation import evaluate, summarize
+from khalasi_policy.evaluation import evaluate_controller, summarize
 from khalasi_policy.reward import PRESETS, reward_terms
 from khalasi_thrusters import VesselParams, action_to_thrust, step as vessel_step
 
@@ -163,8 +163,8 @@ def test_vector_env_autoresets_and_reports_final_obs():
 
 def test_go_to_goal_reaches_target_in_uniform_flow_and_evaluate_is_deterministic():
     flow = UniformFlow(u=0.2)
-    a = evaluate(GoToGoalController(0.4), flow, "vertical", 6, seed=5)
-    b = evaluate(GoToGoalController(0.4), flow, "vertical", 6, seed=5)
+    a = evaluate_controller(GoToGoalController(0.4), flow, "vertical", 6, seed=5)
+    b = evaluate_controller(GoToGoalController(0.4), flow, "vertical", 6, seed=5)
     assert summarize(a)["success"] == 1.0
     assert [r["thrust_impulse"] for r in a] == [r["thrust_impulse"] for r in b]
 

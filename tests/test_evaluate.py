@@ -12,7 +12,7 @@ from khalasi_policy import GoToGoalController, load_policy
 from khalasi_policy.planning import AStarController
 from khalasi_policy.env import EnvConfig
 from khalasi_policy.evaluate import check_comparable, main as evaluate_main
-from khalasi_policy.evaluation import evaluate
+from khalasi_policy.evaluation import evaluate_controller
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -26,14 +26,14 @@ def strip(recs):
 def test_evaluate_is_deterministic_for_a_seed_and_chunks_match_one_call(make):
     flow = VortexStreet()
     cfg = replace(EnvConfig(), max_steps=120)       # short episodes: determinism, not success, is tested
-    a = evaluate(make(), flow, "vertical", episodes=3, seed=11, config=cfg)
-    b = evaluate(make(), flow, "vertical", episodes=3, seed=11, config=cfg)
+    a = evaluate_controller(make(), flow, "vertical", episodes=3, seed=11, config=cfg)
+    b = evaluate_controller(make(), flow, "vertical", episodes=3, seed=11, config=cfg)
     assert strip(a) == strip(b)
     assert all(r["steps"] > 50 and r["thrust_impulse"] > 0 for r in a)
-    c = evaluate(make(), flow, "vertical", episodes=3, seed=12, config=cfg)
+    c = evaluate_controller(make(), flow, "vertical", episodes=3, seed=12, config=cfg)
     assert [r["start"] for r in c] != [r["start"] for r in a]
     # episodes 1..2 as their own chunk are the same episodes as in the one call
-    d = evaluate(make(), flow, "vertical", episodes=2, seed=11, first_episode=1, config=cfg)
+    d = evaluate_controller(make(), flow, "vertical", episodes=2, seed=11, first_episode=1, config=cfg)
     assert strip(d) == strip(a[1:])
     assert [r["episode_index"] for r in d] == [1, 2] and [r["seed"] for r in d] == [12, 13]
 
@@ -81,6 +81,18 @@ def test_cli_rejects_unknown_controller_and_flow(tmp_path, capsys):
     assert evaluate_main(["--controllers", "drift", "--flows", "no_such_flow", "--out", str(tmp_path)]) == 2
     assert evaluate_main(["--controllers", "go_to_goal:1.5", "--flows", "quad_gyre", "--out", str(tmp_path)]) == 2
     assert "go_to_goal:CRUISE" in capsys.readouterr().err
+
+
+def test_the_package_function_is_not_shadowed_by_the_cli_module():
+    import khalasi_policy
+    import khalasi_policy.evaluate as cli                       # what make_controller's callers import
+    from khalasi_policy import evaluate_controller, summarize
+
+    assert callable(evaluate_controller) and evaluate_controller.__module__ == "khalasi_policy.evaluation"
+    assert khalasi_policy.evaluate is cli and not callable(cli)  # the name `evaluate` is the CLI module only
+    recs = evaluate_controller(GoToGoalController(), VortexStreet(), "vertical", episodes=1, seed=0,
+                               config=replace(EnvConfig(), max_steps=5))
+    assert summarize(recs)["episodes"] == 1
 
 
 def test_go_to_goal_cruise_spec():

@@ -69,10 +69,10 @@ def committed_episodes():
 @pytest.mark.slow
 def test_shipped_policy_replays_the_committed_episodes(committed_episodes):
     from khalasi_flow_sim import make_flow
-    from khalasi_policy.evaluation import evaluate
+    from khalasi_policy.evaluation import evaluate_controller
 
     pol = load_policy("khalasi")
-    got = evaluate(pol, make_flow("oscillating_cylinder", progress=False), "vertical", EPISODES, seed=0,
+    got = evaluate_controller(pol, make_flow("oscillating_cylinder", progress=False), "vertical", EPISODES, seed=0,
                    config=pol.env_config)
     assert any(r["success"] for r in got) and sum(r["steps"] for r in got) > 1000   # real episodes replayed
     for want, rec in zip(committed_episodes, got, strict=True):

@@ -13,7 +13,7 @@ pytest.importorskip("stable_baselines3")
 
 from flows_for_tests import VortexStreet  # noqa: E402
 from khalasi_policy.env import EnvConfig, NavigationEnv  # noqa: E402
-from khalasi_policy.evaluation import evaluate  # noqa: E402
+from khalasi_policy.evaluation import evaluate_controller  # noqa: E402
 from khalasi_policy.sac import SAC, GridEncoder, SACConfig  # noqa: E402
 
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks" / "sac_vs_sb3.py"
@@ -66,7 +66,7 @@ def test_sb3_controller_runs_through_evaluate(bench):
     env_cfg = replace(EnvConfig(), max_steps=15)
     model = bench.make_sb3(_one_env(env_cfg), SACConfig(), shared=True, buffer_size=64, seed=0)
     ctl = bench.SB3Controller(model)
-    recs = evaluate(ctl, VortexStreet(), "vertical", 3, seed=5, config=env_cfg)
+    recs = evaluate_controller(ctl, VortexStreet(), "vertical", 3, seed=5, config=env_cfg)
     assert len(recs) == 3 and all(r is not None for r in recs)
     assert all(1 <= r["steps"] <= 15 for r in recs)
     env = NavigationEnv(VortexStreet(), env_cfg)

@@ -19,7 +19,7 @@ policy decide, so that the graph runs the same episode as the gymnasium env:
 * start, goal, start phase t0 and initial heading: from
   :class:`khalasi_policy.env.NavigationCore` reset with the policy's env config
   and ``seeds=[seed + i]``, ``episode_index=[i]`` (what
-  :func:`khalasi_policy.evaluation.evaluate` does for episode i); t0 goes to the
+  :func:`khalasi_policy.evaluation.evaluate_controller` does for episode i); t0 goes to the
   flow sim as ``time_offset``;
 * domain bounds from the flow; control step, step limit, goal radius and the
   vessel from the policy's env config (thrusters); the GPR window and grid

@@ -3,7 +3,7 @@ import gymnasium as _gym
 
 from .controllers import DriftController, GoToGoalController
 from .env import EnvConfig, NavigationCore, NavigationEnv, VectorNavigationEnv
-from .evaluation import evaluate, summarize
+from .evaluation import evaluate_controller, summarize
 from .layouts import LAYOUT_NAMES, make_layout
 from .policy import Policy, PolicyLoadError, load_policy, save_policy
 from .reward import PRESETS as REWARD_PRESETS, RewardConfig, make_reward
@@ -33,4 +33,4 @@ for _id, _flow in ENV_IDS.items():
 
 __all__ = ["DriftController", "ENV_IDS", "EnvConfig", "GoToGoalController", "LAYOUT_NAMES", "NavigationCore",
            "NavigationEnv", "Policy", "PolicyLoadError", "REWARD_PRESETS", "RewardConfig", "VectorNavigationEnv",
-           "evaluate", "load_policy", "make_env", "make_layout", "make_reward", "save_policy", "summarize"]
+           "evaluate_controller", "load_policy", "make_env", "make_layout", "make_reward", "save_policy", "summarize"]

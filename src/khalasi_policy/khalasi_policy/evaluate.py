@@ -19,7 +19,7 @@ Every (controller, flow, layout) job is split into chunks of ``--chunk``
 episodes run by ``--workers`` processes (``--backend local``) or as Ray tasks
 (``--backend ray``: a local Ray of ``--workers`` CPUs, default all, or the
 cluster at ``--address``; see :mod:`khalasi_policy.backends`);
-``evaluate(..., first_episode=k)`` makes the chunked records identical to one
+``evaluate_controller(..., first_episode=k)`` makes the chunked records identical to one
 call's, and the episode seeds, not the worker, decide an episode, so both
 backends give the same records.  Writes ``records.json``
 (every episode), ``summary.csv`` and ``summary.md`` under ``--out``.
@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from .env import EnvConfig
-from .evaluation import evaluate, summarize
+from .evaluation import evaluate_controller, summarize
 
 BASELINES = ("astar", "astar_dijkstra", "astar_fixed", "go_to_goal", "drift", "oracle")
 POLICIES = ("khalasi", "naive")
@@ -137,7 +137,7 @@ def run_chunk(controller: str, flow: str, layout: str, first: int, n: int, seed:
     if max_steps is not None:
         cfg = replace(cfg, max_steps=int(max_steps))
     t0 = time.perf_counter()
-    recs = evaluate(ctl, _FLOWS[key], layout, n, seed=seed, config=cfg, trajectories=trajectories,
+    recs = evaluate_controller(ctl, _FLOWS[key], layout, n, seed=seed, config=cfg, trajectories=trajectories,
                     first_episode=first)
     secs = time.perf_counter() - t0
     extras = {}

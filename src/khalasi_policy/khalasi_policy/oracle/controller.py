@@ -44,7 +44,7 @@ class OracleController:
 
     def act(self, obs, deterministic: bool = True):
         if self.core is None:
-            raise RuntimeError("OracleController needs reset(core, idx) first (use it through evaluate())")
+            raise RuntimeError("OracleController needs reset(core, idx) first (use it through evaluate_controller())")
         core = self.core
         ux = np.zeros(core.n)
         uy = np.zeros(core.n)

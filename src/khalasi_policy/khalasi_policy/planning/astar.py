@@ -227,7 +227,7 @@ class AStarConfig:
 class AStarController:
     """The paper's graph baseline: replan every step on the current flow, follow the path.
 
-    Use through :func:`khalasi_policy.evaluation.evaluate` (it calls
+    Use through :func:`khalasi_policy.evaluation.evaluate_controller` (it calls
     ``reset(core, idx)``); ``replan_ms`` collects the measured time of each
     replan (edge weights + search) in milliseconds.
     """
@@ -267,7 +267,7 @@ class AStarController:
 
     def act(self, obs, deterministic: bool = True):
         if self.core is None:
-            raise RuntimeError("AStarController needs reset(core, idx) first (use it through evaluate())")
+            raise RuntimeError("AStarController needs reset(core, idx) first (use it through evaluate_controller())")
         core, cfg, p = self.core, self.config, self.params
         n = core.n
         ex = np.zeros(n)

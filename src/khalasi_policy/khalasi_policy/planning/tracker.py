@@ -44,7 +44,7 @@ def track_water_velocity(state, ux, uy, params: VesselParams = VesselParams(), h
 def active_slots(core, done=None) -> np.ndarray:
     """Slots whose episode is still running; ``done`` (updated in place) makes 'ended' sticky.
 
-    evaluate() never resets a slot and keeps stepping ended ones with zero
+    evaluate_controller() never resets a slot and keeps stepping ended ones with zero
     action, so a slot that reached the goal could drift out of the ball again.
     """
     x, y = core.state.x, core.state.y

@@ -74,7 +74,7 @@ def run_oracle(flows, cylinders, S, seed: int, quick: bool):
     """Oracle rollouts (first S['oracle'] vertical episodes) and the convergence table of episode 0, per flow."""
     from khalasi_policy.oracle import OracleConfig, OracleController, converge_oracle
     from khalasi_policy.env import EnvConfig
-    from khalasi_policy.evaluation import evaluate
+    from khalasi_policy.evaluation import evaluate_controller
 
     ocfg = rollout_oracle_config(quick)
     # Full scale starts at the env's own time step (0.5 s), so only the cell is refined (5 -> 2.5 ->
@@ -85,7 +85,7 @@ def run_oracle(flows, cylinders, S, seed: int, quick: bool):
     for f in cylinders:
         ctl = OracleController(ocfg)
         t = time.perf_counter()
-        recs = evaluate(ctl, flows[f], "vertical", S["oracle"], seed=seed)
+        recs = evaluate_controller(ctl, flows[f], "vertical", S["oracle"], seed=seed)
         for r, v, sec in zip(recs, ctl.values, ctl.solve_seconds):
             r.update(oracle_value=float(v), oracle_solve_s=float(sec), controller="oracle", flow=f, layout="vertical")
         print(f"oracle {f}: {len(recs)} episodes in {time.perf_counter() - t:.0f} s", file=sys.stderr, flush=True)
