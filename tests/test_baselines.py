@@ -92,6 +92,7 @@ def test_tracker_cruises_straight_turns_in_place_and_drifts():
     assert np.all(np.abs(a) <= 1)
 
 
+@pytest.mark.slow
 def test_astar_controller_reaches_the_goal_in_uniform_currents():
     for flow in (UniformFlow(0.3, 0.0), UniformFlow(0.2, 0.25)):
         ctl = AStarController()
@@ -107,6 +108,7 @@ def test_astar_controller_reaches_the_goal_in_uniform_currents():
             assert 0.97 * best <= r["thrust_impulse"] <= 1.15 * best, (r["thrust_impulse"], best)
 
 
+@pytest.mark.slow
 def test_astar_controller_in_a_cylinder_wake():
     flow = make_flow("single_cylinder", progress=False)
     recs = evaluate_controller(AStarController(AStarConfig(method="dijkstra")), flow, "vertical", episodes=2, seed=3)
@@ -163,7 +165,8 @@ def test_bicubic_lookup_is_exact_for_quadratics_inside_and_linear_functions_to_t
 
 
 @pytest.mark.parametrize("interpolation,scheme", [("bicubic", "direct"), ("monotone", "direct"),
-                                                  ("bilinear", "direct"), ("monotone", "split")])
+                                                  ("bilinear", "direct"),
+                                                  pytest.param("monotone", "split", marks=pytest.mark.slow)])
 def test_oracle_converges_to_the_analytic_upstream_value(interpolation, scheme):
     flow = UniformFlow(0.3, 0.0, (0.0, 100.0, 0.0, 40.0))
     rows, sol = converge_oracle(flow, (70.0, 20.0), (30.0, 20.0), 0.0, 300.0,
@@ -288,6 +291,7 @@ def test_converge_oracle_decides_convergence_at_dt_even_with_the_levels_used_up(
 @pytest.mark.parametrize("oracle_cfg", [OracleConfig(cell=5.0, time_step=0.5, headings=16),
                                         OracleConfig(cell=5.0, time_step=2.5, headings=16, interpolation="bilinear")],
                          ids=["bicubic", "bilinear"])
+@pytest.mark.slow
 def test_oracle_value_is_below_every_feasible_rollout(oracle_cfg):
     flow = make_flow("quad_gyre")
     layout = Region(start=(Box(20.0, 30.0, 20.0, 30.0),), goal=(Box(120.0, 130.0, 110.0, 130.0),), absolute=True)

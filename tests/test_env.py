@@ -161,6 +161,7 @@ def test_vector_env_autoresets_and_reports_final_obs():
     assert not np.allclose(info["final_obs"]["state"], obs["state"])
 
 
+@pytest.mark.slow
 def test_go_to_goal_reaches_target_in_uniform_flow_and_evaluate_is_deterministic():
     flow = UniformFlow(u=0.2)
     a = evaluate_controller(GoToGoalController(0.4), flow, "vertical", 6, seed=5)

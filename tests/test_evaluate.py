@@ -21,7 +21,8 @@ def strip(recs):
     return [{k: v for k, v in r.items()} for r in recs]
 
 
-@pytest.mark.parametrize("make", [GoToGoalController, AStarController, lambda: load_policy("khalasi")],
+@pytest.mark.parametrize("make", [GoToGoalController, AStarController,
+                                  pytest.param(lambda: load_policy("khalasi"), marks=pytest.mark.slow)],
                          ids=["go_to_goal", "astar", "khalasi"])
 def test_evaluate_is_deterministic_for_a_seed_and_chunks_match_one_call(make):
     flow = VortexStreet()
@@ -49,6 +50,7 @@ def read(out):
     return blob, (out / "summary.csv").read_text(), (out / "summary.md").read_text()
 
 
+@pytest.mark.slow
 def test_cli_quick_writes_records_summary_and_markdown(tmp_path, capsys):
     out = tmp_path / "ev"
     args = ["--controllers", "go_to_goal", "drift", "--flows", "quad_gyre", "--layouts", "random", "vertical",

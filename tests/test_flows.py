@@ -191,6 +191,7 @@ def test_a_blow_up_raises_flow_error():
             simulate(cfg, progress=False)
 
 
+@pytest.mark.slow
 def test_oscillating_cylinder_wake_does_not_lock_in():
     """Lock-in of the oscillating cylinder's wake to its 500-step forcing.
 
@@ -498,6 +499,7 @@ def test_met_sample_rotates_grid_relative_vectors_and_keeps_land_nan():
 
 
 @needs_ocean
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["noaa_rtofs_washington_2024-10.nc", "met_arctic20km_2017-02.nc"])
 def test_ocean_samples_refine_and_rescale_to_the_training_scale(name):
     with warnings.catch_warnings():
