@@ -140,11 +140,12 @@ def open_source(source, u_var=None, v_var=None, time=None):
     Returns ``(ds, info)``: ``ds`` has its time coordinate in float seconds
     since 1970 (already checked: finite, strictly increasing); ``info`` holds
     ``where``, ``files``, ``u``, ``v``, ``kind``, ``found_by``, ``tdim``,
-    ``calendar`` and ``file_of_frame``.
+    ``calendar``, ``file_of_frame`` and ``cf`` (the first file after
+    cf-xarray's coordinate guess).
     """
     paths, zarr = sources.resolve(source)
     where = sources.describe(paths if len(paths) > 1 else paths[0])
-    parts = [sources.open_one(p, zarr) for p in paths]
+    parts = [sources.open_one(p, zarr, lazy=len(paths) > 1) for p in paths]
     first = parts[0]
     un, vn, kind, found_by = disc.find_velocity(first, where if len(paths) == 1 else paths[0], u_var, v_var)
     cf = disc.cf_view(first)
@@ -195,7 +196,7 @@ def open_source(source, u_var=None, v_var=None, time=None):
         ds = ds.isel({tdim: sel})
         labels = labels[sel]
     info = {"where": where, "files": paths, "u": un, "v": vn, "kind": kind, "found_by": found_by, "tdim": tdim,
-            "calendar": calendar, "file_of_frame": labels}
+            "calendar": calendar, "file_of_frame": labels, "cf": cf}
     return ds, info
 
 
@@ -276,7 +277,7 @@ def _layout(ds, info):
         else:
             raise _err(where, vn, f"dimensions {V.dims} differ from {un!r}'s {U.dims} (staggered grids are "
                                   "not supported; interpolate to cell centres first)")
-    cf = disc.cf_view(ds)
+    cf = info["cf"]                                      # the first file's labelled coordinates: one grid for all
     rest = [d for d in U.dims if d != tdim]
     sel = {}
     for d in list(rest):

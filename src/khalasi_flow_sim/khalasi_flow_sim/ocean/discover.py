@@ -58,19 +58,27 @@ Z_NAMES = {"depth", "z", "lev", "level", "levels", "deptht", "depthu", "depthv",
            "depth_below_sea", "elevation"}
 
 
-def cf_view(ds):
-    """The dataset with coordinates labelled by cf-xarray's name-based guess (a shallow copy)."""
+def cf_view(ds) -> dict:
+    """cf-xarray's axes and coordinates of the dataset, after its name-based guess labelled bare coordinates.
+
+    ``{"axes": {"T": [...], ...}, "coordinates": {"latitude": [...], ...}}``,
+    computed once (each cf-xarray query walks every variable).
+    """
     try:
-        return ds.cf.guess_coord_axis(verbose=False)
+        guessed = ds.cf.guess_coord_axis(verbose=False)
     except Exception:  # noqa: BLE001 - a guess that fails leaves the metadata as it is
-        return ds
+        guessed = ds
+    out = {}
+    for key in ("axes", "coordinates"):
+        try:
+            out[key] = {k: {str(n) for n in v} for k, v in getattr(guessed.cf, key).items()}
+        except Exception:  # noqa: BLE001 - cf-xarray may reject odd metadata; the fallback decides then
+            out[key] = {}
+    return out
 
 
-def _cf_names(ds, getter: str, key: str) -> set:
-    try:
-        return set(getattr(ds.cf, getter).get(key, []))
-    except Exception:  # noqa: BLE001 - cf-xarray may reject odd metadata; the fallback decides then
-        return set()
+def _cf_names(cf: dict, getter: str, key: str) -> set:
+    return cf.get(getter, {}).get(key, set())
 
 
 def _describe(ds, n) -> str:

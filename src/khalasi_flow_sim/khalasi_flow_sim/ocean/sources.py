@@ -1,6 +1,6 @@
 """A dataset as users have it: one file, a folder of files, a glob, a list of files, or a Zarr store.
 
-Every file is opened lazily (dask chunks, ``decode_times=False`` so the time
+Every file is opened lazily (dask chunks when there are several, ``decode_times=False`` so the time
 axis is decoded by :mod:`.timeaxis` per file, each with its own reference
 date), the files are ordered by their first time and concatenated on the time
 dimension by ``xarray.concat`` (grids must agree exactly: ``join="exact"``).
@@ -61,13 +61,18 @@ def resolve(source) -> tuple[list[str], bool]:
     raise FlowError(f"{s}: file not found")
 
 
-def open_one(path: str, zarr: bool):
+def open_one(path: str, zarr: bool, lazy: bool = False):
+    """One file or store; ``lazy``: as dask arrays (for combining), else xarray's lazily indexed backend arrays.
+
+    Either way only the values that are indexed are read.
+    """
     import xarray as xr
 
+    chunks = {} if lazy else None
     try:
         if zarr:
-            return xr.open_dataset(path, engine="zarr", decode_times=False, mask_and_scale=True, chunks={})
-        return xr.open_dataset(path, decode_times=False, mask_and_scale=True, chunks={})
+            return xr.open_dataset(path, engine="zarr", decode_times=False, mask_and_scale=True, chunks=chunks)
+        return xr.open_dataset(path, decode_times=False, mask_and_scale=True, chunks=chunks)
     except Exception as e:  # noqa: BLE001 - any reader failure is a bad file to the user
         kind = "a Zarr store" if zarr else "NetCDF"
         raise FlowError(f"{path}: cannot be read as {kind} ({type(e).__name__}: {e})") from e
