@@ -87,16 +87,31 @@ class Series:
     rejected: dict = field(default_factory=dict)
 
 
-def load_series(path, reader: str = "rosbags") -> Series:
-    """Decode the mission topics of a bag (malformed messages are counted, not fatal)."""
+def boat_namespaces(path, reader: str = "rosbags") -> list[str]:
+    """The vessel namespaces in a bag: ``[""]`` for a solo mission, ``["boat1", "boat2", ...]`` for a fleet."""
+    from .bag import bag_info
+
+    topics = bag_info(path).topics
+    spaces = sorted({t[1:-len("/odom")] for t in topics if t.endswith("/odom") and t != "/odom"},
+                    key=lambda s: (len(s), s))
+    return spaces if spaces and "/odom" not in topics else [""]
+
+
+def load_series(path, reader: str = "rosbags", namespace: str | None = None) -> Series:
+    """Decode the mission topics of a bag (malformed messages are counted, not fatal).
+
+    ``namespace`` (a fleet's ``boat1``) keeps that vessel's topics only; ``""`` the root's; None: any.
+    """
     it = read_messages(path) if reader == "rosbags" else read_messages_mcap(path)
     want = {_abs(t): t for t in TOPICS}
+    if namespace:
+        want = {f"/{namespace}/{t.lstrip('/')}": t for t in TOPICS}
     odom, energy, thrust, status = [], [], [], []
     s = Series()
     for m in it:
         s.counts[m.topic] = s.counts.get(m.topic, 0) + 1
         base = want.get(m.topic)
-        if base is None:
+        if base is None and namespace is None:
             # a namespaced bag (/boat1/odom): match on the suffix
             base = next((t for t in TOPICS if m.topic.endswith("/" + t)), None)
             if base is None:
@@ -294,6 +309,58 @@ def plot(analysis: dict, series: Series, out_png, flow=None, time_offset: float 
     return out_png
 
 
+def plot_fleet(boats: dict, out_png, flow=None, time_offset: float = 0.0) -> Path:
+    """Every boat of a fleet bag on one map (its own colour, start, end, goal) and its energy over time.
+
+    ``boats``: namespace -> (analysis, series) as :func:`analyze` / :func:`load_series` give them.
+    """
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle
+
+    out_png = Path(out_png)
+    fig = plt.figure(figsize=(11, 7.5), constrained_layout=True)
+    gs = fig.add_gridspec(2, 1, height_ratios=[1.5, 1])
+    ax, ax_e = fig.add_subplot(gs[0]), fig.add_subplot(gs[1])
+    if flow is not None:
+        b = tuple(float(v) for v in flow.bounds)
+        im = _flow_background(ax, flow, time_offset, b)
+        fig.colorbar(im, ax=ax, label="flow speed (m/s)", pad=0.01)
+        ax.set_xlim(b[0], b[1])
+        ax.set_ylim(b[2], b[3])
+    colours = plt.get_cmap("tab10")
+    lines = []
+    for i, (ns, (res, series)) in enumerate(boats.items()):
+        col = colours(i % 10)
+        od, en = series.odom, series.energy
+        eps = res["episodes"]
+        state = ", ".join(f"{e['state']} {e['steps']} steps {e['thrust_impulse']:.0f} N s" for e in eps[:2])
+        if len(od):
+            ax.plot(od[:, 1], od[:, 2], color=col, lw=2.0, label=f"{ns}: {state}")
+            ax.plot(od[0, 1], od[0, 2], "o", color=col, mec="k", ms=7, zorder=5)
+            ax.plot(od[-1, 1], od[-1, 2], "*" if eps and eps[-1]["reached"] else "x", color="k", ms=8, zorder=5)
+        if series.goal:
+            r = res.get("goal_radius") or 5.0
+            ax.add_patch(Circle(series.goal, r, fc=(*col[:3], 0.5), ec=col, zorder=4))
+        if len(en):
+            lines.append(ax_e.plot(en[:, 0] / c.NS_PER_S, en[:, 1], color=col, label=ns)[0])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x east (m)")
+    ax.set_ylabel("y north (m)")
+    ax.legend(fontsize=8, loc="upper left")
+    ax.set_title(f"{len(boats)} boats" + (f" (flow at t = {time_offset:.1f} s)" if flow is not None else ""),
+                 fontsize=9)
+    ax_e.set_xlabel("time (s)")
+    ax_e.set_ylabel("thrust impulse (N s)")
+    ax_e.grid(alpha=0.3)
+    if lines:
+        ax_e.legend(fontsize=8)
+    fig.savefig(out_png, dpi=110)
+    plt.close(fig)
+    return out_png
+
+
 def load_flow_for(analysis: dict, flow_arg: str | None):
     """(flow or None, time_offset) from --flow or the bag's custom_data."""
     cd = analysis.get("custom_data") or {}
@@ -318,6 +385,24 @@ def run(path, out_dir=None, reader: str = "rosbags", flow: str | None = None, dr
     path = Path(path)
     out = Path(out_dir) if out_dir else path
     out.mkdir(parents=True, exist_ok=True)
+    spaces = boat_namespaces(path, reader)
+    if len(spaces) > 1:                      # a fleet: each boat analysed apart, all drawn on one map
+        boats = {}
+        for ns in spaces:
+            s = load_series(path, reader, namespace=ns)
+            boats[ns] = (analyze(path, reader, s), s)
+        result = {"bag": str(path), "boats": {ns: r for ns, (r, _) in boats.items()}}
+        first = next(iter(boats.values()))[0]
+        fl, offset = load_flow_for(first, flow) if draw_flow else (None, 0.0)
+        png = plot_fleet(boats, out / "analysis.png", fl, offset)
+        result["png"] = str(png)
+        (out / "analysis.json").write_text(json.dumps(result, indent=2))
+        if not quiet:
+            for ns, (r, _) in boats.items():
+                for e in r["episodes"]:
+                    print(f"{ns}: " + EpisodeReport(**e).line())
+            print(f"wrote {out / 'analysis.json'} and {png}")
+        return result
     series = load_series(path, reader)
     result = analyze(path, reader, series)
     fl, offset = load_flow_for(result, flow) if draw_flow else (None, 0.0)

@@ -73,7 +73,9 @@ def contract_spec(topic: str, namespace: str):
     ns = namespace.rstrip("/") + "/"
     if topic.startswith(ns) and topic[len(ns):] in contract.TOPIC_SPECS:
         return contract.TOPIC_SPECS[topic[len(ns):]]
-    return None
+    # a vessel's topic in its own namespace (a fleet's /boat1/odom): the longest contract name it ends with
+    found = [name for name in contract.TOPIC_SPECS if not name.startswith("/") and topic.endswith("/" + name)]
+    return contract.TOPIC_SPECS[max(found, key=len)] if found else None
 
 
 class Recorder(Node):

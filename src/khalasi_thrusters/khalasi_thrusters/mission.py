@@ -107,6 +107,19 @@ class MissionStepper:
         self.last_thrust[idx] = 0.0
         self._observed[idx] = False
 
+    def continue_to(self, goal, idx=None) -> None:
+        """Start new missions towards ``goal`` from where the vessels are, moving as they move.
+
+        A real boat's next goal: pose, surge and yaw rate carry over; the step count, energy and
+        status start again as in :meth:`reset`.
+        """
+        idx = self._idx(idx)
+        s = self.state
+        surge, yaw_rate = s.surge[idx].copy(), s.yaw_rate[idx].copy()
+        self.reset(np.stack([s.x[idx], s.y[idx]], axis=-1), goal, s.yaw[idx].copy(), idx)
+        s.surge[idx] = surge
+        s.yaw_rate[idx] = yaw_rate
+
     def observe(self, flow_u, flow_v) -> np.ndarray:
         """Take the true flow at the current poses and classify; returns status codes (B,).
 

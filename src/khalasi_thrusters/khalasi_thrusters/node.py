@@ -39,6 +39,12 @@ the newest true flow for the current stamp (else the last known, counted).
 Episode end: the final status, then ``on_end:=idle`` (stop stepping, keep
 running) or ``on_end:=reset`` (a new episode from the start pose, up to
 ``max_episodes``; 0 = no limit).
+
+Goals at run time: a ``goal_pose`` (what RViz's and Foxglove's goal tools
+publish) while idle starts the next episode towards it from where the boat
+is, moving as it moves (stamps go on, step count and energy start again);
+while an episode runs it replaces that episode's goal; before step 0 it is
+the first episode's goal.  ``goal`` re-publishes the goal being flown.
 """
 from __future__ import annotations
 
@@ -97,6 +103,7 @@ PARAMETERS = {
     "kinematic": (VesselParams.kinematic, "zero-inertia vessel model", None),
     "battery_voltage": (VesselParams.battery_voltage, "V_in, V (electrical energy)", frange(1e-6, 1e6)),
     "motor_resistance": (VesselParams.motor_resistance, "R, ohm (electrical energy)", frange(1e-6, 1e6)),
+    "publish_clock": (True, "publish /clock (a fleet has one clock owner: the other boats' nodes set false)", None),
 }
 
 
@@ -126,7 +133,7 @@ class ThrustersNode(Node):
         self.dt_ns = round(self.cfg.dt * c.NS_PER_S)
         self.stepper = MissionStepper(self.cfg, 1)
 
-        self.pub_clock = c.make_publisher(self, c.CLOCK)
+        self.pub_clock = c.make_publisher(self, c.CLOCK) if p["publish_clock"] else None
         self.pub_odom = c.make_publisher(self, c.ODOM)
         self.pub_goal = c.make_publisher(self, c.GOAL)
         self.pub_energy = c.make_publisher(self, c.ENERGY)
@@ -134,6 +141,8 @@ class ThrustersNode(Node):
         self.pub_markers = c.make_publisher(self, c.MARKERS)
         self.sub_flow = c.make_subscription(self, c.FLOW_TRUE, self._on_flow)
         self.sub_thrust = c.make_subscription(self, c.THRUST_COMMAND, self._on_thrust)
+        self.sub_goal_pose = c.make_subscription(self, c.GOAL_POSE, self._on_goal_pose)
+        self.started = False         # step 0 has gone out
 
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.k = 0                   # global step index: stamp t_k = k * dt
@@ -183,11 +192,15 @@ class ThrustersNode(Node):
         self.destroy_timer(self._startup_timer)
         period = self.p["command_timeout_s"] if self.lockstep else self.cfg.dt
         self.timer = self.create_timer(period, self._on_timer, clock=self.steady)
+        self.started = True
         self._start_episode()
 
     # ------------------------------------------------------------------ episode
-    def _start_episode(self) -> None:
-        self.stepper.reset(self.start, self.goal, self.p["start_yaw"])
+    def _start_episode(self, from_here: bool = False) -> None:
+        if from_here:
+            self.stepper.continue_to(self.goal)
+        else:
+            self.stepper.reset(self.start, self.goal, self.p["start_yaw"])
         self.missed_commands = 0
         self.missing_flow = 0
         self.trajectory = []
@@ -203,7 +216,8 @@ class ThrustersNode(Node):
         s = self.stepper.state
         self.trajectory.append((float(s.x[0]), float(s.y[0])))
         stamp = self._stamp()
-        self.pub_clock.publish(c.clock_to_msg(stamp))
+        if self.pub_clock is not None:
+            self.pub_clock.publish(c.clock_to_msg(stamp))
         self.pub_odom.publish(c.odom_to_msg(stamp, s.x[0], s.y[0], s.yaw[0], s.surge[0], s.yaw_rate[0]))
         every = self.p["markers_every"]
         if every and self.stepper.steps[0] % every == 0:
@@ -264,6 +278,25 @@ class ThrustersNode(Node):
     def _reject(self, what: str, err: Exception) -> None:
         self.rejected += 1
         self.get_logger().warn(f"rejected {what}: {err}", throttle_duration_sec=5.0)
+
+    def _on_goal_pose(self, msg) -> None:
+        try:
+            goal = c.msg_to_goal_pose(msg)
+        except c.ContractError as err:
+            self._reject("goal_pose", err)
+            return
+        self.goal = (float(goal[0]), float(goal[1]))
+        if not self.started:
+            self.get_logger().info(f"goal_pose {self.goal}: the first episode's goal")
+        elif self.active:
+            self.stepper.goal[0] = self.goal
+            self.pub_goal.publish(c.goal_to_msg(self._stamp(), *self.goal))
+            self.get_logger().info(f"goal_pose {self.goal}: replaces the goal of episode {self.episode}")
+        else:
+            self.get_logger().info(f"goal_pose {self.goal}: episode {self.episode + 1} from here")
+            self.episode += 1
+            self.k += 1
+            self._start_episode(from_here=True)
 
     def _on_flow(self, msg) -> None:
         try:
