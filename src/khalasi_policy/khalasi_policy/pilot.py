@@ -30,7 +30,7 @@ from khalasi_thrusters import action_to_thrust, sanitize_thrust
 
 from .controllers import DriftController, GoToGoalController
 from .env import EnvConfig
-from .observation import build_observation, grid_gradients
+from .observation import build_observation, centre_flow, grid_gradients
 
 REFERENCE_CONTROLLERS = {"go_to_goal": GoToGoalController, "drift": DriftController}
 
@@ -105,9 +105,8 @@ class Pilot:
         """Measured flow, or (dropped sample) the reconstruction's 2 x 2 centre cells."""
         if inp.flow is not None:
             return float(inp.flow[0]), float(inp.flow[1])
-        n = self.grid_size // 2
-        blk = np.asarray(inp.mean, dtype=np.float64)[n - 1:n + 1, n - 1:n + 1]
-        return float(blk[..., 0].mean()), float(blk[..., 1].mean())
+        u, v = centre_flow(np.asarray(inp.mean, dtype=np.float64).transpose(2, 0, 1)[None])[0]
+        return float(u), float(v)
 
     def observation(self, inp: StepInputs) -> dict:
         self.check(inp)
