@@ -108,9 +108,20 @@ def test_a_missing_day_is_a_warned_gap_and_overlapping_files_are_refused(tmp_pat
     x, y = flow.latlon_to_xy(np.array([40.0]), np.array([-70.0]))
     u, _ = flow.velocity(x, y, 30 * 3600.0)                             # inside the gap: linear in time
     assert u[0] == pytest.approx(0.1 + 0.01 * 30, abs=1e-5)
-    dataset(20 + 4 * np.arange(6), units="hours since 2020-01-01 00:00:00").to_netcdf(folder / "cur_overlap.nc")
+    dataset(16 + 4 * np.arange(6), units="hours since 2020-01-01 00:00:00").to_netcdf(folder / "cur_overlap.nc")
     with pytest.raises(FlowError, match=r"time (repeats|goes back) .*files .*cur_2020010\d.nc and .*cur_overlap.nc"):
         quiet(make_flow, str(folder))
+
+
+def test_files_that_store_both_ends_share_a_boundary_frame_which_is_dropped_once(tmp_path):
+    folder = tmp_path / "ofs"
+    folder.mkdir()
+    for d in range(2):                             # 0..24 h and 24..48 h, the 24 h frame in both
+        hours = 24 * d + 4 * np.arange(7)
+        dataset(hours, units="hours since 2020-01-01").to_netcdf(folder / f"ofs_{d}.nc")
+    with pytest.warns(FlowWarning, match="repeats the last of .*ofs_0.nc with the same data; dropped"):
+        flow = make_flow(str(folder))
+    assert flow.u.shape[0] == 13 and flow.dt_record == 4 * 3600.0
 
 
 @pytest.mark.filterwarnings("ignore:Consolidated metadata")
@@ -222,6 +233,23 @@ def test_a_projected_grid_with_only_a_grid_mapping_gets_latlon_from_pyproj(tmp_p
     assert ok.mean() > 0.3
     np.testing.assert_allclose(u[ok], 0.5, atol=3e-3)
     np.testing.assert_allclose(v[ok], 0.0, atol=3e-3)
+
+
+@pytest.mark.parametrize("levels, positive, surface", [([0.5, 10.0, 50.0], "down", 0),
+                                                       ([-50.0, -10.0, -0.5], "up", 2)])
+def test_several_depth_levels_take_the_one_nearest_the_surface(tmp_path, levels, positive, surface):
+    import xarray as xr
+
+    base = dataset(np.arange(3.0), land=False)
+    scale = np.array([3.0, 2.0, 1.0]) if surface == 2 else np.array([1.0, 2.0, 3.0])
+    ds = xr.Dataset({n: (("time", "depth", "lat", "lon"), base[n].values[:, None] * scale[None, :, None, None],
+                         base[n].attrs) for n in ("uo", "vo")},
+                    coords={**{k: base[k] for k in ("time", "lat", "lon")},
+                            "depth": ("depth", levels, {"positive": positive, "units": "m", "axis": "Z"})})
+    ds.to_netcdf(tmp_path / "a.nc")
+    with pytest.warns(FlowWarning, match=f"has 3 levels; using the one nearest the surface \\(index {surface}\\)"):
+        flow = make_flow(str(tmp_path / "a.nc"))
+    assert np.nanmin(flow.v) == pytest.approx(-0.05, abs=1e-7)        # the surface level's own values
 
 
 # ---- robust time -----------------------------------------------------------------------------------

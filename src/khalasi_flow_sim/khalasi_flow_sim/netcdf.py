@@ -173,6 +173,7 @@ def open_source(source, u_var=None, v_var=None, time=None):
         part = part.assign_coords({tdim: (tdim, t, {"units": timeaxis.EPOCH, "calendar": calendar})})
         decoded.append((float(t[0]), p, part))
     decoded.sort(key=lambda d: d[0])
+    decoded = _drop_shared_boundary_frames(decoded, un, vn, tdim)
     labels = np.concatenate([[p] * d.sizes[tdim] for _, p, d in decoded])
     ds = sources.combine([d for _, _, d in decoded], tdim, where)
     t = np.asarray(ds[tdim].values, dtype=np.float64)
@@ -198,6 +199,26 @@ def open_source(source, u_var=None, v_var=None, time=None):
     info = {"where": where, "files": paths, "u": un, "v": vn, "kind": kind, "found_by": found_by, "tdim": tdim,
             "calendar": calendar, "file_of_frame": labels, "cf": cf}
     return ds, info
+
+
+def _drop_shared_boundary_frames(decoded, un, vn, tdim):
+    """Files whose first frame repeats the previous file's last one (both ends stored), with the same data: drop it.
+
+    A repeated frame with different data is left for the time check to refuse.
+    """
+    out = [decoded[0]]
+    for t0, p, part in decoded[1:]:
+        prev_p, prev = out[-1][1], out[-1][2]
+        if part.sizes[tdim] > 1 and float(part[tdim].values[0]) == float(prev[tdim].values[-1]):
+            same = all(np.array_equal(np.asarray(prev[n].isel({tdim: -1}).values),
+                                      np.asarray(part[n].isel({tdim: 0}).values), equal_nan=True) for n in (un, vn))
+            if same:
+                warn(f"{p}: its first frame ({timeaxis.iso(t0)}) repeats the last of {prev_p} with the same data; "
+                     "dropped")
+                part = part.isel({tdim: slice(1, None)})
+                t0 = float(part[tdim].values[0])
+        out.append((t0, p, part))
+    return out
 
 
 def _bbox_index(lat, lon, bbox, where):
