@@ -103,6 +103,7 @@ def test_go_to_goal_cruise_spec():
     assert ctl.cruise == 0.35 and make_controller("go_to_goal")[0].cruise == 0.25
 
 
+@pytest.mark.slow
 def test_paper_script_quick_pipeline_writes_tables_and_figures(tmp_path, monkeypatch):
     from khalasi_policy.report import run as paper
     tiny = dict(paper.SCALES["quick"], vertical=1, l_shaped=1, grid=1, energy=1, traj=1, oracle=1,

@@ -93,3 +93,17 @@ def test_readme_stays_a_users_page():
     """The README is for users (<= 16 kB); the method, history and measurements live in docs/."""
     size = len(README.read_bytes())
     assert size <= 16_000, f"README.md is {size} bytes; move detail to a docs/ page and link it"
+
+
+def test_the_paper_run_refreshes_the_readme_only_from_the_committed_results_folder(tmp_path):
+    b, e = readme_results.BEGIN, readme_results.END
+    (tmp_path / "results" / "quick").mkdir(parents=True)
+    for sub in ("results", "results/quick"):
+        shutil.copy(RESULTS / "paper_records.json", tmp_path / sub / "paper_records.json")
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# x\n{b}\nstale\n{e}\n")
+    assert not readme_results.refresh_after_paper(tmp_path / "results" / "quick", tmp_path)   # make paper-quick
+    assert "stale" in readme.read_text()
+    assert readme_results.refresh_after_paper(tmp_path / "results", tmp_path)
+    assert _block(readme.read_text(), b, e).strip("\n") == render_results(tmp_path / "results").strip("\n")
+    assert not readme_results.refresh_after_paper(tmp_path / "results", tmp_path / "elsewhere")  # no README there

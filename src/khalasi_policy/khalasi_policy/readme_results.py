@@ -198,6 +198,18 @@ def update_readme(readme: Path = REPO / "README.md", results: Path = REPO / "res
     return new != old
 
 
+def refresh_after_paper(out: Path, repo: Path) -> bool:
+    """The paper run's last step: when it wrote ``repo/results`` (the committed results, not ``--quick`` or
+    another ``--out``), rewrite ``repo/README.md``'s results block from them. True when the README changed."""
+    out, repo = Path(out).resolve(), Path(repo).resolve()
+    readme = repo / "README.md"
+    if out != repo / "results" or not readme.exists():
+        return False
+    changed = update_readme(readme, out)
+    print(f"{readme}: results summary {'updated' if changed else 'unchanged'}", file=sys.stderr)
+    return changed
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="Render the README's results summary from results/.")
     ap.add_argument("--results", type=Path, default=REPO / "results")

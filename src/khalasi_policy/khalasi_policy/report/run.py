@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 from typing import Callable
 
+from ..readme_results import refresh_after_paper
 from .figures import fig_grid, fig_trajectories
 from .markdown import oracle_markdown, paper_markdown
 from .settings import CYLINDERS, LAYOUTS, OCEAN_FILES, PRETTY, SCALES
@@ -177,7 +178,9 @@ def run_paper(a: argparse.Namespace, repo: Path, run_jobs: Callable | None = Non
 
     cylinders = tuple(f for f in CYLINDERS if f in a.cylinders)
     if a.oracle_only:
-        return oracle_only(a, S, scale_name, out, cylinders, k_spec, notes)
+        rc = oracle_only(a, S, scale_name, out, cylinders, k_spec, notes)
+        refresh_after_paper(out, repo)      # the README's results summary, when out is the committed results/
+        return rc
     t = time.perf_counter()
     flows = {f: load_flow(f) for f in cylinders}
     skipped: list = []
@@ -236,6 +239,7 @@ def run_paper(a: argparse.Namespace, repo: Path, run_jobs: Callable | None = Non
             "oracle": {f: rs for f, rs in oracle.items()}, "oracle_convergence": conv}
     (out / "paper_records.json").write_text(json.dumps(blob, default=float))
     print(f"wrote {out}/paper.md, paper_records.json and figures in {total:.0f} s", file=sys.stderr)
+    refresh_after_paper(out, repo)          # the README's results summary, when out is the committed results/
     return 0
 
 
