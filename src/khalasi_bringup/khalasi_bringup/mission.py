@@ -59,7 +59,7 @@ from pathlib import Path
 
 import yaml
 
-from .supervision import NodeProcess, RosSession
+from khalasi_msgs_py.supervision import NodeProcess, RosSession
 
 SHIPPED_PARAMS = Path(__file__).parent / "config" / "mission.yaml"
 NODE_MODULES = {"flow_sim": "khalasi_flow_sim.node", "gpr": "khalasi_gpr.node", "policy": "khalasi_policy.node",

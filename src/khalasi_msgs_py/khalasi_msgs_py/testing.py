@@ -7,7 +7,7 @@ temporary ``ROS_LOG_DIR``, so concurrent runs cannot hear each other and
 nothing is written to ``~/.ros``.
 
 ``RosSession`` (an in-process participant) and ``NodeProcess`` (a node as a
-supervised child process) live in :mod:`khalasi_bringup.supervision`, which
+supervised child process) live in :mod:`khalasi_msgs_py.supervision`, which
 the mission runner uses too; they are re-exported here.
 ``wait_for_subscribers`` / ``wait_for_publishers`` poll the matching counts
 instead of sleeping.  ``spawn_node`` starts ``python -m pkg.node --ros-args
@@ -38,7 +38,7 @@ import time
 from pathlib import Path
 from typing import Callable, Iterator, Mapping, Sequence
 
-from khalasi_bringup.supervision import NodeProcess, RosSession
+from .supervision import NodeProcess, RosSession
 
 # Domain ids 1..101 map to UDP ports that do not collide with the ephemeral range on Linux.
 DOMAIN_ID_RANGE = (1, 101)

@@ -8,7 +8,9 @@ participant (own ``rclpy.Context``, a node and an executor) with
 ``spin_until(predicate)``; it takes the domain id from ``ROS_DOMAIN_ID``.
 
 The test harness (:mod:`khalasi_msgs_py.testing`: isolation, ``spawn_node``,
-fixtures) builds on these.
+fixtures) builds on these.  They live in this lowest package, beside
+:mod:`.node_utils`, because both the mission runner (``khalasi_bringup``) and
+the harness need them and ``khalasi_bringup`` depends on every other package.
 """
 from __future__ import annotations
 
