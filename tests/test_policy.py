@@ -121,22 +121,11 @@ def test_train_smoke_and_resume(tmp_path, monkeypatch):
     train_mod.main(["--config", str(path), "--out", str(out), "--resume", "--total-env-steps", "320"])
     state = torch.load(out / "checkpoint.pt", weights_only=True)
     assert state["env_steps"] >= 320
-    assert [g["lr"] for k in ("q_opt", "pi_opt", "a_opt") for g in state[k]["param_groups"]] == [pytest.approx(1e-4)] * 3
-    del cfg["sac"]["lr"]
+    lrs = [g["lr"] for k in ("q_opt", "pi_opt", "a_opt") for g in state[k]["param_groups"]]
+    assert lrs == [pytest.approx(1e-4)] * 3
     (snap,) = (out / "snapshots").glob("policy_*.pt")          # the evaluation at 320 steps
     assert load_policy(snap).extra["env_steps"] >= 320
-    cfg["train"]["keep_eval_snapshots"] = False
     load_policy(out / "best.pt")
-    # fine-tune from that policy file: fresh critic warmed up on noisy actions, encoder frozen
-    cfg["train"].update(init_policy_from=str(out / "best.pt"), critic_warmup_updates=4, critic_warmup_noise=0.3,
-                        freeze_encoder=True, total_env_steps=160)
-    path.write_text(yaml.safe_dump(cfg))
-    tuned = tmp_path / "tuned"
-    train_mod.main(["--config", str(path), "--out", str(tuned)])
-    src, new = load_policy(out / "best.pt"), load_policy(tuned / "last.pt")
-    for p, q in zip(src.agent.encoder.parameters(), new.agent.encoder.parameters()):
-        assert torch.equal(p, q)                  # frozen
-    assert any(not torch.equal(p, q) for p, q in zip(src.agent.actor.parameters(), new.agent.actor.parameters()))
 
 
 def test_critic_only_update_leaves_encoder_actor_and_alpha_alone():
@@ -151,24 +140,6 @@ def test_critic_only_update_leaves_encoder_actor_and_alpha_alone():
     assert any(not torch.equal(a, b) for a, b in zip(critic0, agent.critic.parameters()))
     agent.update(buf.sample(32))               # the full update then moves the actor
     assert any(not torch.equal(a, b) for a, b in zip(frozen, [*agent.encoder.parameters(), *agent.actor.parameters()]))
-
-
-def test_init_policy_from_copies_encoder_and_actor_and_checks_the_network(tmp_path):
-    from khalasi_policy.train import _load_policy_weights
-
-    src = small_policy(seed=1)
-    save_policy(src, tmp_path / "p.pt")
-    torch.manual_seed(2)
-    agent = SAC(src.sac_config)
-    _load_policy_weights(agent, tmp_path / "p.pt", src.sac_config)
-    o = obs_batch()
-    g, s = torch.from_numpy(o["grid"]), torch.from_numpy(o["state"])
-    assert torch.equal(agent.act(g, s, deterministic=True), src.agent.act(g, s, deterministic=True))
-    for p, q in zip(agent.encoder.parameters(), agent.encoder_target.parameters()):
-        assert torch.equal(p, q)
-    other = SACConfig(grid_size=16, buffer_size=512, batch_size=32, hidden=64)
-    with pytest.raises(ValueError, match="differs"):
-        _load_policy_weights(SAC(other), tmp_path / "p.pt", other)
 
 
 def test_full_update_with_a_frozen_encoder_moves_actor_and_critic_only():

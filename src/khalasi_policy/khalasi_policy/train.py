@@ -1,7 +1,10 @@
 """Train the CNN + SAC navigation policy on the cylinder wakes in parallel.
 
-    python -m khalasi_policy.train --config src/khalasi_policy/khalasi_policy/configs/khalasi.yaml \
-        --out runs/khalasi [--resume]
+    python -m khalasi_policy.train --config khalasi_stage1 --out runs/khalasi_stage1 [--resume]
+
+``--config`` takes a shipped config's name (``khalasi_policy/configs/``) or a
+path; the file's format and the ``train:`` fields are in
+:mod:`khalasi_policy.train_config` (unknown keys are refused).
 
 The three flows are stepped together in one :class:`VectorNavigationEnv`
 (slot i in flow i % 3), the paper's parallel training.  The first
@@ -29,26 +32,20 @@ per episode from ``family:SEED`` for SEED in ``train_seeds: [first, end)``, on
 The evaluation then also flies one episode in each of ``eval_worlds`` held-out
 worlds (seeds from ``family.VALIDATION_SEED0``), and the snapshot key is the
 success over all evaluation episodes together.
-``train.init_policy_from: NAME_OR_PATH`` starts from a *policy file* (a shipped
-policy or a run's ``best.pt``: encoder and actor only); the critic starts fresh
-and the first ``train.critic_warmup_updates`` updates fit only the critic on the
-loaded policy's own experience, so its early, wrong Q-values cannot drag the
-actor away before they mean anything; ``train.freeze_encoder: true`` keeps the
-loaded encoder fixed throughout (a fresh critic's early gradients through the
-shared encoder otherwise move the features under the loaded actor: measured,
-both fine-tunes collapsed to 0 % success within 20k steps of the warm-up's end),
-and ``train.critic_warmup_noise: SIGMA`` adds Gaussian noise to the loaded
-policy's actions while the critic warms up, so the critic sees more than the
-policy's own narrow choice of actions.
+
+Ctrl-C (SIGINT) or SIGTERM stops the run cleanly: the current step finishes,
+``checkpoint.pt`` and ``last.pt`` are written, the command that resumes is
+printed and the exit code is 0 (a second Ctrl-C aborts at once).
 """
 from __future__ import annotations
 
 import argparse
 import csv
-import json
 import os
 import shlex
+import signal
 import sys
+import threading
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -65,23 +62,13 @@ from khalasi_gpr import GPRConfig
 from .controllers import GoToGoalController
 from .env import EnvConfig, VectorNavigationEnv
 from .evaluation import evaluate_controller, summarize
-from .policy import Policy, apply_prior, load_policy, save_policy
+from .policy import Policy, apply_prior, save_policy
 from .observation import ObservationConfig
 from .sac import SAC, ReplayBuffer, SACConfig, widen_state_dict
+from .train_config import ConfigError, TrainConfig, load_config, require_init_from
 
-DEFAULT_TRAIN = dict(total_env_steps=600_000, num_envs=12, warmup_steps=12_000, updates_per_vector_step=2,
-                     eval_every=40_000, eval_episodes_per_flow=8, checkpoint_every=20_000, max_wall_minutes=0,
-                     threads=1, log_every=2_000, keep_eval_snapshots=False)
-
-
-def load_config(path) -> dict:
-    with open(path) as f:
-        cfg = yaml.safe_load(f)
-    for key in ("name", "flows", "env", "sac", "train"):
-        if key not in cfg:
-            raise ValueError(f"{path}: missing top-level key {key!r}")
-    cfg["train"] = {**DEFAULT_TRAIN, **cfg["train"]}
-    return cfg
+#: The ``train:`` defaults as a dict (the fields of :class:`~khalasi_policy.train_config.TrainConfig`).
+DEFAULT_TRAIN = TrainConfig().as_dict()
 
 
 def env_config_from(cfg: dict) -> EnvConfig:
@@ -133,7 +120,8 @@ def run_eval(agent_policy, flows, env_cfg, episodes, seed=10_000, worlds=(), wor
     for name, flow in flows.items():
         out[name] = summarize(evaluate_controller(agent_policy, flow, "vertical", episodes, seed, env_cfg))
     if worlds:
-        out["family"] = summarize(evaluate_controller(agent_policy, list(worlds), worlds_layout, len(worlds), seed, env_cfg))
+        out["family"] = summarize(evaluate_controller(agent_policy, list(worlds), worlds_layout, len(worlds), seed,
+                                                      env_cfg))
     return out
 
 
@@ -177,13 +165,10 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
                 getattr(agent, k).load_state_dict(state[k])
         _use_config_lr(agent, sac_cfg)
         print(f"initialised from {tc['init_from']} ({state['env_steps']} env steps there)", flush=True)
-    elif tc.get("init_policy_from"):
-        _load_policy_weights(agent, tc["init_policy_from"], sac_cfg)
-        print(f"initialised encoder and actor from policy {tc['init_policy_from']}", flush=True)
     (out / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
     (out / "command.txt").write_text(command + "\n")
     meta = {"name": cfg["name"], "env": cfg["env"], "flows": cfg["flows"], "command": command,
-            "init_from": tc.get("init_from") or tc.get("init_policy_from")}
+            "init_from": tc.get("init_from")}
 
     def make_policy():
         return Policy(agent, sac_cfg, env_cfg, meta)
@@ -197,10 +182,10 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
     eval_f = open(out / "eval.csv", "a", newline="")
     evw = csv.writer(eval_f)
     if eval_f.tell() == 0:
-        evw.writerow(["env_steps", "updates", "flow", "success", "thrust_impulse_mean", "electrical_mean", "steps_mean"])
+        evw.writerow(["env_steps", "updates", "flow", "success", "thrust_impulse_mean", "electrical_mean",
+                      "steps_mean"])
 
     guide = GoToGoalController(cruise=0.3)
-    critic_warmup = int(tc.get("critic_warmup_updates", 0))
     obs = venv.reset()
     n = venv.num_envs
     recent, stats = [], {}
@@ -210,11 +195,12 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
     next_log = env_steps + tc["log_every"]
     bar = tqdm(total=tc["total_env_steps"], initial=env_steps, desc=cfg["name"], unit="step", mininterval=5,
                file=sys.stdout)
-    while env_steps < tc["total_env_steps"]:
+    stop = _StopRequest()
+    while env_steps < tc["total_env_steps"] and not stop.signal:
         if tc["max_wall_minutes"] and time.time() - t_start > 60 * tc["max_wall_minutes"]:
             print("wall-clock budget reached", flush=True)
             break
-        if env_steps < tc["warmup_steps"] and not resume and not (tc.get("init_from") or tc.get("init_policy_from")):
+        if env_steps < tc["warmup_steps"] and not resume and not tc.get("init_from"):
             if sac_cfg.prior_cruise:
                 # residual policy: the prior already arrives; explore corrections around it
                 action = np.clip(rng.normal(0, 0.3, (n, 2)), -1, 1).astype(np.float32)
@@ -226,13 +212,6 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
         else:
             with torch.no_grad():
                 action = agent.act(torch.from_numpy(obs["grid"]), torch.from_numpy(obs["state"])).numpy()
-            if updates < critic_warmup and tc.get("critic_warmup_noise", 0.0):
-                # A fresh critic fitted only on a trained policy's narrow actions
-                # extrapolates wildly elsewhere, and the actor then follows the error
-                # (measured: 0 % success within 20k steps); perturbed actions
-                # show it what the other actions lead to.
-                action = np.clip(action + rng.normal(0.0, float(tc["critic_warmup_noise"]), action.shape),
-                                 -1, 1).astype(np.float32)
         # the buffer keeps the actor's own output (the residual); the env gets the action
         next_obs, reward, terminated, truncated, infos = venv.step(apply_prior(action, obs["state"], sac_cfg))
         real_next = {k: v.copy() for k, v in next_obs.items()}
@@ -246,9 +225,7 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
         bar.update(n)
         if env_steps >= tc["warmup_steps"] and buffer.size >= sac_cfg.batch_size:
             for _ in range(int(tc["updates_per_vector_step"])):
-                stats = agent.update(buffer.sample(sac_cfg.batch_size),
-                                     critic_only=updates < critic_warmup,
-                                     train_encoder=not tc.get("freeze_encoder", False))
+                stats = agent.update(buffer.sample(sac_cfg.batch_size))
                 updates += 1
         if env_steps >= next_log and recent:
             last = recent[-50:]
@@ -272,7 +249,8 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
                               r["electrical_mean"], r["steps_mean"]])
             eval_f.flush()
             # success over all evaluation episodes together (each flow's and the held-out worlds')
-            succ = float(sum(r["success"] * r["episodes"] for r in res.values()) / sum(r["episodes"] for r in res.values()))
+            episodes = sum(r["episodes"] for r in res.values())
+            succ = float(sum(r["success"] * r["episodes"] for r in res.values()) / episodes)
             energies = np.array([r["thrust_impulse_mean"] for r in res.values()], dtype=float)
             energy = float(np.nanmean(energies)) if np.isfinite(energies).any() else float("nan")
             key = (round(succ, 3), -energy if np.isfinite(energy) else -1e9)
@@ -298,22 +276,34 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
     save_policy(make_policy(), out / "last.pt", extra={"env_steps": env_steps})
     prog_f.close()
     eval_f.close()
+    stop.restore()
+    if stop.signal:
+        again = command if " --resume" in command else command + " --resume"
+        print(f"\nstopped by {stop.signal} at {env_steps} env steps; checkpoint saved in {ckpt}. Resume with:\n"
+              f"  {again}", flush=True)
     return out
 
 
-def _load_policy_weights(agent: SAC, name_or_path, sac_cfg: SACConfig) -> None:
-    """Copy a policy file's encoder and actor into ``agent`` (and the target encoder)."""
-    pol = load_policy(name_or_path)
-    def network(cfg: SACConfig) -> dict:
-        keys = ("grid_size", "grid_channels", "state_dim", "action_dim", "channels", "feature_dim", "hidden")
-        return {k: tuple(v) if isinstance(v, (list, tuple)) else v for k, v in cfg.as_dict().items() if k in keys}
+class _StopRequest:
+    """SIGINT / SIGTERM set :attr:`signal` (the loop then stops after its step); a second signal acts at once."""
 
-    theirs, ours = network(pol.sac_config), network(sac_cfg)
-    if theirs != ours:
-        raise ValueError(f"policy {name_or_path}: its network {theirs} differs from this run's {ours}")
-    agent.encoder.load_state_dict(pol.agent.encoder.state_dict())
-    agent.actor.load_state_dict(pol.agent.actor.state_dict())
-    agent.encoder_target.load_state_dict(pol.agent.encoder.state_dict())
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.signal: str | None = None
+        self._saved = {}
+        if threading.current_thread() is threading.main_thread():   # handlers can only be set there
+            for sig in self.SIGNALS:
+                self._saved[sig] = signal.signal(sig, self._handle)
+
+    def _handle(self, signum, frame):
+        self.signal = signal.Signals(signum).name
+        self.restore()                          # the next signal gets the default reaction
+
+    def restore(self):
+        for sig, handler in self._saved.items():
+            signal.signal(sig, handler)
+        self._saved = {}
 
 
 def _use_config_lr(agent: SAC, sac_cfg: SACConfig) -> None:
@@ -331,20 +321,28 @@ def _checkpoint(agent, path, env_steps, updates, best_key):
     os.replace(tmp, path)
 
 
-def main(argv=None):
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--config", required=True)
+    ap.add_argument("--config", required=True, help="a shipped config's name (e.g. khalasi_stage1) or a YAML path")
     ap.add_argument("--out", default=None, help="run folder (default runs/<name>)")
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--total-env-steps", type=int, default=None)
     args = ap.parse_args(argv)
-    cfg = load_config(args.config)
-    if args.total_env_steps:
-        cfg["train"]["total_env_steps"] = args.total_env_steps
-    out = Path(args.out or f"runs/{cfg['name']}")
+    try:
+        cfg = load_config(args.config)
+        if args.total_env_steps:
+            cfg["train"]["total_env_steps"] = args.total_env_steps
+        out = Path(args.out or f"runs/{cfg['name']}")
+        if not (args.resume and (out / "checkpoint.pt").exists()):
+            require_init_from(cfg)
+        sac_config_from(cfg, env_config_from(cfg))      # the env and sac sections refuse unknown keys
+    except (ConfigError, TypeError, ValueError) as e:
+        print(f"khalasi_policy.train: {e}", file=sys.stderr)
+        return 2
     command = "python -m khalasi_policy.train " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
     train(cfg, out, args.resume, command)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
