@@ -88,10 +88,10 @@ PRESETS = {
     # The first shipped policy's reward (linear thrust charge at 0.5, below the 0.6
     # break-even, so it thrusts at full power; kept to reproduce docs/training/khalasi_v1).
     "khalasi_linear": RewardConfig(thrust_weight=0.5, failure_penalty=200.0),
-    # The RL baseline: no thrust penalty, no surfing reward.  Its failure penalty
-    # (50) is the one it was trained with; khalasi's was raised to 200 after the
-    # first 100k steps showed that drifting out after collecting the progress
-    # reward (+~150) beat arriving under a thrust weight of 1.0 (see README).
+    # The RL baseline: no thrust penalty, no surfing reward, the failure penalty (50) it
+    # was trained with.  Khalasi's is 200 because, under a thrust charge, a smaller one
+    # lets drifting out after collecting the progress reward pay more than arriving
+    # (docs/code-notes.md).
     "naive": RewardConfig(thrust_weight=0.0, surf_weight=0.0, failure_penalty=50.0),
 }
 
