@@ -107,3 +107,12 @@ def test_the_paper_run_refreshes_the_readme_only_from_the_committed_results_fold
     assert readme_results.refresh_after_paper(tmp_path / "results", tmp_path)
     assert _block(readme.read_text(), b, e).strip("\n") == render_results(tmp_path / "results").strip("\n")
     assert not readme_results.refresh_after_paper(tmp_path / "results", tmp_path / "elsewhere")  # no README there
+
+
+def test_the_readme_tool_re_renders_the_topic_table_too(tmp_path):
+    t_b, t_e = readme_results.TOPICS_BEGIN, readme_results.TOPICS_END
+    shutil.copy(RESULTS / "paper_records.json", tmp_path / "paper_records.json")
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# x\n{t_b}\nold table\n{t_e}\n{readme_results.BEGIN}\n{readme_results.END}\n")
+    assert readme_results.main(["--results", str(tmp_path), "--readme", str(readme)]) == 0
+    assert _block(readme.read_text(), t_b, t_e).strip("\n") == topic_table_markdown().strip("\n")

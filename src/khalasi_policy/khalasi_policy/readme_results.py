@@ -4,6 +4,9 @@ Every figure in the block comes from ``results/paper_records.json`` (the paper's
 ``results/oracle_records.json`` (the oracle's rollouts) and ``results/target/records.json`` (the
 20-episode target run); nothing is typed in. ``make paper`` calls :func:`update_readme` after writing
 the records, and ``tests/test_readme.py`` checks that the README's block equals :func:`render_results`.
+The same call re-renders the README's other generated block, the topic table
+(``khalasi_msgs_py.topic_table_markdown``), so after a contract change
+``python -m khalasi_policy.readme_results`` brings both up to date.
 
     python -m khalasi_policy.readme_results [--results results] [--readme README.md] [--check]
 """
@@ -17,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
+TOPICS_BEGIN, TOPICS_END = "<!-- topics:begin -->", "<!-- topics:end -->"
 REPO = Path(__file__).resolve().parents[3]
 
 # The paper's column order; the flows a results folder lacks are left out.
@@ -179,20 +183,31 @@ def render_results(results: Path = REPO / "results") -> str:
     return "\n".join(md) + "\n"
 
 
-def replace_block(text: str, block: str) -> str:
-    """``text`` with what lies between the results markers replaced by ``block``."""
-    if text.count(BEGIN) != 1 or text.count(END) != 1:
-        raise ResultsError(f"the README needs exactly one {BEGIN} ... {END} block")
-    head, rest = text.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    return f"{head}{BEGIN}\n{block.strip(chr(10))}\n{END}{tail}"
+def replace_block(text: str, block: str, begin: str = BEGIN, end: str = END) -> str:
+    """``text`` with what lies between the ``begin`` / ``end`` markers replaced by ``block``."""
+    if text.count(begin) != 1 or text.count(end) != 1:
+        raise ResultsError(f"the README needs exactly one {begin} ... {end} block")
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    return f"{head}{begin}\n{block.strip(chr(10))}\n{end}{tail}"
+
+
+def render_readme(text: str, results: Path) -> str:
+    """``text`` (a README) with both generated blocks re-rendered: the results summary from ``results`` and,
+    where the README has its markers, the topic table from the contract."""
+    from khalasi_msgs_py import topic_table_markdown
+
+    text = replace_block(text, render_results(results))
+    if TOPICS_BEGIN in text:
+        text = replace_block(text, topic_table_markdown(), TOPICS_BEGIN, TOPICS_END)
+    return text
 
 
 def update_readme(readme: Path = REPO / "README.md", results: Path = REPO / "results") -> bool:
-    """Rewrite the README's results block from ``results``; True when it changed."""
+    """Rewrite the README's generated blocks (:func:`render_readme`); True when it changed."""
     readme = Path(readme)
     old = readme.read_text()
-    new = replace_block(old, render_results(results))
+    new = render_readme(old, results)
     if new != old:
         readme.write_text(new)
     return new != old
@@ -206,12 +221,13 @@ def refresh_after_paper(out: Path, repo: Path) -> bool:
     if out != repo / "results" or not readme.exists():
         return False
     changed = update_readme(readme, out)
-    print(f"{readme}: results summary {'updated' if changed else 'unchanged'}", file=sys.stderr)
+    print(f"{readme}: generated blocks {'updated' if changed else 'unchanged'}", file=sys.stderr)
     return changed
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description="Render the README's results summary from results/.")
+    ap = argparse.ArgumentParser(description="Re-render the README's results summary (from results/) and topic "
+                                             "table (from the contract).")
     ap.add_argument("--results", type=Path, default=REPO / "results")
     ap.add_argument("--readme", type=Path, default=REPO / "README.md")
     ap.add_argument("--check", action="store_true", help="exit 1 if the README's block is stale; write nothing")
@@ -219,14 +235,14 @@ def main(argv=None) -> int:
     try:
         if a.check:
             text = a.readme.read_text()
-            stale = replace_block(text, render_results(a.results)) != text
-            print(f"{a.readme}: results block {'stale' if stale else 'up to date'}", file=sys.stderr)
+            stale = render_readme(text, a.results) != text
+            print(f"{a.readme}: generated blocks {'stale' if stale else 'up to date'}", file=sys.stderr)
             return int(stale)
         changed = update_readme(a.readme, a.results)
     except (ResultsError, OSError) as e:
         print(f"readme_results: {e}", file=sys.stderr)
         return 2
-    print(f"{a.readme}: results block {'updated' if changed else 'unchanged'}", file=sys.stderr)
+    print(f"{a.readme}: generated blocks {'updated' if changed else 'unchanged'}", file=sys.stderr)
     return 0
 
 
