@@ -4,7 +4,7 @@ VENV := .venv
 VPY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: venv test demo paper paper-quick clean-cache
+.PHONY: venv test demo paper paper-quick generalisation clean-cache
 
 venv: $(STAMP)
 
@@ -34,6 +34,12 @@ paper: $(STAMP)
 
 paper-quick: $(STAMP)
 	$(VPY) scripts/paper.py --quick $(PAPER_ARGS)
+
+# Issue 17's generalisation benchmark and robustness curves alone (khalasi_policy.generalisation; GEN_ARGS e.g.
+# --policy FILE.pt --workers 2; hours at full scale, A* flies every episode). `make paper PAPER_ARGS=--generalisation`
+# runs them after the paper's tables.
+generalisation: $(STAMP)
+	$(VPY) -m khalasi_policy.generalisation --part both $(GEN_ARGS)
 
 clean-cache:
 	rm -rf $${KHALASI_CACHE:-$$HOME/.cache/khalasi}

@@ -59,7 +59,10 @@ the successes, and the impulse relative to the same policy's noise-free run on
 the episodes both reached (the same episode, so the ratio isolates the sensor).
 Writes ``<out>/robustness.md``, ``robustness.png`` and ``robustness.json``.
 
-``--quick`` runs 3 episodes per case (and setting) of at most 300 steps into
+``make generalisation`` runs both alone (``GEN_ARGS``); ``scripts/paper.py
+--generalisation`` (``make paper PAPER_ARGS=--generalisation``) runs them after
+the paper's tables into the same folder, at the paper scale's episode count
+per case.  ``--quick`` runs 3 episodes per case (and setting) of at most 300 steps into
 ``results/quick`` (a pipeline test; its files say so); the full scale is
 thousands of A* episodes (see the cost section of the report) and is run
 separately, e.g. ``nice -n 10``.
@@ -547,6 +550,16 @@ def run_robustness(policies, out: Path, episodes: int = EPISODES, workers: int =
     blob = {"meta": meta, "summary": summary, "records": records}
     (out / "robustness.json").write_text(json.dumps(blob, indent=1, default=float))
     return blob
+
+
+def run_for_paper(policy: str, out: Path, repo: Path, episodes: int, workers: int, quick: bool) -> None:
+    """``scripts/paper.py --generalisation``: the benchmark and the robustness curves next to ``paper.md``."""
+    max_steps = QUICK["max_steps"] if quick else None
+    cmd = "scripts/paper.py --generalisation" + (" --quick" if quick else "")
+    run_benchmark([policy], out, episodes, workers, max_steps=max_steps, quick=quick, command=cmd,
+                  ocean=ocean_dir(repo))
+    run_robustness([policy], out, episodes, workers, max_steps=max_steps, quick=quick, command=cmd)
+    print(f"wrote {out}/generalisation.md and robustness.md", file=sys.stderr)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -239,6 +239,9 @@ def run_paper(a: argparse.Namespace, repo: Path, run_jobs: Callable | None = Non
             "oracle": {f: rs for f, rs in oracle.items()}, "oracle_convergence": conv}
     (out / "paper_records.json").write_text(json.dumps(blob, default=float))
     print(f"wrote {out}/paper.md, paper_records.json and figures in {total:.0f} s", file=sys.stderr)
+    if a.generalisation:    # issue 17's benchmark and robustness curves, their own files beside paper.md
+        from khalasi_policy.generalisation import run_for_paper
+        run_for_paper(k_spec, out, repo, S["general"], a.workers, a.quick)
     refresh_after_paper(out, repo)          # the README's results summary, when out is the committed results/
     return 0
 
@@ -263,6 +266,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--cylinders", nargs="+", default=list(CYLINDERS), choices=CYLINDERS,
                     help="subset of the cylinder flows (default all three)")
     ap.add_argument("--no-general", action="store_true", help="skip the generalisation flows")
+    ap.add_argument("--generalisation", action="store_true",
+                    help="also the generalisation benchmark and robustness curves (khalasi_policy.generalisation; "
+                         "hours at full scale: A* flies every episode)")
     ap.add_argument("--allow-standin", action="store_true",
                     help="use the go-to-goal controller for a policy that cannot be loaded (pipeline tests)")
     return ap
