@@ -35,7 +35,8 @@ ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "sklearn": "p
                "pandas": "python3-pandas", "pytest": "python3-pytest", "pyproj": "python3-pyproj"}
 PIP_ONLY = {"torch": "torch", "gymnasium": "gymnasium", "numba": "numba", "xarray": "xarray",
             "threadpoolctl": "threadpoolctl", "rosbags": "rosbags", "mcap": "mcap", "mcap_ros2": "mcap-ros2-support",
-            "ray": "ray", "cf_xarray": "cf-xarray", "cftime": "cftime"}
+            "ray": "ray", "cf_xarray": "cf-xarray", "cftime": "cftime",
+            "global_land_mask": "global-land-mask"}
 # ROS packages are their own rosdep keys.
 ROS_PACKAGES = {"rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs", "geometry_msgs", "nav_msgs",
                 "sensor_msgs", "visualization_msgs", "rosgraph_msgs", "diagnostic_msgs", "ament_index_python"}

@@ -21,7 +21,8 @@
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-pyproj</exec_depend>
-  <!-- pip-only (no rosdep key resolves on Ubuntu 24.04 / Jazzy): xarray, cf-xarray, cftime.
+  <!-- pip-only (no rosdep key resolves on Ubuntu 24.04 / Jazzy): xarray, cf-xarray, cftime, pint, global-land-mask,
+       dask, zarr.
        `pip install -e .` at the repository root installs them pinned; see docs/packaging.md. -->
 
   <test_depend>python3-pytest</test_depend>
