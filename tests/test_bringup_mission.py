@@ -48,6 +48,7 @@ def run(tmp_path_factory):
     return res, pfile, base / "run"
 
 
+@pytest.mark.slow
 def test_graph_reproduces_the_env_episode(run):
     res, pfile, out = run
     controller, cfg, _ = load_controller(str(pfile))
@@ -101,6 +102,7 @@ def test_go_to_goal_is_bit_identical_to_the_env(tmp_path):
     assert (res.thrust_impulse, res.electrical) == (env["thrust_impulse"], env["electrical"])
 
 
+@pytest.mark.slow
 def test_mission_summary_bag_and_picture(run):
     res, _, out = run
     assert res.complete, (res.recorded, res.expected)
@@ -123,6 +125,7 @@ def test_mission_summary_bag_and_picture(run):
     assert "time_offset" in params and "start_yaw" in params
 
 
+@pytest.mark.slow
 def test_driver_swap_a_bag_replaces_the_flow_sim_and_gpr_policy_run_unchanged(run, tmp_path):
     """The flow sim node is replaced by an external publisher of the flow - the recorded bag, replayed as a
     lockstep sensor driver (``replay --trigger odom``) - and GPR, policy and thrusters run unchanged: the
@@ -237,6 +240,7 @@ def test_ctrl_c_stops_every_node_and_finalises_the_bag(tmp_path):
     assert bag_info(tmp_path / "run" / "bag").topics["/odom"]["count"] >= 30
 
 
+@pytest.mark.slow
 def test_a_dead_node_is_reported_by_name_with_its_log(tmp_path):
     with isolated_ros_env(log_dir=tmp_path / "roslog"):
         proc = _runner(tmp_path)
