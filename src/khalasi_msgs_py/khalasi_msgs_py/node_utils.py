@@ -56,7 +56,8 @@ ROS_PARAMETERS = {"use_sim_time": (False, "use /clock as the node's time", None)
 
 def _range_text(rng) -> str:
     r = rng[0]
-    return f"{r.from_value:g}..{r.to_value:g}"
+    fmt = (lambda v: str(v)) if isinstance(r.from_value, int) else (lambda v: f"{v:g}")
+    return f"{fmt(r.from_value)}..{fmt(r.to_value)}"
 
 
 def check_parameter(table: dict, name: str, value):

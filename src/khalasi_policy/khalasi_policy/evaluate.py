@@ -263,15 +263,19 @@ def write_outputs(out: Path, records, timing, meta: dict) -> list[dict]:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m khalasi_policy.evaluate", description=__doc__.split("\n")[0])
+    from khalasi_msgs_py.cli import CliParser, int_in
+
+    from .layouts import LAYOUT_NAMES
+
+    ap = CliParser(prog="python -m khalasi_policy.evaluate", description=__doc__.split("\n")[0])
     ap.add_argument("--controllers", nargs="+", default=["astar", "go_to_goal"],
                     help=f"names ({', '.join(POLICIES + BASELINES)}) or policy file paths")
     ap.add_argument("--flows", nargs="+", default=["single_cylinder"], help="flow names or NetCDF paths")
-    ap.add_argument("--layouts", nargs="+", default=["vertical"],
+    ap.add_argument("--layouts", nargs="+", default=["vertical"], choices=LAYOUT_NAMES,
                     help="vertical, l_shaped, grid (10 x 10 spawn points, target (290, 50)) or random")
-    ap.add_argument("--episodes", type=int, default=20)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--first-episode", type=int, default=0,
+    ap.add_argument("--episodes", type=int_in(1), default=20)
+    ap.add_argument("--seed", type=int_in(0), default=0)
+    ap.add_argument("--first-episode", type=int_in(0), default=0,
                     help="evaluate episodes FIRST .. FIRST + episodes - 1 of the seed (held-out sets)")
     ap.add_argument("--workers", type=int, default=1,
                     help="worker processes (local), or the CPUs of a local Ray (default there: all)")
@@ -296,15 +300,20 @@ def main(argv=None) -> int:
     from khalasi_flow_sim import FlowError
     from .backends import BackendError, check_backend
     from .policy import PolicyLoadError
+    arg = "--backend"
     try:   # fail early, in this process, on unknown names or bad files
         check_backend(a.backend, a.address)
+        arg = "--controllers"
         for c in a.controllers:
             if c not in BASELINES:
                 make_controller(c)
+        arg = "--flows"
         for f in a.flows:
             load_flow(f, a.ocean_native)
     except (PolicyLoadError, FlowError, ValueError, BackendError) as e:
-        print(f"error: {e}", file=sys.stderr)
+        allowed = {"--controllers": f"; allowed: {', '.join(POLICIES + BASELINES)} or a policy file",
+                   }.get(arg, "")             # the flow loader's message lists the flows itself
+        print(f"{ap.prog}: error: argument {arg}: {e}{allowed}", file=sys.stderr)
         return 2
     jobs = [(c, f, l) for c in a.controllers for f in a.flows for l in a.layouts]
     t0 = time.perf_counter()

@@ -17,7 +17,9 @@ exactly once:
   or fails, or the inputs are still incomplete ``input_timeout`` s after the
   odometry came;
 * not at all when the stamp is more than ``max_age_ns`` behind the newest
-  odometry or not newer than one already answered (superseded).
+  odometry or not newer than one already answered (superseded); a repeat of
+  the newest odometry (``repeated_odometry``) and an input for an answered
+  stamp (``late_inputs``) are counted and dropped.
 
 Odometry that goes back in time clears every buffer but the goal.  When
 odometry stops for ``input_timeout`` s after a non-zero command, one zero
@@ -95,6 +97,9 @@ class CommandSync:
         self.last_odom_wall = now
         self.stopped_zero_sent = False
         stamp = odom.stamp_ns
+        if stamp == self.newest_odom:        # a repeat of the newest pose: it has (or will get) its one answer
+            self.counts["repeated_odometry"] += 1
+            return
         if stamp < self.newest_odom:
             self._restart(stamp)
         _bounded_put(self.odoms, stamp, odom)
@@ -112,12 +117,23 @@ class CommandSync:
             self.newest_odom = max(self.newest_odom, stamp)
         self.bad_input(stamp, "odometry", err)
 
+    def _late(self, stamp: int) -> bool:
+        """An input for a stamp already answered (late or repeated): counted, dropped."""
+        if self.answered(stamp):
+            self.counts["late_inputs"] += 1
+            return True
+        return False
+
     def measured_flow(self, stamp: int, uv: tuple) -> None:
+        if self._late(stamp):
+            return
         _bounded_put(self.flows, stamp, uv)
         self._try(stamp)
 
     def no_sample(self, stamp: int) -> None:
         """The sensor has no sample for ``stamp`` (dropout, no water): answer without waiting for one."""
+        if self._late(stamp):
+            return
         if stamp not in self.flows:          # a sample that did come wins over a contradicting "none"
             _bounded_put(self.flows, stamp, None)
             self.counts["no_sample"] += 1
@@ -125,6 +141,8 @@ class CommandSync:
 
     def grid(self, grid, now: float) -> None:
         """A complete (paired) reconstruction grid (``grid.stamp_ns``)."""
+        if self._late(grid.stamp_ns):
+            return
         _bounded_put(self.grids, grid.stamp_ns, grid)
         _bounded_put(self.grid_arrival, grid.stamp_ns, now)
         self._try(grid.stamp_ns)

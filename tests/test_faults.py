@@ -1,0 +1,189 @@
+"""Reliability under faults (issue 19): the fault campaign as tests.
+
+* every node, every hostile field (NaN, inf, 1e308, stamps before 0 / repeated / out of order / ahead,
+  wrong frame, wrong encoding or size, implausible values): alive, the documented safe output, a counter
+  that went up and is published (``khalasi_bringup.faults``, in-process, a few seconds);
+* strict mode: an unexpected exception in a callback stops a node with a named failure (exit 3) instead
+  of a logged line and a stall; without it the node logs, counts and carries on;
+* every CLI refuses bad input in one line naming the argument and what it allows, exit code 2, nothing
+  started, no folder left.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from khalasi_bringup import faults
+from khalasi_msgs_py.testing import spawn_script
+
+HERE = Path(__file__).parent
+
+
+@pytest.fixture(scope="module")
+def campaign():
+    return faults.run_campaign()
+
+
+def test_every_node_survives_every_hostile_input_counts_it_and_answers_safely(campaign):
+    bad = [r for r in campaign if not r.ok]
+    assert not bad, faults.table(campaign)
+    by_node = {n: [r for r in campaign if r.node == n] for n in faults.BUILDERS}
+    for node, rows in by_node.items():
+        values = " ".join(r.value for r in rows)
+        for kind in ("NaN", "inf", "1e308", "sec = -1"):
+            assert kind in values, (node, kind)
+        assert any(r.field == "frame" for r in rows), node
+        assert any(r.field == "stamp" and r.value != "sec = -1" for r in rows), node   # repeated / late / ahead
+    # the plausibility bounds are part of the campaign
+    assert any("beyond 15" in r.value for r in by_node["thrusters"])
+    assert any("jump" in r.value for r in by_node["gpr"])
+    assert any(r.topic == "flow/reconstruction" and r.field in ("encoding", "size") for r in by_node["policy"])
+
+
+def test_the_campaign_fails_a_node_that_raises(monkeypatch):
+    """A bug behind a hostile input (here: the sensor raising) is a failing row, not a silent pass."""
+    from khalasi_flow_sim.sensor import FlowSensor
+
+    def broken(self, u, v, stamp_ns):
+        raise RuntimeError("sensor bug")
+
+    monkeypatch.setattr(FlowSensor, "measure", broken)
+    rows = faults.run_campaign(["flow_sim"])
+    assert not all(r.ok for r in rows)
+    assert any("CallbackFailure" in r.detail and "sensor bug" in r.detail for r in rows)
+
+
+STRICT_NODE = textwrap.dedent("""
+    import sys
+    from collections import Counter
+    from rclpy.node import Node
+    from khalasi_msgs_py.node_utils import guarded, run_node, strict_default
+
+    class Buggy(Node):
+        def __init__(self):
+            super().__init__("buggy")
+            self.strict = strict_default()
+            self.faults = Counter()
+            self.n = 0
+            self.create_timer(0.05, self.tick)
+
+        @guarded("tick timer")
+        def tick(self):
+            self.n += 1
+            if self.n == 3:
+                raise KeyError("a bug")
+            if self.n == 10:
+                self.get_logger().info(f"still running, callback_errors={self.faults['callback_errors']}")
+
+    sys.exit(run_node(Buggy, "buggy"))
+""")
+
+
+@pytest.mark.parametrize("strict", ["1", "0"])
+def test_strict_mode_turns_a_callback_exception_into_a_named_failure(ros_env, strict):
+    proc = spawn_script(STRICT_NODE, env={"KHALASI_STRICT": strict})
+    try:
+        if strict == "1":
+            assert proc.wait(30) == 3, proc.log_text()
+            log = proc.log_text()
+            assert "callback failure: buggy: unexpected KeyError in tick timer: 'a bug'" in log
+            assert "Traceback" in log                      # a bug, so where it happened is shown
+        else:
+            import time
+            deadline = time.monotonic() + 30
+            while "still running" not in proc.log_text() and time.monotonic() < deadline:
+                time.sleep(0.1)
+            log = proc.log_text()
+            assert proc.alive and "still running, callback_errors=1" in log, log
+            assert "tick timer failed" in log
+    finally:
+        proc.stop()
+
+
+# --------------------------------------------------------------------------- command lines
+
+def _one_line(err: str) -> str:
+    lines = [line for line in err.strip().splitlines() if line.strip()]
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+@pytest.mark.parametrize("args, names", [
+    (["--flow", "no_such_flow"], ["argument --flow", "no_such_flow", "single_cylinder"]),
+    (["--seed", "-1"], ["argument --seed", "0..2147483646"]),
+    (["--seed", "abc"], ["argument --seed"]),
+    (["--set", "thrusters.max_steps=abc"], ["argument --set", "thrusters.max_steps", "an integer in 1..10000000"]),
+    (["--set", "thrusters.max_steps=0"], ["argument --set", "1..10000000"]),
+    (["--set", "flow_sim.dropout=1.5"], ["argument --set", "flow_sim.dropout", "0..1"]),
+    (["--set", "flow_sim.noise_std=.nan"], ["argument --set", "a finite number"]),
+    (["--set", "thruster.max_steps=3"], ["unknown node 'thruster'", "thrusters"]),
+    (["--set", "gpr.no_such=3"], ["unknown parameter 'no_such'", "t_limit"]),
+    (["--set", "novalue"], ["NODE.PARAM=VALUE"]),
+    (["--policy", "no_such.pt"], ["argument --policy", "khalasi, naive, go_to_goal, drift"]),
+    (["--respawn", "thrusters"], ["argument --respawn", "gpr", "policy"]),
+])
+def test_mission_refuses_bad_arguments_before_anything_starts(tmp_path, capsys, args, names):
+    from khalasi_bringup import mission
+
+    out = tmp_path / "run"
+    try:
+        code = mission.main(["mission", *args, "--out", str(out), "--no-progress"])
+    except SystemExit as e:         # argparse's own errors
+        code = e.code
+    err = capsys.readouterr().err
+    assert code == 2, err
+    line = _one_line(err)
+    for n in names:
+        assert n in line, line
+    assert not out.exists()                            # no folder left behind
+
+
+def test_mission_refuses_a_non_empty_out_folder(tmp_path, capsys):
+    from khalasi_bringup import mission
+
+    (tmp_path / "old.txt").write_text("x")
+    assert mission.main(["mission", "--out", str(tmp_path), "--no-progress"]) == 2
+    assert "argument --out" in _one_line(capsys.readouterr().err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["old.txt"]
+
+
+def test_mission_parameter_checks_widen_ints_for_float_parameters():
+    from khalasi_bringup.mission_checks import check_node_params
+
+    out = check_node_params({"thrusters": {"control_dt": 1, "max_steps": 300}}, "--set")
+    assert out == {"thrusters": {"control_dt": 1.0, "max_steps": 300}}
+    assert isinstance(out["thrusters"]["control_dt"], float)
+
+
+@pytest.mark.parametrize("args, names", [
+    (["--layouts", "zigzag"], ["argument --layouts", "'zigzag'", "vertical", "l_shaped", "grid", "random"]),
+    (["--seed", "-1"], ["argument --seed", ">= 0"]),
+    (["--episodes", "0"], ["argument --episodes", ">= 1"]),
+    (["--flows", "no_such_flow"], ["argument --flows", "no_such_flow", "single_cylinder"]),
+    (["--controllers", "no_such.pt"], ["argument --controllers", "astar"]),
+])
+def test_evaluate_refuses_bad_arguments_in_one_line(tmp_path, capsys, args, names):
+    from khalasi_policy.evaluate import main
+
+    try:
+        code = main([*args, "--out", str(tmp_path / "ev")])
+    except SystemExit as e:
+        code = e.code
+    line = _one_line(capsys.readouterr().err)
+    assert code == 2, line
+    for n in names:
+        assert n in line, line
+    assert not (tmp_path / "ev").exists()
+
+
+def test_the_reynolds_number_the_config_accepts_is_the_one_the_solver_solves():
+    from khalasi_flow_sim import make_flow
+
+    with pytest.raises(ValueError, match="blows up.*reynolds <= 150"):
+        make_flow("single_cylinder", reynolds=250)
+    assert not math.isnan(make_flow("single_cylinder", reynolds=100, progress=False).velocity(
+        [100.0], [30.0], 5.0)[0][0])
