@@ -474,3 +474,7 @@ def test_inspect_reports_what_the_loader_found_and_draws_a_quick_look(tmp_path, 
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main([str(tmp_path / "absent.nc")]) == 2
     assert "file not found" in capsys.readouterr().err
+    assert main([str(folder), "--param", "frame"]) == 2
+    assert "--param expects KEY=VALUE" in capsys.readouterr().err
+    assert main([str(folder), "--param", "frame=utm"]) == 2
+    assert "frame must be one of" in capsys.readouterr().err

@@ -108,6 +108,10 @@ def main(argv=None) -> int:
     ap.add_argument("--param", action="append", metavar="KEY=VALUE", help="keyword for load_netcdf_flow")
     args = ap.parse_args(argv)
     source = args.paths if len(args.paths) > 1 else args.paths[0]
+    bad = [item for item in args.param or [] if "=" not in item]
+    if bad:
+        print(f"error: --param expects KEY=VALUE, got {bad[0]!r}", file=sys.stderr)
+        return 2
     try:
         params = _parse_params(args.param)
         for key in ("bbox", "time"):

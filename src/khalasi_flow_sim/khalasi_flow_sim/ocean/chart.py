@@ -13,7 +13,8 @@ The chart (where a vessel may be, at every time) comes from, in order:
    that write 0 on land);
 3. else, for latitude/longitude data of a single frame (where "never wet"
    cannot tell a coverage hole from land) or on request (``land="globe"``), the
-   1 km global land mask of the ``global-land-mask`` package at the cell centres.
+   1 km global land mask of the ``global-land-mask`` package at the cell centres
+   (it holds a 0.9 GB array in memory from its first use on).
 
 A NaN velocity inside the water is a gap (radar coverage changing by the hour,
 a missing swath).  Gaps are filled, each cell-frame once, by the first rule
