@@ -31,9 +31,8 @@ NAMES = {"oscillating_cylinder": "oscillating cylinder", "single_cylinder": "sin
          "met_arctic20km_2017-02": "MET Arctic (ocean sample)",
          "noaa_rtofs_washington_2024-10": "NOAA RTOFS (ocean sample)"}
 # Controller names as the paper pipeline records them, with the README's labels.
-ENERGY_ROWS = (("khalasi", "Khalasi"), ("astar", "A* (full knowledge, replanned every step)"),
-               ("naive", "naive RL (same residual architecture and budget)"),
-               ("astar_fixed", "A*, constant 0.6 m/s (reference)"))
+ENERGY_ROWS = (("khalasi", "Khalasi"), ("astar", "A* (knows the flow, replans every step)"),
+               ("naive", "naive RL (no energy charge)"))
 
 
 class ResultsError(ValueError):
@@ -125,7 +124,7 @@ def _table2(records, flows, oracle) -> list[str]:
             rs = oracle.get(f, [])
             m, s, n = _energy(rs)
             cells.append(f"{_pm(m, s)} ({n}/{len(rs)})" if rs else "–")
-        md.append("| oracle policy rolled out, first episodes ([oracle](docs/oracle.md)) | " + " | ".join(cells) + " |")
+        md.append("| the [oracle](docs/oracle.md)'s policy, first episodes | " + " | ".join(cells) + " |")
     return md
 
 
