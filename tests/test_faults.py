@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import math
+import os
 import sys
 import textwrap
 from pathlib import Path
@@ -21,6 +22,7 @@ from khalasi_bringup import faults
 from khalasi_msgs_py.testing import spawn_script
 
 HERE = Path(__file__).parent
+S = 1_000_000_000
 
 
 @pytest.fixture(scope="module")
@@ -55,6 +57,22 @@ def test_the_campaign_fails_a_node_that_raises(monkeypatch):
     rows = faults.run_campaign(["flow_sim"])
     assert not all(r.ok for r in rows)
     assert any("CallbackFailure" in r.detail and "sensor bug" in r.detail for r in rows)
+
+
+def test_a_no_sample_before_its_pose_sends_the_grid_with_the_pose_not_after_the_wait():
+    """The GPR hears "no sample" for a stamp before that stamp's pose (either order arrives): it remembers
+    it, so the lockstep graph never waits measurement_wait for a dropout; a late valid sample still wins."""
+    from khalasi_gpr import FlowReconstructor, GPRConfig
+    from khalasi_gpr.stream import ReconstructionStream
+
+    s = ReconstructionStream(FlowReconstructor(GPRConfig(grid_size=4, extent=16.0)), measurement_wait=60.0)
+    assert s.on_no_sample(0, now=0.0) == []
+    (g,) = s.on_odometry(0, 1.0, 2.0, now=0.0)            # at once, no poll needed
+    assert not g.added and s.counts["no_sample"] == 1
+    assert s.on_no_sample(S, now=0.5) == []
+    assert s.on_measurement(S, 0.1, 0.2, now=0.5) == []    # the sensor corrects itself: the sample wins
+    (g,) = s.on_odometry(S, 1.5, 2.0, now=0.5)
+    assert g.added and len(s.rec) == 1
 
 
 STRICT_NODE = textwrap.dedent("""
@@ -187,3 +205,98 @@ def test_the_reynolds_number_the_config_accepts_is_the_one_the_solver_solves():
         make_flow("single_cylinder", reynolds=250)
     assert not math.isnan(make_flow("single_cylinder", reynolds=100, progress=False).velocity(
         [100.0], [30.0], 5.0)[0][0])
+
+
+# --------------------------------------------------------------------------- a node dying mid-mission
+
+def _mission_helpers():
+    sys.path.insert(0, str(HERE))
+    from test_bringup_mission import _kill_leftovers, _our_processes, _runner, _wait_stepping
+    return _kill_leftovers, _our_processes, _runner, _wait_stepping
+
+
+def _node_pid(run_dir: Path, module: bytes, our_processes) -> int:
+    pids = [p for p in our_processes(str(run_dir / "params.yaml"))
+            if module in Path(f"/proc/{p}/cmdline").read_bytes()]
+    assert len(pids) == 1, pids
+    return pids[0]
+
+
+def _odom_count(run_dir: Path) -> int:
+    import json
+    try:
+        return json.loads((run_dir / "logs" / "recorder_status.json").read_text())["messages"].get("/odom", 0)
+    except (OSError, ValueError, KeyError):
+        return 0
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_respawn_keeps_the_mission_going_when_the_gpr_and_the_policy_die(tmp_path):
+    import json
+    import signal
+    import time
+
+    from khalasi_msgs_py.testing import isolated_ros_env
+
+    kill_leftovers, our_processes, runner, wait_stepping = _mission_helpers()
+    run = tmp_path / "run"
+    with isolated_ros_env(log_dir=tmp_path / "roslog"):
+        proc = runner(tmp_path, "--respawn", "--set", "thrusters.max_steps=160")
+        try:
+            wait_stepping(tmp_path, proc, steps=20)
+            for module in (b"khalasi_gpr.node", b"khalasi_policy.node"):
+                os.kill(_node_pid(run, module, our_processes), signal.SIGKILL)
+                n = _odom_count(run)
+                deadline = time.monotonic() + 90
+                while _odom_count(run) < n + 20 and time.monotonic() < deadline and proc.poll() is None:
+                    time.sleep(0.2)
+            out, _ = proc.communicate(timeout=240)
+        finally:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+            kill_leftovers(run)
+    assert proc.returncode == 0, out
+    assert "node gpr died with exit code -9: respawning it" in out
+    assert "node policy died with exit code -9: respawning it" in out
+    summary = json.loads((run / "summary.json").read_text())
+    assert [e["node"] for e in summary["events"]] == ["gpr", "policy"]
+    assert summary["result"]["steps"] >= 60 or summary["result"]["state"] != "running"
+    assert "GPR ready" in (run / "logs" / "gpr.1.log").read_text()        # the new GPR, its window refilling
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+@pytest.mark.parametrize("victim, module", [("policy", b"khalasi_policy.node"), ("recorder", b"khalasi_bringup record")])
+def test_a_dead_node_leaves_a_summary_naming_it_and_the_step_reached(tmp_path, victim, module):
+    import json
+    import signal
+
+    from khalasi_msgs_py.testing import isolated_ros_env
+
+    kill_leftovers, our_processes, runner, wait_stepping = _mission_helpers()
+    run = tmp_path / "run"
+    with isolated_ros_env(log_dir=tmp_path / "roslog"):
+        proc = runner(tmp_path)
+        try:
+            wait_stepping(tmp_path, proc, steps=20)
+            marker = str(run / ("params.yaml" if victim != "recorder" else "bag"))
+            pids = [p for p in our_processes(marker) if module in Path(f"/proc/{p}/cmdline").read_bytes()
+                    .replace(b"\0", b" ")]
+            assert len(pids) == 1, pids
+            os.kill(pids[0], signal.SIGKILL)
+            out, _ = proc.communicate(timeout=90)
+        finally:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+            kill_leftovers(run)
+    assert proc.returncode == 1, out
+    summary = json.loads((run / "summary.json").read_text())
+    failure = summary["failure"]
+    assert failure["node"] == victim and failure["exit_code"] == -9, failure
+    assert failure["last_step"] >= 19 and failure["wall_s"] > 0
+    if victim == "recorder":
+        assert "reindex" in out and summary["recover"].startswith("python -m khalasi_bringup reindex")
+        assert not summary["bag_finalised"]
+    else:
+        assert summary["bag_finalised"]

@@ -65,6 +65,9 @@ PARAMETERS = {
     "pairing_timeout": (2.0, "wall s a measurement may wait for its odometry before it is dropped",
                         frange(0.0, 3600.0)),
     "report_period": (10.0, "wall s between two counter log lines (when something changed)", frange(0.1, 86400.0)),
+    "speed_image": (True, "also publish the mean speed as an rgb8 image (flow/reconstruction/speed) for viewers",
+                    None),
+    "speed_image_max": (1.0, "m/s at the top of the speed image's colour scale", frange(1e-6, 1e3)),
     "reset_on_episode_end": (False, "empty the window after a final mission/status (for a simulator that "
                              "puts the vessel back at a start pose; default: the window carries over)", None),
     "refit_every": (0, "re-fit the hyperparameters by marginal likelihood every K samples (0 = fixed, as trained)",
@@ -104,6 +107,8 @@ class GPRNode(Node):
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.pub_info = c.make_publisher(self, c.FLOW_RECONSTRUCTION_INFO)
         self.pub_image = c.make_publisher(self, c.FLOW_RECONSTRUCTION)
+        self.pub_speed = c.make_publisher(self, c.FLOW_SPEED_IMAGE) if p["speed_image"] else None
+        self.speed_max = float(p["speed_image_max"])
         self.sub_odom = c.make_subscription(self, c.ODOM, self._on_odom)
         self.sub_flow = c.make_subscription(self, c.FLOW_MEASURED, self._on_flow)
         if p["reset_on_episode_end"]:
@@ -149,14 +154,14 @@ class GPRNode(Node):
             vec = msg.vector
             kind = "non_finite" if not all(map(math.isfinite, (vec.x, vec.y, vec.z))) else "malformed"
             self.get_logger().warn(f"dropped measurement ({kind}): {err}", throttle_duration_sec=5.0)
-            self._publish(self.stream.on_bad_measurement(stamp, kind))
+            self._publish(self.stream.on_bad_measurement(stamp, kind, self._now()))
             return
         if stamp is None:
             self.get_logger().warn("dropped measurement with an unreadable stamp", throttle_duration_sec=5.0)
             self._publish(self.stream.on_bad_measurement(None, "malformed"))
             return
         if math.isnan(u):                # (NaN, NaN): the sensor has no sample for this stamp
-            self._publish(self.stream.on_no_sample(stamp))
+            self._publish(self.stream.on_no_sample(stamp, self._now()))
             return
         self._publish(self.stream.on_measurement(stamp, u, v, self._now()))
 
@@ -197,6 +202,9 @@ class GPRNode(Node):
                 continue
             self.pub_info.publish(info_msg)
             self.pub_image.publish(image)
+            if self.pub_speed is not None:
+                self.pub_speed.publish(c.speed_image_msg(image.header.stamp, g.mean.transpose(1, 2, 0),
+                                                         self.speed_max))
 
     def _report(self) -> None:
         counts = dict(self.stream.counts)

@@ -121,7 +121,7 @@ class ReconstructionStream:
         self._odoms[stamp_ns] = (float(x), float(y), now)
         if stamp_ns in self._meas:
             u, v, _ = self._meas.pop(stamp_ns)
-            out += self._update(stamp_ns, (u, v))
+            out += self._update(stamp_ns, None if u is None else (u, v))   # None: known to have no sample
         return out
 
     def on_measurement(self, stamp_ns: int, u: float, v: float, now: float) -> list[GridUpdate]:
@@ -137,7 +137,7 @@ class ReconstructionStream:
         if self.newest_odom is not None and stamp_ns < self.newest_odom:
             self.counts["no_odometry"] += 1          # its pose was skipped: odometry arrives in order
             return []
-        if stamp_ns in self._meas:
+        if stamp_ns in self._meas and self._meas[stamp_ns][0] is not None:
             self.counts["out_of_order"] += 1         # a second sample for one stamp: keep the first
             return []
         self._meas[stamp_ns] = (float(u), float(v), now)
@@ -146,17 +146,35 @@ class ReconstructionStream:
             self.counts["no_odometry"] += 1
         return []
 
-    def on_bad_measurement(self, stamp_ns: int | None, kind: str = "malformed") -> list[GridUpdate]:
-        """A measurement that cannot be used (``kind`` in COUNT_KEYS); its pose's update goes out now."""
+    def on_bad_measurement(self, stamp_ns: int | None, kind: str = "malformed",
+                           now: float | None = None) -> list[GridUpdate]:
+        """A measurement that cannot be used (``kind`` in COUNT_KEYS); its pose's update goes out now.
+
+        Before its pose has come, the stamp is remembered as having no sample (a valid sample for it
+        that comes later still wins), so the update goes out as soon as the pose does, not after
+        ``measurement_wait``.
+        """
         self.counts[kind] += 1
-        if stamp_ns is not None and stamp_ns in self._odoms:
+        if stamp_ns is None:
+            return []
+        if stamp_ns in self._odoms:
             out = [g for s in sorted(k for k in self._odoms if k < stamp_ns) for g in self._update(s, None)]
             return out + self._update(stamp_ns, None)
+        newer = (self.last_update is None or stamp_ns > self.last_update) and (
+            self.newest_odom is None or stamp_ns > self.newest_odom)
+        if newer and stamp_ns not in self._meas:
+            self._meas[stamp_ns] = (None, None, now if now is not None else self._latest_arrival())
+            while len(self._meas) > self.pending_limit:
+                del self._meas[min(self._meas)]
+                self.counts["no_odometry"] += 1
         return []
 
-    def on_no_sample(self, stamp_ns: int) -> list[GridUpdate]:
+    def _latest_arrival(self) -> float:
+        return max((t for _, _, t in self._odoms.values()), default=0.0)
+
+    def on_no_sample(self, stamp_ns: int, now: float | None = None) -> list[GridUpdate]:
         """The sensor has no sample for ``stamp_ns`` (dropout, no water): its pose's update goes out now."""
-        return self.on_bad_measurement(stamp_ns, "no_sample")
+        return self.on_bad_measurement(stamp_ns, "no_sample", now)
 
     def _exempt(self, prev_stamp: int) -> bool:
         return self._episode_end is not None and prev_stamp <= self._episode_end
