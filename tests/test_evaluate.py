@@ -1,4 +1,4 @@
-"""evaluate(): determinism and chunking; the evaluation CLI; the paper report's quick pipeline."""
+"""evaluate_controller(): determinism and chunking; the evaluation CLI; the paper report's quick pipeline."""
 import importlib.util
 import json
 import sys

@@ -149,7 +149,8 @@ def test_counts_have_every_documented_key():
 
 NODE_PARAMS = {"t_limit": CFG.t_limit, "grid_size": CFG.grid_size, "extent": CFG.extent,
                "length_scale": list(CFG.length_scale), "signal_std": list(CFG.signal_std),
-               "noise_std": list(CFG.noise_std), "measurement_wait": 0.3, "report_period": 0.5}
+               "noise_std": list(CFG.noise_std), "measurement_wait": 0.3, "report_period": 0.5,
+               "reset_on_episode_end": True}   # the window carries over by default; the reset is tested here
 
 
 def test_node_publishes_the_reconstruction_of_each_odometry_stamp(ros_session):

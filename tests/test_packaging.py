@@ -176,6 +176,7 @@ def test_colcon_build_installs_nodes_policies_and_params(tmp_path):
         assert Path(got[key]).resolve().is_relative_to(install.resolve()), (key, got[key])
     assert Path(got["params"]).is_file()
     assert (Path(got["share"]) / "config" / "mission.yaml").is_file()
+    assert (Path(got["share"]) / "config" / "foxglove_layout.json").is_file()
     # The installed entry point runs (the bringup dispatcher needs no ROS graph).
     exe = install / "khalasi_bringup" / "lib" / "khalasi_bringup" / "khalasi_bringup"
     r = subprocess.run([str(exe), "--help"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=60)

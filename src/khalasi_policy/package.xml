@@ -22,7 +22,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- pip-only (no rosdep key resolves on Ubuntu 24.04 / Jazzy): torch, gymnasium, numba, ray (optional, the ray backend).
+  <!-- pip-only (no rosdep key resolves on Ubuntu 24.04 / Jazzy): torch, gymnasium, numba, threadpoolctl, ray (optional, the ray backend).
        `pip install -e .` at the repository root installs them pinned; see docs/packaging.md. -->
 
   <test_depend>python3-pytest</test_depend>

@@ -27,6 +27,7 @@ the tests read every recorded bag with both.
 """
 from __future__ import annotations
 
+import re
 import shutil
 import struct
 import tempfile
@@ -172,6 +173,7 @@ class BagWriter:
     def close(self) -> None:
         if not self.closed:
             self._writer.close()
+            set_ros_distro(self.path)
             self.closed = True
 
     def __enter__(self) -> "BagWriter":
@@ -179,6 +181,19 @@ class BagWriter:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+#: what metadata.yaml says recorded the bag (rosbags writes its own name there)
+ROS_DISTRO = "jazzy"
+
+
+def set_ros_distro(path, distro: str = ROS_DISTRO) -> None:
+    """Put ``ros_distro: <distro>`` into a bag directory's metadata.yaml (the line rosbags writes)."""
+    meta = Path(path) / "metadata.yaml"
+    text = meta.read_text()
+    new = re.sub(r"(?m)^(\s*ros_distro:\s*)\S+\s*$", lambda m: m.group(1) + distro, text)
+    if new != text:
+        meta.write_text(new)
 
 
 # --------------------------------------------------------------------------- readers
@@ -394,6 +409,7 @@ def reindex(path, keep_original: bool = True) -> dict[str, int]:
             src.unlink()
         shutil.move(str(new_mcap), str(p / f"{p.name}.mcap"))
         shutil.move(str(new_dir / "metadata.yaml"), str(p / "metadata.yaml"))
+        set_ros_distro(p)
     return counts
 
 

@@ -147,6 +147,8 @@ from .stamps import (NS_PER_S, Stamp, as_time, ns_from_time, seconds_from_time, 
                      time_from_ns, time_from_seconds)
 from .topics import DIAGNOSTICS
 from .conversions import msg_to_goal_pose
+from .markers import SPEED_IMAGE_COLORMAP, SPEED_IMAGE_ENCODING, speed_image_msg
+from .topics import FLOW_SPEED_IMAGE, THRUSTER_LEFT, THRUSTER_RIGHT
 from .topics import GOAL_POSE, QOS_INPUT
 from .topics import (BASE_FRAME, CLOCK, ENERGY, FLOW_MEASURED, FLOW_RECONSTRUCTION, FLOW_RECONSTRUCTION_INFO,
                      FLOW_TRUE, GOAL, MAP_FRAME, MARKERS, MISSION_STATUS, ODOM, QOS_CLOCK, QOS_DESCRIPTIONS,
@@ -177,6 +179,9 @@ __all__ = [
     "STATUS_FAULT_KEYS", "faults_to_msg", "msg_to_faults",
     # run-time goals
     "GOAL_POSE", "QOS_INPUT", "msg_to_goal_pose",
+    # viewers and other simulators / motor drivers
+    "FLOW_SPEED_IMAGE", "SPEED_IMAGE_ENCODING", "SPEED_IMAGE_COLORMAP", "speed_image_msg", "THRUSTER_LEFT",
+    "THRUSTER_RIGHT",
     # markers
     "MARKER_NS_GOAL", "MARKER_NS_TRAJECTORY", "MARKER_NS_FLOW", "goal_marker", "trajectory_marker",
     "flow_arrows_marker", "markers_msg",

@@ -1,11 +1,13 @@
-"""RViz / Foxglove markers: the goal disc, the trajectory and flow arrows."""
+"""RViz / Foxglove views: the goal disc, the trajectory, flow arrows, the reconstruction as a colour image."""
 from __future__ import annotations
 
+import functools
 import math
 from typing import Iterable, Sequence
 
 import numpy as np
 from geometry_msgs.msg import Point
+from sensor_msgs.msg import Image
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -97,3 +99,42 @@ def flow_arrows_marker(stamp: Stamp, x, y, u, v, seconds_per_metre: float = 10.0
 
 def markers_msg(markers: Iterable[Marker]) -> MarkerArray:
     return MarkerArray(markers=list(markers))
+
+
+SPEED_IMAGE_ENCODING = "rgb8"
+SPEED_IMAGE_COLORMAP = "viridis"
+
+
+@functools.lru_cache(maxsize=4)
+def _colormap_lut(name: str) -> np.ndarray:
+    """(256, 3) uint8 colours of a matplotlib colormap."""
+    from matplotlib import colormaps
+
+    return (colormaps[name](np.linspace(0.0, 1.0, 256))[:, :3] * 255.0 + 0.5).astype(np.uint8)
+
+
+def speed_image_msg(stamp: Stamp, mean: np.ndarray, vmax: float) -> Image:
+    """The reconstructed mean speed as an image every viewer shows (the 32FC4 grid is data, not a picture).
+
+    ``mean``: (H, W, 2) m/s, rows y ascending as on ``flow/reconstruction``.  Colour: viridis over
+    0 .. ``vmax`` m/s (clipped), NaN black; ``rgb8``, rows flipped so that north is up, as an image
+    viewer draws row 0 at the top.  Same stamp as the grid.
+    """
+    mean = np.asarray(mean, dtype=np.float64)
+    if mean.ndim != 3 or mean.shape[2] != 2:
+        raise ValueError(f"speed_image_msg: mean must be (H, W, 2), got {mean.shape}")
+    if not (math.isfinite(vmax) and vmax > 0):
+        raise ValueError(f"speed_image_msg: vmax must be finite and > 0, got {vmax}")
+    speed = np.hypot(mean[..., 0], mean[..., 1])[::-1]
+    idx = np.clip(np.nan_to_num(speed / vmax, nan=0.0) * 255.0 + 0.5, 0, 255).astype(np.uint8)
+    rgb = _colormap_lut(SPEED_IMAGE_COLORMAP)[idx]
+    rgb[~np.isfinite(speed)] = 0
+    img = Image()
+    img.header.stamp = as_time(stamp)
+    img.header.frame_id = MAP_FRAME
+    img.height, img.width = int(rgb.shape[0]), int(rgb.shape[1])
+    img.encoding = SPEED_IMAGE_ENCODING
+    img.is_bigendian = 0
+    img.step = 3 * img.width
+    img.data = np.ascontiguousarray(rgb).tobytes()
+    return img

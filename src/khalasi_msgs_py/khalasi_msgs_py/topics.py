@@ -15,6 +15,7 @@ from nav_msgs.msg import MapMetaData, Odometry
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import Float64
 from visualization_msgs.msg import MarkerArray
 
 
@@ -42,6 +43,10 @@ ENERGY = "energy"
 MISSION_STATUS = "mission/status"
 MARKERS = "markers"
 DIAGNOSTICS = "diagnostics"
+FLOW_SPEED_IMAGE = "flow/reconstruction/speed"
+#: one thruster's command in N, VRX's convention (what its Gazebo thruster plugin and many motor drivers take)
+THRUSTER_LEFT = "thrusters/left/thrust"
+THRUSTER_RIGHT = "thrusters/right/thrust"
 
 # --------------------------------------------------------------------------- QoS
 
@@ -140,6 +145,14 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(DIAGNOSTICS, DiagnosticArray, "latched", "-",
               "status khalasi/<node>: fault counters (inputs rejected, callback errors), sent when one "
               "changes (at most every diagnostics_period s)", "khalasi_flow_sim, khalasi_gpr, khalasi_policy"),
+    TopicSpec(FLOW_SPEED_IMAGE, Image, "stream", MAP_FRAME,
+              "the reconstruction's mean speed for image viewers: rgb8, viridis over 0 .. speed_image_max m/s, "
+              "north up; same stamp as flow/reconstruction (gpr speed_image:=true)", "khalasi_gpr"),
+    TopicSpec(THRUSTER_LEFT, Float64, "stream", "-",
+              "left thruster command, N (VRX convention; no header: the same value as thrust/command's x, "
+              "sent with it) when the policy's vrx_thrusters:=true", "khalasi_policy"),
+    TopicSpec(THRUSTER_RIGHT, Float64, "stream", "-",
+              "right thruster command, N, as thrusters/left/thrust", "khalasi_policy"),
     TopicSpec(MARKERS, MarkerArray, "markers", MAP_FRAME,
               "namespaces goal, trajectory, flow (arrows)", "khalasi_thrusters, khalasi_flow_sim"),
 )

@@ -39,7 +39,9 @@ without ROS).
 Parameters: ``policy`` (a shipped name, a policy file, or the reference
 controllers ``go_to_goal`` / ``drift``), ``input_timeout``,
 ``measurement_wait``, ``max_age``, ``centre_tolerance``, ``warn_period``,
-``torch_threads``.
+``torch_threads``, ``vrx_thrusters`` (also publish each thruster's command as
+``std_msgs/Float64`` in N on ``thrusters/left/thrust`` / ``thrusters/right/thrust``,
+VRX's convention; docs/real_boat_and_fleet.md maps it to a motor's duty).
 """
 from __future__ import annotations
 
@@ -49,6 +51,7 @@ from collections import Counter
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from std_msgs.msg import Float64
 
 from khalasi_msgs_py import contract as c
 from khalasi_msgs_py.node_utils import (STRICT_PARAMETER, FaultCounters, declare_parameter_table, frange, guarded,
@@ -68,6 +71,8 @@ PARAMETERS = {
     "centre_tolerance": (0.01, "m; the grid centre must be this close to the vessel", frange(0.0, 1e3)),
     "warn_period": (5.0, "s between two warnings of the same kind", frange(0.0, 3600.0)),
     "torch_threads": (1, "torch intra-op threads", irange(1, 64)),
+    "vrx_thrusters": (False, "also publish each thruster's command as std_msgs/Float64 in N on "
+                             "thrusters/left/thrust and thrusters/right/thrust (VRX, motor drivers)", None),
     "diagnostics_period": (1.0, "wall s between two diagnostics messages (when a counter changed)",
                            frange(0.01, 3600.0)),
     STRICT_PARAMETER[0]: (strict_default(), STRICT_PARAMETER[1] + "; also a failing controller", None),
@@ -105,6 +110,8 @@ class PolicyNode(Node):
         self.faults = self.sync.counts
 
         self.pub = c.make_publisher(self, c.THRUST_COMMAND)
+        self.pub_vrx = ((c.make_publisher(self, c.THRUSTER_LEFT), c.make_publisher(self, c.THRUSTER_RIGHT))
+                        if p["vrx_thrusters"] else None)
         self.subs = [
             c.make_subscription(self, c.ODOM, self._on_odom),
             c.make_subscription(self, c.FLOW_MEASURED, self._on_flow),
@@ -129,6 +136,9 @@ class PolicyNode(Node):
 
     def _publish(self, stamp: int, left: float, right: float) -> None:
         self.pub.publish(c.thrust_to_msg(c.time_from_ns(stamp), left, right))
+        if self.pub_vrx is not None:
+            self.pub_vrx[0].publish(Float64(data=float(left)))
+            self.pub_vrx[1].publish(Float64(data=float(right)))
 
     def _decide(self, stamp: int, od: c.VesselOdometry, grid: c.FlowGrid, goal: tuple, flow) -> tuple:
         inp = StepInputs(stamp, grid.mean, grid.std, grid.origin, grid.resolution, od.x, od.y, od.yaw,
