@@ -1,8 +1,9 @@
 """khalasi_msgs_py: the Khalasi interface contract (see :mod:`khalasi_msgs_py.contract`).
 
 ``from khalasi_msgs_py import ODOM, QOS_STREAM, odom_to_msg, ContractError`` etc.
-The ROS test/run harness lives in :mod:`khalasi_msgs_py.testing` (import it
-explicitly; it is not needed by the nodes).
+Process supervision (node child processes, an in-process participant) is in
+:mod:`khalasi_msgs_py.supervision` and the ROS test harness built on it in
+:mod:`khalasi_msgs_py.testing` (import them explicitly; the nodes need neither).
 """
 from . import contract
 from .contract import *  # noqa: F401,F403
