@@ -199,9 +199,11 @@ def test_realtime_mode_paces_steps_by_the_wall_clock(ros_session):
 
 
 def test_bad_messages_are_logged_not_fatal(ros_session):
-    """Malformed inputs (wrong frame, z != 0) are rejected and logged; the run goes on."""
+    """Malformed inputs (wrong frame, z != 0, a 1e6 m/s flow) are rejected, counted in mission/status and
+    logged each under its own rate limit; the run goes on exactly as without them."""
     n = ros_session.node
     bad_pub = c.make_publisher(n, c.THRUST_COMMAND)
+    bad_flow = c.make_publisher(n, c.FLOW_TRUE)
 
     def thrust(k):
         msg = c.thrust_to_msg(k * DT, 1.0, 1.0)
@@ -209,10 +211,20 @@ def test_bad_messages_are_logged_not_fatal(ros_session):
         bad_pub.publish(msg)          # malformed twin of every command
         return 1.0, 1.0
 
-    g = Graph(ros_session, swirl, thrust)
+    def flow(x, y, t):
+        msg = c.flow_to_msg(t, 0.0, 0.0)
+        msg.vector.x = 1e6            # implausible twin of every flow (the real one follows)
+        bad_flow.publish(msg)
+        return swirl(x, y, t)
+
+    g = Graph(ros_session, flow, thrust)
     log = g.run({**BASE, "max_steps": 5})
-    assert g.finals()[0].state == "timed_out" and g.finals()[0].missed_commands == 0
-    assert "rejected thrust/command" in log
+    final = g.finals()[0]
+    assert final.state == "timed_out" and final.missed_commands == 0 and final.missing_flow == 0
+    assert final.rejected_commands == 6 and final.rejected_flow == 6 and final.callback_errors == 0
+    assert "rejected thrust/command" in log and "rejected flow/true" in log and "plausibility bound" in log
+    poses, _ = reference({**BASE, "max_steps": 5}, swirl, lambda k: (1.0, 1.0))
+    assert odom_tuples(g.odom) == poses
 
 
 def test_bad_parameters_exit_with_a_clear_error(ros_env):

@@ -32,6 +32,18 @@ ignored.  Before step 0 the node waits until ``odom`` has
 have ``wait_flow_publishers``/``wait_thrust_publishers`` publishers (at most
 ``startup_timeout_s``), so the first messages are not lost to discovery.
 
+Faults (counted in every ``mission/status``, each kind logged through its own
+rate limit so one never hides another): a ``flow/true`` the contract refuses
+(malformed, NaN in one component only, a speed above ``MAX_FLOW_SPEED``) is
+``rejected_flow`` and a malformed ``thrust/command`` (wrong frame, z != 0,
+unreadable stamp) ``rejected_commands``: both are ignored, so the step waits
+for a valid message and after ``command_timeout_s`` holds the last flow /
+command as above.  A flow or command stamped for another step (late,
+repeated, ahead) is ``ignored_stamps``.  NaN / inf / out-of-range thrust values
+are not rejected but zeroed / clipped (``bad_commands``).  An unexpected
+exception in a callback is ``callback_errors`` (``strict``: the node stops
+with a named failure, exit 3).
+
 ``mode:=realtime`` steps on a wall-clock timer of ``control_dt`` with the
 newest command (held and counted when older than ``command_timeout_s``) and
 the newest true flow for the current stamp (else the last known, counted).
@@ -51,12 +63,14 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections import Counter
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from khalasi_msgs_py import contract as c
-from khalasi_msgs_py.node_utils import declare_parameter_table, frange, irange, run_node
+from khalasi_msgs_py.node_utils import (STRICT_PARAMETER, KindThrottle, declare_parameter_table, frange, guarded,
+                                        irange, run_node, strict_default)
 
 from .episode import RUNNING
 from .mission import MissionConfig, MissionStepper
@@ -104,6 +118,8 @@ PARAMETERS = {
     "battery_voltage": (VesselParams.battery_voltage, "V_in, V (electrical energy)", frange(1e-6, 1e6)),
     "motor_resistance": (VesselParams.motor_resistance, "R, ohm (electrical energy)", frange(1e-6, 1e6)),
     "publish_clock": (True, "publish /clock (a fleet has one clock owner: the other boats' nodes set false)", None),
+    "warn_period": (5.0, "wall s between two warnings of the same kind", frange(0.0, 3600.0)),
+    STRICT_PARAMETER[0]: (strict_default(), STRICT_PARAMETER[1], None),
 }
 
 
@@ -143,6 +159,7 @@ class ThrustersNode(Node):
         self.sub_thrust = c.make_subscription(self, c.THRUST_COMMAND, self._on_thrust)
         self.sub_goal_pose = c.make_subscription(self, c.GOAL_POSE, self._on_goal_pose)
         self.started = False         # step 0 has gone out
+        self.rejected_goals = 0      # malformed goal_pose messages (logged, ignored)
 
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.k = 0                   # global step index: stamp t_k = k * dt
@@ -155,7 +172,9 @@ class ThrustersNode(Node):
         self.latest_cmd = None       # realtime: (left, right, steady time received)
         self.missed_commands = 0
         self.missing_flow = 0
-        self.rejected = 0
+        self.strict = bool(p["strict"])
+        self.faults = Counter({k: 0 for k in c.STATUS_FAULT_KEYS})   # whole run, published in every status
+        self.log = KindThrottle(self.get_logger(), p["warn_period"])
         self.trajectory: list[tuple[float, float]] = []
         self._t_wall0 = time.monotonic()
 
@@ -175,6 +194,7 @@ class ThrustersNode(Node):
         return c.time_from_ns(self.t_ns)
 
     # ------------------------------------------------------------------ start-up
+    @guarded("start-up timer")
     def _startup_check(self) -> None:
         ready = (self.pub_odom.get_subscription_count() >= self.p["wait_odom_subscribers"]
                  and self.sub_flow.get_publisher_count() >= self.p["wait_flow_publishers"]
@@ -244,7 +264,7 @@ class ThrustersNode(Node):
         return c.MissionStatus(state=m.status_name(0), step=int(m.steps[0]), episode=self.episode,
                                distance_to_goal=float(m.distance_to_goal[0]),
                                bad_commands=int(m.bad_commands[0]), missed_commands=self.missed_commands,
-                               missing_flow=self.missing_flow)
+                               missing_flow=self.missing_flow, **{k: int(self.faults[k]) for k in c.STATUS_FAULT_KEYS})
 
     def _step(self, left: float, right: float) -> None:
         self.stepper.step(left, right)
@@ -275,15 +295,23 @@ class ThrustersNode(Node):
                                                 c.trajectory_marker(stamp, xs, ys)]))
 
     # ------------------------------------------------------------------ inputs
-    def _reject(self, what: str, err: Exception) -> None:
-        self.rejected += 1
-        self.get_logger().warn(f"rejected {what}: {err}", throttle_duration_sec=5.0)
+    def _reject(self, key: str, what: str, err: Exception) -> None:
+        self.faults[key] += 1
+        self.log.warn(key, f"rejected {what} ({self.faults[key]} so far): {err}")
 
+    def _ignore(self, what: str, t: int) -> None:
+        self.faults["ignored_stamps"] += 1
+        when = "ahead of" if t > self.t_ns else "not for"
+        self.log.warn(f"ignored_{what}", f"ignored {what} stamped {t} ns: {when} step t = {self.t_ns} ns "
+                                         f"({self.faults['ignored_stamps']} ignored so far)")
+
+    @guarded("goal_pose callback")
     def _on_goal_pose(self, msg) -> None:
         try:
             goal = c.msg_to_goal_pose(msg)
         except c.ContractError as err:
-            self._reject("goal_pose", err)
+            self.rejected_goals += 1
+            self.log.warn("rejected_goal_pose", f"rejected goal_pose ({self.rejected_goals} so far): {err}")
             return
         self.goal = (float(goal[0]), float(goal[1]))
         if not self.started:
@@ -298,37 +326,37 @@ class ThrustersNode(Node):
             self.k += 1
             self._start_episode(from_here=True)
 
+    @guarded("flow/true callback")
     def _on_flow(self, msg) -> None:
         try:
             u, v = c.msg_to_flow(msg, allow_nan=True)
             t = c.stamp_ns(msg)
         except c.ContractError as err:
-            self._reject("flow/true", err)
+            self._reject("rejected_flow", "flow/true", err)
             return
         if not self.active or self.classified or t != self.t_ns:
-            if t > self.t_ns:
-                self.get_logger().warn(f"flow/true stamped {t} ns is ahead of step t = {self.t_ns} ns",
-                                       throttle_duration_sec=5.0)
+            if self.active:
+                self._ignore("flow/true", t)
             return
         self.flow_k = (u, v)
         if self.lockstep:
             self._classify(u, v)
             self._maybe_step()
 
+    @guarded("thrust/command callback")
     def _on_thrust(self, msg) -> None:
         try:
             left, right = c.msg_to_thrust(msg)
             t = c.stamp_ns(msg)
         except c.ContractError as err:
-            self._reject("thrust/command", err)
+            self._reject("rejected_commands", "thrust/command", err)
             return
         if not self.lockstep:
             self.latest_cmd = (left, right, time.monotonic())
             return
         if not self.active or t != self.t_ns or self.thrust_k is not None:
-            if t > self.t_ns:
-                self.get_logger().warn(f"thrust/command stamped {t} ns is ahead of step t = {self.t_ns} ns",
-                                       throttle_duration_sec=5.0)
+            if self.active:
+                self._ignore("thrust/command", t)
             return
         self.thrust_k = (left, right)
         self._maybe_step()
@@ -341,6 +369,7 @@ class ThrustersNode(Node):
         lt = self.stepper.last_thrust[0]
         return float(lt[0]), float(lt[1])
 
+    @guarded("step timer")
     def _on_timer(self) -> None:
         if not self.active:
             return
