@@ -85,6 +85,7 @@ def main() -> None:
         list(ray_map(_noop, [((i,), {}) for i in range(n_noop)]))
         noop_ms = 1e3 * (time.perf_counter() - t) / n_noop
     same = json.dumps(pool_recs) == json.dumps(ray_recs)
+    print(f"load average at the end: {os.getloadavg()[0]:.1f} (the side-by-side ratio is only as steady as the load)")
 
     chunk_cpu = sum(v for k, v in pool_timing.items() if k.count("/") == 2) / tasks
     per_episode = chunk_cpu * tasks / a.episodes

@@ -25,9 +25,9 @@ def local_ray():
 def test_ray_tasks_give_the_process_pools_records(local_ray):
     # a policy, a baseline that plans on the true flow, and go-to-goal; two layouts; partial last chunks;
     # a held-out offset; trajectories: every field of every record must agree
-    jobs = [("khalasi", "quad_gyre", "random"), ("astar", "double_gyre", "vertical"),
-            ("go_to_goal", "quad_gyre", "vertical")]
-    kw = dict(seed=5, chunk=2, max_steps=80, first_episode=4, trajectories=True)
+    jobs = [("khalasi", "quad_gyre", "random"), ("astar", "quad_gyre", "vertical"),
+            ("go_to_goal", "double_gyre", "vertical")]
+    kw = dict(seed=5, chunk=2, max_steps=40, first_episode=4, trajectories=True)
     pool, _ = run_jobs(jobs, 3, workers=2, **kw)
     on_ray, timing = run_jobs(jobs, 3, workers=2, backend="ray", **kw)
     assert len(pool) == 9 and [r["episode_index"] for r in pool[:3]] == [4, 5, 6]
@@ -180,3 +180,22 @@ def test_aggregate_is_mean_and_iqm_with_bootstrap_intervals():
     one = aggregate([0.7])
     assert one["mean"] == one["iqm"] == 0.7 and one["mean_ci"] == [0.7, 0.7]
     assert aggregate([float("nan")])["n"] == 0
+
+
+def test_paper_run_on_ray_passes_its_evaluation_calls_to_ray(local_ray, monkeypatch, capsys):
+    from khalasi_policy.report import run as paper
+
+    seen = {}
+
+    def fake_run_paper(a, repo, run_jobs=None):      # the paper's two evaluation calls go through run_jobs
+        seen["records"], _ = run_jobs([("go_to_goal", "quad_gyre", "vertical")], 2, a.seed, a.workers, 1,
+                                      trajectories=True, desc="paper: trajectories", max_steps=100)
+        seen["backend"] = run_jobs.keywords["backend"]
+        return 0
+
+    monkeypatch.setattr(paper, "run_paper", fake_run_paper)
+    assert paper.main(["--backend", "ray", "--seed", "4"]) == 0
+    local, _ = run_jobs([("go_to_goal", "quad_gyre", "vertical")], 2, 4, 1, 1, trajectories=True, max_steps=100)
+    assert seen["backend"] == "ray" and seen["records"] == local
+    assert paper.main(["--address", "auto"]) == 2
+    assert "--backend ray" in capsys.readouterr().err

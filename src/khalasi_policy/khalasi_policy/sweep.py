@@ -114,7 +114,9 @@ def train_one(cfg: dict, out: str, command: str) -> dict:
     before = checkpoint_steps(out)
     t0 = time.perf_counter()
     if before < int(cfg["train"]["total_env_steps"]):
-        with open(out / "train.log", "a") as log, redirect_stdout(log), redirect_stderr(log):
+        from threadpoolctl import threadpool_limits
+        # one thread for BLAS and OpenMP too (train pins torch's), so runs side by side do not oversubscribe
+        with open(out / "train.log", "a") as log, redirect_stdout(log), redirect_stderr(log), threadpool_limits(1):
             train(cfg, out, resume=(out / "checkpoint.pt").exists(), command=command)
     return {"seed": cfg["seed"], "out": str(out), "resumed_from": before, "env_steps": checkpoint_steps(out),
             "wall_s": time.perf_counter() - t0}
@@ -193,6 +195,7 @@ def run_sweep(cfg: dict, seeds, out: Path, backend: str = "local", workers: int 
               score_episodes: int = SCORE_EPISODES, log=print) -> dict:
     """Train, select and summarise (see module docstring); returns the summary dict."""
     select_kw = dict(select_kw or {})
+    out = Path(out).resolve()       # Ray workers need paths that do not depend on their working directory
     check_sweep_folder(out, cfg)
     configs = {int(s): run_config(cfg, s) for s in seeds}
     flows = tuple(cfg["flows"])

@@ -253,7 +253,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--scale", choices=sorted(SCALES), default=None,
                     help="episode counts (default full; --quick = quick)")
     ap.add_argument("--out", type=Path, default=None, help="output folder (default results, or results/quick)")
-    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--workers", type=int, default=2, help="worker processes, or the CPUs of a local Ray")
+    ap.add_argument("--backend", choices=("local", "ray"), default="local",
+                    help="evaluation episodes on a process pool or as Ray tasks (pip install -e '.[ray]')")
+    ap.add_argument("--address", default=None, help="with --backend ray: the cluster to join (auto, ray://...)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-oracle", action="store_true", help="skip the energy oracle (its cost is separate)")
     ap.add_argument("--oracle-only", action="store_true",
@@ -277,4 +280,17 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None, repo: Path | None = None) -> int:
     """``scripts/paper.py``: parse, run.  ``repo`` (default the working directory) holds results/ and ../shared."""
     a = build_parser().parse_args(argv)
-    return run_paper(a, Path.cwd() if repo is None else Path(repo))
+    repo = Path.cwd() if repo is None else Path(repo)
+    if a.backend == "local" and a.address is None:
+        return run_paper(a, repo)
+    from functools import partial
+
+    from khalasi_policy.backends import BackendError, check_backend, ray_session
+    from khalasi_policy.evaluate import run_jobs
+    try:    # one Ray session for both evaluation calls; the same records as the process pool
+        check_backend(a.backend, a.address)
+        with ray_session(a.address, a.workers if a.workers > 1 else None):
+            return run_paper(a, repo, run_jobs=partial(run_jobs, backend="ray", address=a.address))
+    except BackendError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
