@@ -69,8 +69,8 @@ def ray_session(address: str | None = None, num_cpus: int | None = None):
         kwargs["runtime_env"] = {"env_vars": env}
     if address is None:
         kwargs.update(num_cpus=num_cpus, include_dashboard=False)
-    try:
-        ray.init(address=address, **kwargs)
+    try:    # "local": a new instance even when RAY_ADDRESS or an earlier `ray start` names another
+        ray.init(address=address or "local", **kwargs)
     except (ConnectionError, RuntimeError, ValueError) as e:
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise BackendError(f"could not start or join Ray at {address or 'a new local instance'}: {first}") from None
