@@ -300,3 +300,40 @@ def test_a_dead_node_leaves_a_summary_naming_it_and_the_step_reached(tmp_path, v
         assert not summary["bag_finalised"]
     else:
         assert summary["bag_finalised"]
+
+
+@pytest.mark.parametrize("cli, args, names", [
+    ("analyze", ["no_such_bag"], ["argument bag", "not a bag folder"]),
+    ("info", ["no_such_bag"], ["argument bag", "not a bag folder"]),
+    ("reindex", ["no_such_bag"], ["argument bag", "not a bag folder"]),
+    ("replay", ["no_such_bag"], ["argument bag", "not a bag folder"]),
+    ("replay", ["BAG", "--rate", "-1"], ["argument --rate", "> 0"]),
+    ("record", ["--out", "BAG"], ["argument --out", "exists already", "a new folder"]),
+    ("record", ["--out", "NEW", "--meta", "novalue"], ["argument --meta", "KEY=VALUE"]),
+    ("plot", ["double_gyre", "--out", "NEW.png", "--time", "nan"], ["argument --time", "finite"]),
+    ("plot", ["double_gyre", "--out", "NEW.png", "--resolution", "0"], ["argument --resolution", "2..100000"]),
+])
+def test_the_bag_and_plot_commands_refuse_bad_arguments_in_one_line(tmp_path, capsys, cli, args, names):
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    (bag / "bag_0.mcap").write_bytes(b"")
+    args = [a.replace("BAG", str(bag)).replace("NEW", str(tmp_path / "new")) for a in args]
+    before = sorted(tmp_path.rglob("*"))
+    try:
+        if cli == "plot":
+            from khalasi_flow_sim.plot import main
+            code = main(args)
+        elif cli in ("info", "reindex"):
+            from khalasi_bringup.bag_tools import main
+            code = main([cli, *args], command=cli)
+        else:
+            import importlib
+            mod = {"analyze": "analysis", "replay": "replay", "record": "recorder"}[cli]
+            code = importlib.import_module(f"khalasi_bringup.{mod}").main([cli, *args])
+    except SystemExit as e:
+        code = e.code
+    line = _one_line(capsys.readouterr().err)
+    assert code == 2, line
+    for n in names:
+        assert n in line, line
+    assert sorted(tmp_path.rglob("*")) == before          # nothing written

@@ -418,14 +418,18 @@ def run(path, out_dir=None, reader: str = "rosbags", flow: str | None = None, dr
 
 def main(argv=None) -> int:
     argv = list(sys.argv if argv is None else argv)
-    ap = argparse.ArgumentParser(prog="python -m khalasi_bringup analyze", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    from khalasi_msgs_py.cli import CliParser
+
+    ap = CliParser(prog="python -m khalasi_bringup analyze", description=__doc__,
+                   formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("bag", help="bag directory")
     ap.add_argument("--out", default=None, help="folder for analysis.json / analysis.png (default: the bag)")
     ap.add_argument("--reader", choices=("rosbags", "mcap"), default="rosbags")
     ap.add_argument("--flow", default=None, help="flow for the background (default: the bag's custom_data)")
     ap.add_argument("--no-flow", action="store_true", help="draw the trajectory without the flow")
     args = ap.parse_args(argv[1:])
+    if not (Path(args.bag).is_dir() and any(Path(args.bag).glob("*.mcap*"))):
+        ap.error(f"argument bag: {args.bag} is not a bag folder (no .mcap file in it)")
     try:
         run(args.bag, args.out, args.reader, args.flow, not args.no_flow)
     except BagError as e:

@@ -9,12 +9,18 @@ from .bag import BagError, bag_info, is_finalised, iter_stream, bag_mcap_files, 
 
 def main(argv=None, command: str = "info") -> int:
     argv = list(sys.argv if argv is None else argv)
-    ap = argparse.ArgumentParser(prog=f"python -m khalasi_bringup {command}")
+    from pathlib import Path
+
+    from khalasi_msgs_py.cli import CliParser
+
+    ap = CliParser(prog=f"python -m khalasi_bringup {command}")
     ap.add_argument("bag", help="bag directory")
     if command == "reindex":
         ap.add_argument("--drop-original", action="store_true",
                         help="delete the truncated .mcap instead of keeping it as .mcap.truncated")
     args = ap.parse_args(argv[1:])
+    if not (Path(args.bag).is_dir() and any(Path(args.bag).glob("*.mcap*"))):
+        ap.error(f"argument bag: {args.bag} is not a bag folder (no .mcap file in it)")
     try:
         if command == "reindex":
             if is_finalised(args.bag):

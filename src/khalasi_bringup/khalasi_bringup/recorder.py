@@ -203,15 +203,17 @@ class Recorder(Node):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="python -m khalasi_bringup record", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    from khalasi_msgs_py.cli import CliParser, float_in, int_in
+
+    ap = CliParser(prog="python -m khalasi_bringup record", description=__doc__,
+                   formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("topics", nargs="*", help="topics to record (default: every contract topic)")
     ap.add_argument("--out", "-o", required=True, help="bag directory to create (must not exist)")
-    ap.add_argument("--chunk-bytes", type=int, default=DEFAULT_CHUNK_BYTES,
+    ap.add_argument("--chunk-bytes", type=int_in(1), default=DEFAULT_CHUNK_BYTES,
                     help="close an MCAP chunk at this size (default %(default)s)")
-    ap.add_argument("--flush-interval", type=float, default=DEFAULT_FLUSH_INTERVAL,
+    ap.add_argument("--flush-interval", type=float_in(0.0, open_lo=True), default=DEFAULT_FLUSH_INTERVAL,
                     help="close the open chunk and flush at least this often, s (default %(default)s)")
-    ap.add_argument("--depth", type=int, default=1000, help="subscription history depth (default %(default)s)")
+    ap.add_argument("--depth", type=int_in(1), default=1000, help="subscription history depth (default %(default)s)")
     ap.add_argument("--meta", action="append", default=[], metavar="KEY=VALUE",
                     help="custom_data entry for metadata.yaml (repeatable)")
     ap.add_argument("--status-file", default=None, help="JSON status file rewritten every 0.2 s")
@@ -222,12 +224,14 @@ def main(argv=None) -> int:
     from rclpy.utilities import remove_ros_args
 
     args_ros = list(sys.argv if argv is None else argv)
-    args = build_parser().parse_args(remove_ros_args(args_ros)[1:])
+    ap = build_parser()
+    args = ap.parse_args(remove_ros_args(args_ros)[1:])
+    if Path(args.out).exists():
+        ap.error(f"argument --out: {args.out} exists already; allowed: a new folder (bags are never overwritten)")
     custom = {}
     for kv in args.meta:
         if "=" not in kv:
-            print(f"--meta needs KEY=VALUE, got {kv!r}", file=sys.stderr)
-            return 2
+            ap.error(f"argument --meta: needs KEY=VALUE, got {kv!r}")
         k, v = kv.split("=", 1)
         custom[k] = v
     rclpy.init(args=args_ros)

@@ -281,30 +281,34 @@ def main(argv=None) -> int:
     from rclpy.utilities import remove_ros_args
 
     full = list(sys.argv if argv is None else argv)
-    ap = argparse.ArgumentParser(prog="python -m khalasi_bringup replay", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    from khalasi_msgs_py.cli import CliParser, float_in, int_in
+
+    ap = CliParser(prog="python -m khalasi_bringup replay", description=__doc__,
+                   formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("bag", help="bag directory")
-    ap.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
+    ap.add_argument("--rate", type=float_in(0.0, open_lo=True), default=1.0, help="playback speed factor (default 1)")
     ap.add_argument("--topics", nargs="+", default=None, help="only these topics (default: all)")
     ap.add_argument("--clock", choices=("auto", "bag", "playback", "none"), default="auto")
-    ap.add_argument("--clock-hz", type=float, default=50.0, help="/clock timer rate, Hz (default 50)")
+    ap.add_argument("--clock-hz", type=float_in(0.0, open_lo=True), default=50.0, help="/clock timer rate, Hz (default 50)")
     ap.add_argument("--loop", action="store_true", help="start again at the end")
     ap.add_argument("--trigger", default=None, metavar="TOPIC",
                     help="lockstep driver mode: publish the bag's messages stamped t when TOPIC (e.g. odom) "
                          "brings stamp t, instead of at their recorded time")
-    ap.add_argument("--delay", type=float, default=0.0, metavar="S",
+    ap.add_argument("--delay", type=float_in(0.0), default=0.0, metavar="S",
                     help="with --trigger: hold every --delay-every-th stamp's messages S wall seconds")
-    ap.add_argument("--delay-every", type=int, default=1, metavar="N",
+    ap.add_argument("--delay-every", type=int_in(1), default=1, metavar="N",
                     help="which stamps --delay holds (default 1: all)")
     ap.add_argument("--delay-topics", nargs="+", default=None, metavar="TOPIC",
                     help="only these topics' messages are held (default: all)")
     ap.add_argument("--wait-for", nargs="+", default=[], metavar="TOPIC",
                     help="wait until these topics have a subscriber before starting")
-    ap.add_argument("--wait-count", type=int, default=1, help="subscribers each --wait-for topic needs (default 1)")
-    ap.add_argument("--wait-timeout", type=float, default=30.0)
+    ap.add_argument("--wait-count", type=int_in(1), default=1, help="subscribers each --wait-for topic needs (default 1)")
+    ap.add_argument("--wait-timeout", type=float_in(0.0), default=30.0)
     ap.add_argument("--exit", action="store_true", help="exit when the bag is done (default: keep latched "
                                                         "topics alive until Ctrl-C)")
     args = ap.parse_args(remove_ros_args(full)[1:])
+    if not (Path(args.bag).is_dir() and any(Path(args.bag).glob("*.mcap*"))):
+        ap.error(f"argument bag: {args.bag} is not a bag folder (no .mcap file in it)")
     rclpy.init(args=full)
     node = None
     code = 0

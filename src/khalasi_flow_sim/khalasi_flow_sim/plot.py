@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import math
 from pathlib import Path
 
 import numpy as np
@@ -109,13 +110,15 @@ def _parse_params(items) -> dict:
 def main(argv=None) -> int:
     from .flows import make_flow
 
-    ap = argparse.ArgumentParser(prog="python -m khalasi_flow_sim.plot", description=__doc__.split("\n\n")[0])
+    from khalasi_msgs_py.cli import CliParser, float_in, int_in
+
+    ap = CliParser(prog="python -m khalasi_flow_sim.plot", description=__doc__.split("\n\n")[0])
     ap.add_argument("flow", help="shipped flow name or NetCDF path")
     ap.add_argument("--out", required=True, help="output PNG")
-    ap.add_argument("--time", type=float, default=0.0, help="time in seconds (default 0)")
+    ap.add_argument("--time", type=float_in(-math.inf), default=0.0, help="time in seconds (default 0)")
     ap.add_argument("--field", choices=("speed", "vorticity"), default="speed")
     ap.add_argument("--param", action="append", metavar="KEY=VALUE", help="keyword for make_flow (repeatable)")
-    ap.add_argument("--resolution", type=int, default=300, help="samples along the longer side")
+    ap.add_argument("--resolution", type=int_in(2, 100_000), default=300, help="samples along the longer side")
     args = ap.parse_args(argv)
     try:
         flow = make_flow(args.flow, **_parse_params(args.param))

@@ -46,7 +46,8 @@ def int_in(lo: int, hi: int | None = None):
 
 def float_in(lo: float, hi: float = math.inf, *, open_lo: bool = False):
     """argparse ``type=`` for a finite float in ``[lo, hi]`` (``(lo, hi]`` with ``open_lo``)."""
-    allowed = f"a number {'>' if open_lo else '>='} {lo:g}" + ("" if hi == math.inf else f" and <= {hi:g}")
+    allowed = ("a finite number" if lo == -math.inf else f"a number {'>' if open_lo else '>='} {lo:g}") + (
+        "" if hi == math.inf else f" and <= {hi:g}")
 
     def parse(text: str) -> float:
         try:
