@@ -5,7 +5,7 @@
         [--out results] [--quick]
 
 **The benchmark** (:func:`benchmark_cases`), 100 episodes per case, each case
-with its own fixed seed (``seed + 1000 * k``, k the case's place in
+with its own fixed seeds (episode i: ``seed + 1000 * k + i``, k the case's place in
 :data:`CASE_TABLE`, so dropping a case never moves another's episodes):
 
 * unseen flows, random layout (start and goal >= 50 m apart): the double and
@@ -90,6 +90,7 @@ OCEAN_FILES = ("met_arctic20km_2017-02.nc", "noaa_rtofs_washington_2024-10.nc")
 NOISE_LEVELS = (0.0, 0.02, 0.05, 0.1)       # m/s
 DROPOUT_LEVELS = (0.0, 0.1, 0.3, 0.5)
 QUICK = {"episodes": 3, "max_steps": 300}
+CASE_SEED_STRIDE = 1000        # case k's episode i has seed base + 1000 k + i
 
 
 @dataclass(frozen=True)
@@ -112,7 +113,7 @@ def _case_table(seed: int = BENCHMARK_SEED) -> tuple[Case, ...]:
     for k, (group, flow, layout, frac) in enumerate(rows):
         stem = Path(flow).stem
         name = f"{stem}/{layout}" if frac == 1.0 else f"{stem}@{frac:g}U/{layout}"
-        out.append(Case(name, group, flow, layout, seed + 1000 * k, frac))
+        out.append(Case(name, group, flow, layout, seed + CASE_SEED_STRIDE * k, frac))
     return tuple(out)
 
 
@@ -590,6 +591,8 @@ def main(argv=None) -> int:
         return 0
     if a.episodes < 1 or a.workers < 1 or a.chunk < 1 or (a.max_steps is not None and a.max_steps < 1):
         ap.error("--episodes, --workers, --chunk and --max-steps must be >= 1")
+    if a.episodes > CASE_SEED_STRIDE:
+        ap.error(f"--episodes must be <= {CASE_SEED_STRIDE} (each case owns {CASE_SEED_STRIDE} seeds)")
     policies = a.policy or ["khalasi"]
     episodes = QUICK["episodes"] if a.quick else a.episodes
     max_steps = a.max_steps if a.max_steps is not None else (QUICK["max_steps"] if a.quick else None)
