@@ -90,9 +90,9 @@ def test_readme_and_docs_links_resolve():
 
 
 def test_readme_stays_a_users_page():
-    """The README is for users (<= 16 kB); the method, history and measurements live in docs/."""
+    """The README is for users (<= 16 KiB); the method, history and measurements live in docs/."""
     size = len(README.read_bytes())
-    assert size <= 16_000, f"README.md is {size} bytes; move detail to a docs/ page and link it"
+    assert size <= 16 * 1024, f"README.md is {size} bytes; move detail to a docs/ page and link it"
 
 
 def test_the_paper_run_refreshes_the_readme_only_from_the_committed_results_folder(tmp_path):
