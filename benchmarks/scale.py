@@ -17,8 +17,8 @@
   waves of N x CPUs, each wave as long as a task of the paper's chunk size at
   the measured per-episode cost (a worker's wall time inside ``run_chunk``
   over its episodes) plus the measured per-task overhead, plus Ray's
-  start-up.  It assumes every episode costs what this controller's did (A*
-  and the baselines are ~15 % of the paper's episodes) and ignores the
+  start-up.  It assumes every episode costs what this controller's did (the
+  other controllers are ~15 % of the paper's episodes) and ignores the
   oracle, which runs apart.
 """
 from __future__ import annotations
