@@ -75,9 +75,10 @@ def test_sensor_waits_are_long_only_where_no_sample_can_be_lost():
     assert lossless["gpr"]["measurement_wait"] == mission.LOSSLESS_MEASUREMENT_WAIT_S
     # the policy's timeout outlasts both waits of a pose without a sample, so it is not zeroed first
     assert lossless["policy"]["input_timeout"] > 2 * lossless["policy"]["measurement_wait"]
-    for lossy in ({"flow_sim": {"dropout": 0.1}}, {"thrusters": {"mode": "realtime"}}):
-        w = mission.sensor_waits(base, lossy)
-        assert w["gpr"]["measurement_wait"] == w["policy"]["measurement_wait"] == mission.LOSSY_MEASUREMENT_WAIT_S
+    # a lossy simulated sensor says "no sample" for each lost one, so lockstep keeps the long wait
+    assert mission.sensor_waits(base, {"flow_sim": {"dropout": 0.1}}) == lossless
+    w = mission.sensor_waits(base, {"thrusters": {"mode": "realtime"}})
+    assert w["gpr"]["measurement_wait"] == w["policy"]["measurement_wait"] == mission.LOSSY_MEASUREMENT_WAIT_S
     # a value in the parameters file or on the command line wins over the derived one
     flow, cfg = make_flow(FLOW), load_controller("go_to_goal")[1]
     derived = mission.derived_params(FLOW, flow, cfg, mission.episode_setup(flow, cfg, 0), sensor=lossless)

@@ -50,6 +50,7 @@ import copy
 import json
 import math
 import os
+import re
 import shlex
 import signal
 import sys
@@ -58,6 +59,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import yaml
+
+from khalasi_msgs_py.cli import CliParser, UsageError, int_in
 
 from khalasi_msgs_py.supervision import NodeProcess, RosSession
 
@@ -76,7 +79,18 @@ SUBSCRIBERS_BEFORE_START = {"/odom": ("flow_sim", "gpr", "policy", "khalasi_reco
 
 
 class MissionError(RuntimeError):
-    """A mission could not run to its end (the message says which node and why)."""
+    """A mission could not run to its end (the message says which node and why).
+
+    ``node`` and ``exit_code`` are set when a node died.
+    """
+
+    node: str | None = None
+    exit_code: int | None = None
+
+
+#: nodes ``--respawn`` may restart when they die (both keep only a sliding state: the GPR window refills,
+#: the policy needs nothing but the latched goal); the clock owner, flow sim and recorder may not
+RESPAWNABLE = ("gpr", "policy")
 
 
 @dataclass
@@ -111,6 +125,7 @@ class EpisodeResult:
     picture: str = ""
     setup: dict = field(default_factory=dict)
     node_exit_codes: dict = field(default_factory=dict)
+    boat: str = ""                                   # namespace in a fleet ("" = the solo graph)
 
     def lines(self) -> list[str]:
         why = "reached the goal" if self.reached else f"did not reach the goal: {self.state}"
@@ -127,7 +142,18 @@ class EpisodeResult:
 
 # --------------------------------------------------------------------------- parameters
 
+#: a params-file block for every node in every namespace
+ALL_NODES = "/**"
+
+
+def _node_key(key) -> str:
+    """A params-file key -> the node it addresses here: ``/**/gpr`` (any namespace) and ``gpr`` -> ``gpr``."""
+    k = str(key)
+    return k[len(ALL_NODES) + 1:] if k.startswith(ALL_NODES + "/") else k
+
+
 def load_params(path=None) -> dict:
+    """A parameters file as {node name: {"ros__parameters": ...}}; ``/**/node`` keys read as ``node``."""
     p = Path(path) if path else SHIPPED_PARAMS
     try:
         data = yaml.safe_load(p.read_text()) or {}
@@ -135,14 +161,29 @@ def load_params(path=None) -> dict:
         raise MissionError(f"cannot read parameters file {p}: {e}") from None
     if not isinstance(data, dict):
         raise MissionError(f"{p}: expected a mapping of node names to ros__parameters")
-    for node, block in data.items():
+    out = {}
+    for key, block in data.items():
         if not isinstance(block, dict) or "ros__parameters" not in block:
-            raise MissionError(f"{p}: node {node!r} needs a 'ros__parameters' mapping")
-    return data
+            raise MissionError(f"{p}: node {key!r} needs a 'ros__parameters' mapping")
+        node = _node_key(key)
+        if node in out:
+            raise MissionError(f"{p}: node {node!r} appears twice (as {node!r} and {ALL_NODES}/{node})")
+        out[node] = block
+    return out
+
+
+def write_params(path: Path, params: dict) -> None:
+    """Write ``params`` with ``/**/node`` keys, so every block applies in any namespace (``-r __ns:=/boat1``)."""
+    keyed = {(k if k == ALL_NODES or k.startswith("/") else f"{ALL_NODES}/{k}"): v for k, v in params.items()}
+    Path(path).write_text("# written by python -m khalasi_bringup mission\n" + yaml.safe_dump(keyed, sort_keys=False))
 
 
 def _get(params: dict, node: str, key: str, default=None):
-    return ((params.get(node) or {}).get("ros__parameters") or {}).get(key, default)
+    for block in (params.get(node), params.get(ALL_NODES)):
+        rp = (block or {}).get("ros__parameters") or {}
+        if key in rp:
+            return rp[key]
+    return default
 
 
 def episode_setup(flow, env_cfg, seed: int, index: int = 0) -> EpisodeSetup:
@@ -157,10 +198,11 @@ def episode_setup(flow, env_cfg, seed: int, index: int = 0) -> EpisodeSetup:
 
 
 # Wall seconds the GPR and policy nodes wait for a pose's measured sample before going on without it.
-# In a lockstep graph whose sensor drops nothing, every wet pose's sample does come, so waiting long costs
-# nothing (only a final pose off the water waits it out, twice) and a loaded machine cannot make a node
-# fly without a late sample: with 0.25 s a CI run's graph once left the domain a step after the env did.
-# A sensor that drops samples keeps the short wait, or every dropout would stall the graph.
+# In a lockstep graph the flow sim answers every pose on flow/measured, with a sample or with its explicit
+# "no sample" (dropout, no water), so the wait is never waited out and may be long: a loaded machine then
+# cannot make a node fly without a late sample (with 0.25 s a CI run's graph once left the domain a step
+# after the env did), and a lossy sensor costs no wall time.  Realtime keeps the short wait: a real
+# sensor driver may say nothing for a lost sample.
 LOSSLESS_MEASUREMENT_WAIT_S = 2.0
 LOSSY_MEASUREMENT_WAIT_S = 0.25
 
@@ -169,8 +211,7 @@ def sensor_waits(base: dict, overrides: dict | None = None) -> dict:
     """The waits for the measured sample, chosen by whether the graph can lose one (see above)."""
     merged = merge_params(base, {}, overrides)
     lockstep = str(_get(merged, "thrusters", "mode", "lockstep")) == "lockstep"
-    lossless = lockstep and not float(_get(merged, "flow_sim", "dropout", 0.0) or 0.0) > 0
-    wait = LOSSLESS_MEASUREMENT_WAIT_S if lossless else LOSSY_MEASUREMENT_WAIT_S
+    wait = LOSSLESS_MEASUREMENT_WAIT_S if lockstep else LOSSY_MEASUREMENT_WAIT_S
     # the policy hears of a dry pose's grid only after the GPR's wait, then waits its own
     return {"gpr": {"measurement_wait": wait},
             "policy": {"measurement_wait": wait, "input_timeout": 2 * wait + 2.0}}
@@ -195,7 +236,7 @@ def derived_params(flow_name: str, flow, env_cfg, setup: EpisodeSetup, odom_list
                       "kinematic": bool(v.kinematic), "battery_voltage": float(v.battery_voltage),
                       "motor_resistance": float(v.motor_resistance)},
         "flow_sim": {"flow": flow_name, "time_offset": setup.t0, "seed": int(setup.seed) % (2**31 - 1),
-                     "noise_std": float(env_cfg.sensor_noise)},
+                     "noise_std": float(env_cfg.sensor_noise), "map_resolution": float(env_cfg.chart_resolution)},
         "gpr": {"grid_size": int(g.grid_size), "extent": float(g.extent), "t_limit": int(g.t_limit),
                 "length_scale": [float(x) for x in g.length_scale],
                 "signal_std": [float(x) for x in g.signal_std], "noise_std": [float(x) for x in g.noise_std]},
@@ -237,21 +278,27 @@ def _display(argv: list[str], cwd: Path) -> str:
 class Graph:
     """The node processes of one episode, started and stopped together."""
 
-    def __init__(self, log_dir: Path, env: dict, echo=print):
+    def __init__(self, log_dir: Path, env: dict, echo=print, respawn=()):
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.env = env
         self.procs: dict[str, object] = {}
         self.commands: dict[str, str] = {}
+        self.argvs: dict[str, list[str]] = {}
         self.echo = echo
+        self.respawn = set(respawn)          # base node names (gpr, policy) restarted when they die
+        self.events: list[dict] = []         # respawns, written to logs/events.json as they happen
+        self.t0 = time.monotonic()
 
     def start(self, name: str, argv: list[str]) -> None:
         full_env = dict(os.environ)
         full_env.update(self.env)
         full_env.setdefault("PYTHONUNBUFFERED", "1")
         self.commands[name] = _display(argv, Path.cwd())
+        self.argvs[name] = list(argv)
         self.echo(f"  $ {self.commands[name]}")
-        self.procs[name] = NodeProcess(argv, full_env, self.log_dir / f"{name}.log")
+        n = sum(e["node"] == name for e in self.events)
+        self.procs[name] = NodeProcess(argv, full_env, self.log_dir / (f"{name}.log" if not n else f"{name}.{n}.log"))
 
     def dead(self) -> list[str]:
         return [n for n, p in self.procs.items() if not p.alive]
@@ -261,12 +308,23 @@ class Graph:
         return "\n".join("    | " + line for line in text[-n:])
 
     def check_alive(self) -> None:
-        dead = self.dead()
-        if dead:
-            name = dead[0]
+        for name in self.dead():
             rc = self.procs[name].returncode
-            raise MissionError(f"node {name} ({self.commands[name]}) died with exit code {rc}; "
+            base = re.sub(r"^boat\d+_", "", name)
+            if base in self.respawn:
+                self.events.append({"event": "respawn", "node": name, "exit_code": rc,
+                                    "wall_s": round(time.monotonic() - self.t0, 3)})
+                (self.log_dir / "events.json").write_text(json.dumps(self.events, indent=1))
+                self.echo(f"node {name} died with exit code {rc}: respawning it (--respawn)")
+                self.procs[name].stop(timeout=0.1)
+                self.start(name, self.argvs[name])
+                continue
+            hint = ("; the bag recorded so far is recovered by `python -m khalasi_bringup reindex BAG`"
+                    if base == "recorder" else "")
+            err = MissionError(f"node {name} ({self.commands[name]}) died with exit code {rc}{hint}; "
                                f"last log lines:\n{self.tail(name)}")
+            err.node, err.exit_code = name, rc
+            raise err
 
     def stop(self, names=None, timeout: float = 10.0) -> dict[str, int | None]:
         names = [n for n in (names or list(self.procs)) if n in self.procs]
@@ -295,132 +353,216 @@ def _read_json(path: Path) -> dict | None:
         return None
 
 
-def run_episode(*, flow_name: str, flow, controller_spec: str, env_cfg, setup: EpisodeSetup, base_params: dict,
-                out: Path, overrides: dict | None = None, startup_timeout: float = 240.0,
-                stall_timeout: float = 90.0, progress: bool = True, echo=print,
-                flow_driver: tuple[str, list[str]] | None = None) -> EpisodeResult:
-    """Run one episode through the node graph (see module docstring).
+def fleet_namespaces(n: int) -> list[str]:
+    """Namespaces of a fleet of ``n``: none for one boat (the solo graph), ``boat1`` ... otherwise."""
+    return [""] if n == 1 else [f"boat{i + 1}" for i in range(n)]
 
-    ``flow_driver = (ros_node_name, argv)`` replaces the flow sim node by another
-    publisher of ``flow/true`` + ``flow/measured`` (a sensor driver, a bag replayed
-    with ``--trigger odom``); it is started under the name ``flow_sim``.
+
+def _topic(ns: str, name: str) -> str:
+    """A contract topic (``odom`` or ``/odom``) as it resolves in namespace ``ns`` (``/clock`` stays absolute)."""
+    if name == "/clock":
+        return name
+    rel = name.lstrip("/")
+    return f"/{ns}/{rel}" if ns else f"/{rel}"
+
+
+def run_graph(*, flow_name: str, flow, controller_spec: str, env_cfg, boats: list[list[EpisodeSetup]],
+              base_params: dict, out: Path, overrides: dict | None = None, startup_timeout: float = 240.0,
+              stall_timeout: float = 90.0, progress: bool = True, echo=print,
+              flow_driver: tuple[str, list[str]] | None = None, domain_id: int | None = None, respawn=()
+              ) -> list[list[EpisodeResult]]:
+    """Fly every boat's episodes in one graph that stays up (see module docstring).
+
+    ``boats[b]`` is boat b's list of episodes: the first one's start, heading, start phase and goal
+    go into its parameters; each later one's goal is sent on ``goal_pose`` when the one before has
+    ended, and is flown from where the boat is.  One boat runs without a namespace (the solo graph);
+    a fleet puts boat b under ``/boat{b+1}`` with its own flow sim (its own start phase), GPR, policy
+    and thrusters node, boat 1's thrusters node owning ``/clock``, and one recorder for all.
+    ``flow_driver = (ros_node_name, argv)`` (one boat only) replaces the flow sim node by another
+    publisher of ``flow/true`` + ``flow/measured`` (a sensor driver, a bag replayed with
+    ``--trigger odom``); it is started under the name ``flow_sim``.  ``domain_id``: the ROS domain
+    of the graph (default: the one in the environment).  Returns ``results[b][episode]``.
     """
     from khalasi_msgs_py import contract as c
 
+    if flow_driver is not None and len(boats) != 1:
+        raise MissionError("a flow driver replaces the flow sim of a single boat only")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     bag = out / "bag"
     if bag.exists():
         raise MissionError(f"{bag} exists already: choose a new --out folder")
-    derived = derived_params(flow_name, flow, env_cfg, setup, sensor=sensor_waits(base_params, overrides))
-    params = merge_params(base_params, derived, overrides)
-    params.setdefault("policy", {}).setdefault("ros__parameters", {})["policy"] = controller_spec
-    params_file = out / "params.yaml"
-    params_file.write_text("# written by python -m khalasi_bringup mission\n"
-                           + yaml.safe_dump(params, sort_keys=False))
+    spaces = fleet_namespaces(len(boats))
+    sensor = sensor_waits(base_params, overrides)
+    params_files, params_of = {}, {}
+    for b, (ns, episodes) in enumerate(zip(spaces, boats)):
+        derived = derived_params(flow_name, flow, env_cfg, episodes[0], sensor=sensor)
+        if b > 0:
+            derived["thrusters"]["publish_clock"] = False     # one /clock per graph: boat 1's
+        params = merge_params(base_params, derived, overrides)
+        params.setdefault("policy", {}).setdefault("ros__parameters", {})["policy"] = controller_spec
+        f = out / (f"params_{ns}.yaml" if ns else "params.yaml")
+        write_params(f, params)
+        params_files[ns], params_of[ns] = f, params
     status_file = out / "logs" / "recorder_status.json"
     env = {}
     if not os.environ.get("ROS_LOG_DIR"):
         env["ROS_LOG_DIR"] = str((out / "logs" / "ros").resolve())
-    graph = Graph(out / "logs", env, echo)
+    if domain_id is not None:
+        env["ROS_DOMAIN_ID"] = str(int(domain_id))
+    lockstep = str(_get(params_of[spaces[0]], "thrusters", "mode", "lockstep")) == "lockstep"
+    if lockstep and "KHALASI_STRICT" not in os.environ:
+        # strict mode (node_utils.guarded): a bug in a callback is a named failure, not a 90 s stall
+        env["KHALASI_STRICT"] = "1"
+    graph = Graph(out / "logs", env, echo, respawn=respawn)
     py = sys.executable
-    ros_file = ["--ros-args", "--params-file", str(params_file.resolve())]
-    meta = {"flow": flow_name, "seed": setup.seed, "episode_index": setup.index, "time_offset": repr(setup.t0),
-            "policy": controller_spec, "start": f"{setup.start[0]!r},{setup.start[1]!r}",
-            "goal": f"{setup.goal[0]!r},{setup.goal[1]!r}", "start_yaw": repr(setup.yaw)}
+    first = boats[0][0]
+    meta = {"flow": flow_name, "seed": first.seed, "episode_index": first.index, "time_offset": repr(first.t0),
+            "policy": controller_spec, "start": f"{first.start[0]!r},{first.start[1]!r}",
+            "goal": f"{first.goal[0]!r},{first.goal[1]!r}", "start_yaw": repr(first.yaw),
+            "boats": str(len(boats)), "episodes": str(len(boats[0]))}
+    for ns, episodes in zip(spaces, boats):
+        if ns:
+            s0 = episodes[0]
+            meta[f"{ns}.seed"], meta[f"{ns}.time_offset"] = str(s0.seed), repr(s0.t0)
     rec_argv = [py, "-m", "khalasi_bringup", "record", "--out", str(bag.resolve()), "--status-file",
                 str(status_file.resolve())]
     for k, v in meta.items():
         rec_argv += ["--meta", f"{k}={v}"]
-    statuses: list = []
-    t_first = t_done = None
+    if any(spaces):
+        rec_argv += [c.CLOCK] + [_topic(ns, t.name) for ns in spaces for t in c.TOPICS if t.name != c.CLOCK]
+    per_pose = {_topic(ns, t): who for ns in spaces for t, who in PER_POSE_TOPICS.items()
+                if ns == spaces[0] or t != "/clock"}
+    statuses: dict[str, list] = {ns: [] for ns in spaces}     # every status, in arrival order
+    t_first: dict[tuple, float] = {}
+    t_done: dict[tuple, float] = {}
     bar = None
     codes: dict = {}
+    proc = {ns: (lambda name, ns=ns: f"{ns}_{name}" if ns else name) for ns in spaces}
     try:
-        with RosSession("khalasi_mission") as ros:
-            def on_status(msg):
-                nonlocal t_first, t_done
-                try:
-                    st = c.msg_to_status(msg)
-                except c.ContractError:
-                    return
-                now = time.monotonic()
-                if t_first is None:
-                    t_first = now
-                statuses.append(st)
-                if bar is not None and st.step > bar.n:
-                    bar.update(st.step - bar.n)
-                if st.done and t_done is None:
-                    t_done = now
+        with RosSession("khalasi_mission", domain_id=domain_id) as ros:
+            def status_cb(ns):
+                def on_status(msg):
+                    try:
+                        st = c.msg_to_status(msg)
+                    except c.ContractError:
+                        return
+                    now = time.monotonic()
+                    t_first.setdefault((ns, st.episode), now)
+                    statuses[ns].append(st)
+                    if bar is not None and ns == spaces[0]:
+                        done_steps = sum(s.step for s in statuses[ns] if s.done) + st.step
+                        if done_steps > bar.n:
+                            bar.update(done_steps - bar.n)
+                    if st.done:
+                        t_done.setdefault((ns, st.episode), now)
+                return on_status
 
-            c.make_subscription(ros.node, c.MISSION_STATUS, on_status)
-            echo(f"starting the graph for episode {setup.index} (logs in {out / 'logs'}):")
+            goal_pubs = {}
+            for ns in spaces:
+                ros.node.create_subscription(c.topic_spec(c.MISSION_STATUS).msg_type,
+                                             _topic(ns, c.MISSION_STATUS), status_cb(ns),
+                                             c.topic_spec(c.MISSION_STATUS).qos_profile)
+                goal_pubs[ns] = ros.node.create_publisher(c.topic_spec(c.GOAL_POSE).msg_type,
+                                                          _topic(ns, c.GOAL_POSE),
+                                                          c.topic_spec(c.GOAL_POSE).qos_profile)
+            echo(f"starting the graph ({len(boats)} boat(s), {len(boats[0])} episode(s) each; logs in "
+                 f"{out / 'logs'}):")
             graph.start("recorder", rec_argv)
-            for name in ("flow_sim", "gpr", "policy"):
-                if name == "flow_sim" and flow_driver is not None:
-                    graph.start(name, list(flow_driver[1]))
-                else:
-                    graph.start(name, [py, "-m", NODE_MODULES[name], *ros_file])
+            for ns in spaces:
+                ros_args = ["--ros-args", "--params-file", str(params_files[ns].resolve())]
+                if ns:
+                    ros_args += ["-r", f"__ns:=/{ns}"]
+                for name in ("flow_sim", "gpr", "policy"):
+                    if name == "flow_sim" and flow_driver is not None:
+                        graph.start(proc[ns](name), list(flow_driver[1]))
+                    else:
+                        graph.start(proc[ns](name), [py, "-m", NODE_MODULES[name], *ros_args])
             ros_names = {"flow_sim": flow_driver[0] if flow_driver else "flow_sim"}
             # wait for the graph: recorder matched to every non-clock-owner topic, subscribers in place
             deadline = time.monotonic() + startup_timeout
-            waiting_for = "?"
             while True:
                 graph.check_alive()
                 st = _read_json(status_file) or {}
                 pubs = st.get("publishers", {})
-                missing = [t for t, who in PER_POSE_TOPICS.items() if who != "thrusters" and pubs.get(t, 0) < 1]
-                for topic, nodes in SUBSCRIBERS_BEFORE_START.items():
-                    have = {i.node_name for i in ros.node.get_subscriptions_info_by_topic(topic)}
-                    missing += [f"{n} on {topic}" for n in (ros_names.get(x, x) for x in nodes) if n not in have]
+                missing = [t for t, who in per_pose.items() if who != "thrusters" and pubs.get(t, 0) < 1]
+                for ns in spaces:
+                    for topic, nodes in SUBSCRIBERS_BEFORE_START.items():
+                        have = {i.node_name for i in ros.node.get_subscriptions_info_by_topic(_topic(ns, topic))}
+                        missing += [f"{n} on {_topic(ns, topic)}" for n in (ros_names.get(x, x) for x in nodes)
+                                    if n not in have]
                 if not missing:
                     break
-                waiting_for = ", ".join(missing)
                 if time.monotonic() > deadline:
                     raise MissionError(f"the graph did not come up in {startup_timeout} s; still waiting for "
-                                       f"{waiting_for}")
+                                       f"{', '.join(missing)}")
                 ros.spin_once(0.1)
-            graph.start("thrusters", [py, "-m", NODE_MODULES["thrusters"], *ros_file])
-            max_steps = int(params["thrusters"]["ros__parameters"].get("max_steps", 1500))
+            for ns in spaces:
+                ros_args = ["--ros-args", "--params-file", str(params_files[ns].resolve())]
+                if ns:
+                    ros_args += ["-r", f"__ns:=/{ns}"]
+                graph.start(proc[ns]("thrusters"), [py, "-m", NODE_MODULES["thrusters"], *ros_args])
+            max_steps = int(params_of[spaces[0]]["thrusters"]["ros__parameters"].get("max_steps", 1500))
             if progress:
                 from tqdm import tqdm
-                bar = tqdm(total=max_steps, desc=f"episode {setup.index}", unit="step", mininterval=0.5,
-                           file=sys.stdout)
+                bar = tqdm(total=max_steps * len(boats[0]), desc="boat 1" if spaces[0] else "mission",
+                           unit="step", mininterval=0.5, file=sys.stdout)
+            n_episodes = len(boats[0])
+            sent = {ns: 1 for ns in spaces}                    # episodes started (the first by parameters)
+
+            def finals(ns):
+                return {s.episode: s for s in statuses[ns] if s.done}
+
             last_progress, last_n = time.monotonic(), 0
             start_deadline = time.monotonic() + startup_timeout
-            while t_done is None:
+            while not all(len(finals(ns)) >= n_episodes for ns in spaces):
                 graph.check_alive()
                 ros.spin_once(0.05)
-                if len(statuses) != last_n:
-                    last_n, last_progress = len(statuses), time.monotonic()
-                elif statuses and time.monotonic() - last_progress > stall_timeout:
-                    raise MissionError(f"the mission stalled at step {statuses[-1].step} for {stall_timeout} s; "
-                                       "last log lines:\n" + "\n".join(f"  {n}:\n{graph.tail(n, 5)}"
-                                                                       for n in graph.procs))
-                elif not statuses and time.monotonic() > start_deadline:
+                for ns, episodes in zip(spaces, boats):
+                    fin = finals(ns)
+                    if sent[ns] < n_episodes and (sent[ns] - 1) in fin:
+                        # the next goal once the last pose's command is in: nothing of this episode is
+                        # answered while the next one runs
+                        answered = (_read_json(status_file) or {}).get("messages", {}).get(
+                            _topic(ns, c.THRUST_COMMAND), 0)
+                        if (goal_pubs[ns].get_subscription_count() < 1
+                                or answered < sum(fin[e].step + 1 for e in range(sent[ns]))):
+                            continue
+                        g = episodes[sent[ns]].goal
+                        goal_pubs[ns].publish(c.goal_to_msg(c.time_from_ns(0), *g))
+                        echo(f"{'boat ' + ns[4:] + ': ' if ns else ''}episode {sent[ns]}: goal "
+                             f"({g[0]:.2f}, {g[1]:.2f}) sent on goal_pose")
+                        sent[ns] += 1
+                n = sum(len(v) for v in statuses.values())
+                if n != last_n:
+                    last_n, last_progress = n, time.monotonic()
+                elif n and time.monotonic() - last_progress > stall_timeout:
+                    raise MissionError(f"the mission stalled for {stall_timeout} s; last log lines:\n"
+                                       + "\n".join(f"  {p}:\n{graph.tail(p, 5)}" for p in graph.procs))
+                elif not n and time.monotonic() > start_deadline:
                     raise MissionError(f"thrusters did not start stepping in {startup_timeout} s; last log "
-                                       f"lines:\n{graph.tail('thrusters')}")
+                                       f"lines:\n{graph.tail(proc[spaces[0]]('thrusters'))}")
             if bar is not None:
-                bar.update(max(0, statuses[-1].step - bar.n))
                 bar.close()
                 bar = None
-            final = statuses[-1]
-            n_pose = final.step + 1
-            # drain: the final pose's answers (flow, grid, command) reach the recorder
+            final = {ns: finals(ns) for ns in spaces}
+            n_pose = {ns: sum(final[ns][e].step + 1 for e in range(n_episodes)) for ns in spaces}
+            # drain: the final poses' answers (flow, grid, command) reach the recorder
             drain_deadline = time.monotonic() + 10.0
             while time.monotonic() < drain_deadline:
                 graph.check_alive()
                 msgs = (_read_json(status_file) or {}).get("messages", {})
-                if all(msgs.get(t, 0) >= n_pose for t in PER_POSE_TOPICS if t != "/flow/measured"):
+                if all(msgs.get(_topic(ns, t), 0) >= (n_pose[ns] if t != "/clock" else n_pose[spaces[0]])
+                       for ns in spaces for t in PER_POSE_TOPICS if t != "/flow/measured"):
                     break
                 ros.spin_once(0.05)
-            wall = (t_done - t_first) if (t_done and t_first) else math.nan
-        codes = graph.stop(["thrusters", "policy", "gpr", "flow_sim"])
+        node_procs = [proc[ns](n) for ns in spaces for n in ("thrusters", "policy", "gpr", "flow_sim")]
+        codes = graph.stop(node_procs)
         codes.update(graph.stop(["recorder"], timeout=20.0))
     except BaseException:
         if bar is not None:
             bar.close()
-        graph.stop(["thrusters", "policy", "gpr", "flow_sim"], timeout=5.0)
+        graph.stop([p for p in graph.procs if p != "recorder"], timeout=5.0)
         graph.stop(["recorder"], timeout=20.0)
         raise
     bad = {n: rc for n, rc in codes.items() if rc not in (0, None)}
@@ -428,72 +570,167 @@ def run_episode(*, flow_name: str, flow, controller_spec: str, env_cfg, setup: E
         echo("warning: nodes exited with " + ", ".join(f"{n} {rc}" for n, rc in bad.items()))
     from .analysis import analyze, load_series, plot
 
-    series = load_series(bag)
-    res = analyze(bag, series=series)
-    picture = plot(res, series, out / "trajectory.png", flow, setup.t0)
-    ep = res["episodes"][0] if res["episodes"] else {}
-    recorded = {t: res["message_counts"].get(t, 0) for t in PER_POSE_TOPICS}
-    expected = {t: n_pose for t in PER_POSE_TOPICS}
-    # the sensor measures only where there is water (a final pose off the domain / on land has none)
-    expected["/flow/measured"] = series.wet_poses
-    if float(params["flow_sim"]["ros__parameters"].get("dropout", 0.0) or 0.0) > 0:
-        expected.pop("/flow/measured")
-    result = EpisodeResult(
-        index=setup.index, seed=setup.seed, flow=flow_name, policy=controller_spec, state=final.state,
-        reached=final.state == "reached", steps=final.step, thrust_impulse=float(ep.get("thrust_impulse", math.nan)),
-        electrical=float(ep.get("electrical", math.nan)), path_length=float(ep.get("path_length", math.nan)),
-        wall_s=float(wall), steps_per_s=float(final.step / wall) if wall and wall > 0 else math.nan,
-        recorded=recorded, expected=expected, complete=all(recorded[t] >= expected[t] for t in expected),
-        out=str(out), bag=str(bag), picture=str(picture), setup=asdict(setup), node_exit_codes=codes)
-    (out / "summary.json").write_text(json.dumps({"result": asdict(result), "analysis": res}, indent=2))
-    return result
+    results: list[list[EpisodeResult]] = []
+    fleet_view = {}
+    for ns, episodes in zip(spaces, boats):
+        series = load_series(bag, namespace=ns)
+        res = analyze(bag, series=series)
+        where = out if not ns else out / ns
+        where.mkdir(parents=True, exist_ok=True)
+        picture = plot(res, series, where / "trajectory.png", flow, episodes[0].t0)
+        by_ep = {e["episode"]: e for e in res["episodes"]}
+        recorded = {t: res["message_counts"].get(_topic(ns, t), 0) for t in PER_POSE_TOPICS}
+        expected = {t: n_pose[ns] if t != "/clock" else n_pose[spaces[0]] for t in PER_POSE_TOPICS}
+        if ns and ns != spaces[0]:
+            recorded.pop("/clock"), expected.pop("/clock")
+        # exact: more than one message per pose means another graph's messages got in
+        complete = all(recorded[t] == expected[t] for t in expected)
+        boat_results = []
+        for i, setup in enumerate(episodes):
+            fin = final[ns][i]
+            ep = by_ep.get(i, {})
+            wall = t_done.get((ns, i), math.nan) - t_first.get((ns, i), math.nan)
+            r = EpisodeResult(
+                index=setup.index, seed=setup.seed, flow=flow_name, policy=controller_spec, state=fin.state,
+                reached=fin.state == "reached", steps=fin.step,
+                thrust_impulse=float(ep.get("thrust_impulse", math.nan)),
+                electrical=float(ep.get("electrical", math.nan)),
+                path_length=float(ep.get("path_length", math.nan)), wall_s=float(wall),
+                steps_per_s=float(fin.step / wall) if wall and wall > 0 else math.nan,
+                recorded=recorded, expected=expected, complete=complete, out=str(where), bag=str(bag),
+                picture=str(picture), setup=asdict(setup), node_exit_codes=codes, boat=ns)
+            boat_results.append(r)
+        summary = {"results": [asdict(r) for r in boat_results], "analysis": res}
+        if len(episodes) == 1:
+            summary = {"result": asdict(boat_results[0]), "analysis": res}
+        (where / "summary.json").write_text(json.dumps(summary, indent=2))
+        results.append(boat_results)
+        fleet_view[ns] = (res, series)
+    if len(spaces) > 1:
+        from .analysis import plot_fleet
+
+        plot_fleet(fleet_view, out / "trajectory.png", flow, boats[0][0].t0)
+    return results
+
+
+def run_episode(*, setup: EpisodeSetup, **kwargs) -> EpisodeResult:
+    """One episode through its own graph (:func:`run_graph` with one boat and one episode)."""
+    return run_graph(boats=[[setup]], **kwargs)[0][0]
 
 
 # --------------------------------------------------------------------------- whole mission
 
 def run_mission(flow_name: str = "single_cylinder", seed: int = 0, params_path=None, episodes: int = 1,
                 out=None, policy: str | None = None, overrides: dict | None = None, progress: bool = True,
-                startup_timeout: float = 240.0, echo=print) -> list[EpisodeResult]:
-    from khalasi_flow_sim import make_flow
-    from khalasi_policy.pilot import load_controller
+                startup_timeout: float = 240.0, echo=print, boats: int = 1,
+                domain_id: int | None = None, respawn=()) -> list[EpisodeResult]:
+    """Run a mission in one graph that stays up: ``episodes`` goals in a row, or ``boats`` vessels at once.
 
-    base = load_params(params_path)
+    Episode i's goal is the env's episode i for ``seed + i``; the first episode is the env's own
+    (start, heading, start phase), later ones are flown from where the boat is.  Boat b of a fleet
+    flies the env's episode 0 for ``seed + b``, exactly as a solo mission with that seed.  The graph
+    runs on a ROS domain claimed for this runner alone (:mod:`.domains`) unless ``domain_id`` is given.
+    Returns the results boat by boat, episode by episode.
+    """
+    from .domains import claim_domain_id
+    from .mission_checks import check_flow, check_node_params, check_out, check_policy
+
+    if boats > 1 and episodes > 1:
+        raise MissionError("--boats and --episodes > 1 together are not supported: a fleet flies one episode")
+    # everything is checked before a folder is made or a node starts (UsageError: exit 2)
+    try:
+        base = load_params(params_path)
+    except MissionError as e:
+        raise UsageError(f"argument --params: {e}") from None
+    base = check_node_params(base, f"argument --params {params_path or SHIPPED_PARAMS.name}", nested=True)
+    overrides = check_node_params(overrides, "argument --set")
     spec = policy or _get(base, "policy", "policy", "khalasi")
     out = Path(out or f"runs/mission_{flow_name}_seed{seed}")
-    if out.exists() and any(out.iterdir()):
-        raise MissionError(f"{out} exists and is not empty: choose a new --out folder")
-    out.mkdir(parents=True, exist_ok=True)
+    check_out(out)
     echo(f"loading policy {spec!r} and flow {flow_name!r} ...")
-    try:
-        _, env_cfg, _ = load_controller(spec)
-    except Exception as e:  # noqa: BLE001 - PolicyLoadError and friends: say it plainly
-        raise MissionError(f"cannot load policy {spec!r}: {e}") from None
-    flow = make_flow(flow_name)
+    _, env_cfg, _ = check_policy(spec)
+    flow = check_flow(flow_name)
+    out.mkdir(parents=True, exist_ok=True)
     # the nodes load the policy themselves; a relative path must survive their cwd (same) - keep absolute
     if Path(spec).exists():
         spec = str(Path(spec).resolve())
-    results = []
-    for i in range(int(episodes)):
-        setup = episode_setup(flow, env_cfg, seed + i, i)
-        ep_out = out if episodes == 1 else out / f"episode_{i:03d}"
-        echo(f"episode {i}: seed {setup.seed}, start ({setup.start[0]:.2f}, {setup.start[1]:.2f}) "
-             f"heading {setup.yaw:.3f} rad, goal ({setup.goal[0]:.2f}, {setup.goal[1]:.2f}), "
-             f"start phase {setup.t0:.2f} s")
-        r = run_episode(flow_name=flow_name, flow=flow, controller_spec=spec, env_cfg=env_cfg, setup=setup,
-                        base_params=base, out=ep_out, overrides=overrides, startup_timeout=startup_timeout,
-                        progress=progress, echo=echo)
+    if boats > 1:
+        plan = [[episode_setup(flow, env_cfg, seed + b, 0)] for b in range(int(boats))]
+    else:
+        plan = [[episode_setup(flow, env_cfg, seed + i, i) for i in range(int(episodes))]]
+    for ns, eps in zip(fleet_namespaces(len(plan)), plan):
+        for s in eps:
+            who = f"{ns}: " if ns else ""
+            start = (f"start ({s.start[0]:.2f}, {s.start[1]:.2f}) heading {s.yaw:.3f} rad, start phase {s.t0:.2f} s"
+                     if s is eps[0] else "from where the boat is")
+            echo(f"{who}episode {s.index}: seed {s.seed}, {start}, goal ({s.goal[0]:.2f}, {s.goal[1]:.2f})")
+    try:
+        claim = claim_domain_id(domain_id)
+        dom = claim.__enter__()
+    except RuntimeError as e:
+        raise MissionError(str(e)) from None
+    t_start = time.monotonic()
+    try:
+        echo(f"ROS domain {dom}" + (" (claimed for this run)" if domain_id is None else ""))
+        per_boat = run_graph(flow_name=flow_name, flow=flow, controller_spec=spec, env_cfg=env_cfg, boats=plan,
+                             base_params=base, out=out, overrides=overrides, startup_timeout=startup_timeout,
+                             progress=progress, echo=echo, domain_id=dom, respawn=respawn)
+    except (MissionError, KeyboardInterrupt) as e:
+        write_failure_summary(out, e, time.monotonic() - t_start, fleet_namespaces(len(plan)), echo)
+        raise
+    finally:
+        claim.__exit__(None, None, None)
+    events = _read_json(out / "logs" / "events.json")
+    summary = _read_json(out / "summary.json")
+    if events and summary is not None:      # respawns happened: the summary says so
+        summary["events"] = events
+        (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    results = [r for rs in per_boat for r in rs]
+    for r in results:
+        if r.boat:
+            echo(f"{r.boat}:")
         for line in r.lines():
             echo(line)
-        results.append(r)
-    if episodes > 1:
+    if len(results) > 1:
         ok = [r for r in results if r.reached]
-        summ = {"episodes": len(results), "success": len(ok) / len(results),
+        summ = {"episodes": len(results), "boats": len(plan), "success": len(ok) / len(results),
                 "thrust_impulse_mean_success": (sum(r.thrust_impulse for r in ok) / len(ok)) if ok else None,
                 "electrical_mean_success": (sum(r.electrical for r in ok) / len(ok)) if ok else None,
                 "results": [asdict(r) for r in results]}
+        summ = {**(_read_json(out / "summary.json") or {}), **summ}   # keeps a single boat's bag analysis
         (out / "summary.json").write_text(json.dumps(summ, indent=2))
         echo(f"{len(ok)}/{len(results)} reached; summary in {out / 'summary.json'}")
     return results
+
+
+def write_failure_summary(out: Path, err: BaseException, wall_s: float, spaces: list[str], echo=print) -> dict:
+    """``summary.json`` for a mission that did not run to its end: what failed, when, the last step reached.
+
+    The last step comes from the recorder's status file (odometry messages recorded - 1), so it is
+    there even when the recorder itself died; a bag that was not finalised is named with the
+    ``reindex`` command that recovers it.
+    """
+    from .bag import is_finalised
+
+    msgs = (_read_json(out / "logs" / "recorder_status.json") or {}).get("messages", {})
+    last = {ns or "solo": msgs.get(_topic(ns, "odom"), 0) - 1 for ns in spaces}
+    bag = out / "bag"
+    failure = {"error": str(err).splitlines()[0] if str(err) else type(err).__name__,
+               "interrupted": isinstance(err, KeyboardInterrupt),
+               "node": getattr(err, "node", None), "exit_code": getattr(err, "exit_code", None),
+               "wall_s": round(float(wall_s), 3), "last_step": last if len(last) > 1 else last[spaces[0] or "solo"],
+               "events": _read_json(out / "logs" / "events.json") or []}
+    try:
+        finalised = bag.exists() and is_finalised(bag)
+    except Exception:  # noqa: BLE001 - a bag too broken to inspect is not finalised
+        finalised = False
+    summary = {"failure": failure, "bag": str(bag), "bag_finalised": finalised}
+    if bag.exists() and not finalised:
+        summary["recover"] = f"python -m khalasi_bringup reindex {bag}"
+        echo(f"the bag was not finalised: `python -m khalasi_bringup reindex {bag}` recovers what was recorded")
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    echo(f"failure summary in {out / 'summary.json'}")
+    return summary
 
 
 def _parse_set(items: list[str]) -> dict:
@@ -501,31 +738,53 @@ def _parse_set(items: list[str]) -> dict:
     out: dict = {}
     for it in items:
         if "=" not in it or "." not in it.split("=", 1)[0]:
-            raise MissionError(f"--set needs node.param=value, got {it!r}")
+            raise UsageError(f"argument --set: needs NODE.PARAM=VALUE, got {it!r}")
         key, val = it.split("=", 1)
         node, param = key.split(".", 1)
-        out.setdefault(node, {})[param] = yaml.safe_load(val)
+        try:
+            out.setdefault(node, {})[param] = yaml.safe_load(val)
+        except yaml.YAMLError as e:
+            raise UsageError(f"argument --set: {it!r}: the value is not YAML ({e.problem})") from None
     return out
 
 
 def main(argv=None) -> int:
     argv = list(sys.argv if argv is None else argv)
-    ap = argparse.ArgumentParser(prog="python -m khalasi_bringup mission", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = CliParser(prog="python -m khalasi_bringup mission", description=__doc__,
+                   formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--flow", default="single_cylinder", help="flow name or NetCDF file (default %(default)s)")
-    ap.add_argument("--seed", type=int, default=0, help="episode i uses seed + i (default %(default)s)")
+    ap.add_argument("--seed", type=int_in(0, 2**31 - 2), default=0,
+                    help="episode i uses seed + i (default %(default)s)")
     ap.add_argument("--params", default=None, help=f"parameters YAML (default {SHIPPED_PARAMS.name} shipped)")
-    ap.add_argument("--episodes", type=int, default=1)
+    ap.add_argument("--episodes", type=int, default=1,
+                    help="goals flown one after another in one graph (later ones from where the boat is)")
+    ap.add_argument("--boats", type=int, default=1,
+                    help="vessels in one flow and one domain, boat i under /boat<i> flying seed + i - 1")
+    ap.add_argument("--domain-id", type=int, default=None,
+                    help="ROS domain of the graph (default: a free one claimed for this run, so that "
+                         "separate missions never hear each other; give one to watch it live)")
     ap.add_argument("--out", default=None, help="output folder (default runs/mission_<flow>_seed<seed>)")
     ap.add_argument("--policy", default=None, help="override the parameters file's policy (name, file, "
                                                    "go_to_goal, drift)")
     ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
                     help="override one node parameter, e.g. thrusters.max_steps=300 (repeatable)")
+    ap.add_argument("--respawn", nargs="*", choices=RESPAWNABLE, default=None, metavar="NODE",
+                    help=f"restart these nodes when they die so the mission goes on ({', '.join(RESPAWNABLE)}; "
+                         "no names: both); the GPR window refills")
     ap.add_argument("--startup-timeout", type=float, default=240.0)
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv[1:])
     if args.episodes < 1:
         print("error: --episodes must be >= 1", file=sys.stderr)
+        return 2
+    if args.boats < 1:
+        print("error: --boats must be >= 1", file=sys.stderr)
+        return 2
+    if args.boats > 1 and args.episodes > 1:
+        print("error: --boats and --episodes > 1 together are not supported", file=sys.stderr)
+        return 2
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        print("error: --domain-id must be in 0..232", file=sys.stderr)
         return 2
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
@@ -536,7 +795,11 @@ def main(argv=None) -> int:
     try:
         results = run_mission(args.flow, args.seed, args.params, args.episodes, args.out, args.policy,
                               _parse_set(args.set), progress=not args.no_progress,
-                              startup_timeout=args.startup_timeout)
+                              startup_timeout=args.startup_timeout, boats=args.boats, domain_id=args.domain_id,
+                              respawn=(RESPAWNABLE if args.respawn == [] else tuple(args.respawn or ())))
+    except UsageError as e:         # nothing started, no folder left
+        print(f"{ap.prog}: error: {e}", file=sys.stderr)
+        return 2
     except MissionError as e:
         print(f"mission failed: {e}", file=sys.stderr)
         return 1

@@ -9,8 +9,10 @@
 # each node with `python -m <pkg>.node --ros-args --params-file params.yaml`.
 # A value written here wins over the derived one (e.g. start_x pins the start),
 # so keep the derived keys out of this file unless you mean to override them.
+# Keys are /**/<node> so that a block applies to that node in any namespace (a fleet's /boat1/gpr
+# too); a bare node name would be ignored under `-r __ns:=/boat1`.
 
-thrusters:
+/**/thrusters:
   ros__parameters:
     mode: lockstep              # lockstep (deterministic, as fast as the graph) or realtime
     command_timeout_s: 5.0      # wall s to wait for a step's command / flow before holding the last
@@ -18,18 +20,18 @@ thrusters:
     on_end: idle
     markers_every: 10
 
-flow_sim:
+/**/flow_sim:
   ros__parameters:
     use_sim_time: true
     noise_std: 0.0              # m/s; the env's parity needs the noise-free sensor
     dropout: 0.0
-    field_markers_period_s: 0.0
+    field_markers_period_s: 20.0  # sim s between two flow-arrow fields on markers (viewers; 0 = never)
 
-gpr:
+/**/gpr:
   ros__parameters:
     use_sim_time: true
 
-policy:
+/**/policy:
   ros__parameters:
     use_sim_time: true
     policy: khalasi             # shipped name, a .pt file, or go_to_goal / drift
