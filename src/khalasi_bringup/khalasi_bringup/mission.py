@@ -1,10 +1,12 @@
 """The mission runner: one command runs a whole mission through the real node graph.
 
     python -m khalasi_bringup mission --flow single_cylinder --seed 0 [--params FILE.yaml]
-                                      [--episodes N] [--out runs/NAME] [--policy NAME_OR_FILE]
+                                      [--episodes N | --boats N] [--out runs/NAME] [--policy NAME_OR_FILE]
+                                      [--domain-id D]
 
-For each episode it starts the flow sim, GPR, policy and thrusters nodes and
-the recorder as separate processes, each exactly as a user would type it::
+It starts the flow sim, GPR, policy and thrusters nodes and the recorder as
+separate processes, once for the whole mission, each exactly as a user would
+type it::
 
     python -m khalasi_flow_sim.node --ros-args --params-file runs/NAME/params.yaml
     python -m khalasi_gpr.node --ros-args --params-file runs/NAME/params.yaml
@@ -35,13 +37,26 @@ its own matches (``wait_odom_subscribers`` = the four odom listeners).  It
 runs the episode in lockstep, stops every process (SIGINT, then SIGTERM,
 SIGKILL of its process group: no orphans, also on Ctrl-C), and prints the
 summary: reached or why not, steps, both energy measures, wall time, steps/s,
-messages recorded against the one-per-pose count the protocol publishes.  The
-bag, ``trajectory.png`` and ``summary.json`` go into the output folder (one
-sub-folder per episode when ``--episodes`` > 1).  A node that dies is
-reported by name with its last log lines.
+messages recorded against the one-per-pose count the protocol publishes
+(exactly: one more means another graph's messages got in).  The bag,
+``trajectory.png`` and ``summary.json`` go into the output folder.  A node
+that dies is reported by name with its last log lines.
 
-Each episode gets a fresh graph: stamps restart at 0 and the flow's start
-phase is a node parameter, exactly as a new env episode.
+The graph stays up for the whole mission.  With ``--episodes N`` the first
+episode is the env's own (start, heading, start phase of ``seed``); when an
+episode ends, the runner sends the goal of the env's episode for ``seed + i``
+on ``goal_pose`` and the boat flies it from where it is (stamps go on, the GPR
+window carries over): one bag, each episode reported.  With ``--boats N``
+boat i runs under ``/boat<i>`` with its own flow sim (its own start phase),
+GPR, policy and thrusters node and ``params_boat<i>.yaml``, flying the env's
+episode for ``seed + i - 1``; boat 1's thrusters node owns ``/clock`` (the
+others ``publish_clock:=false``); each boat steps its own lockstep, so its
+result is exactly that of the solo mission with its seed; one recorder, one
+bag, ``boat<i>/`` folders with each boat's summary and picture.  The graph
+runs on a ROS domain this runner claims for itself (:mod:`.domains`), so
+separate missions never hear each other; ``--domain-id`` joins a given one
+(to watch it live in RViz / Foxglove).  Parameters files are written with
+``/**/<node>`` keys, which apply in any namespace.
 """
 from __future__ import annotations
 
