@@ -23,6 +23,7 @@ def local_ray():
 
 
 @pytest.mark.slow
+@pytest.mark.slow
 def test_ray_tasks_give_the_process_pools_records(local_ray):
     # a policy, a baseline that plans on the true flow, and go-to-goal; two layouts; partial last chunks;
     # a held-out offset; trajectories: every field of every record must agree
@@ -200,3 +201,17 @@ def test_paper_run_on_ray_passes_its_evaluation_calls_to_ray(local_ray, monkeypa
     assert seen["backend"] == "ray" and seen["records"] == local
     assert paper.main(["--address", "auto"]) == 2
     assert "--backend ray" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_sweep_trains_seeds_side_by_side_on_the_local_process_pool(tmp_path):
+    import torch
+    from khalasi_policy.sweep import run_config, train_all
+
+    configs = {s: run_config(TINY, s) for s in (0, 1)}
+    for c in configs.values():
+        c["train"].update(total_env_steps=80, eval_every=10**6)     # training only: the pool is tested
+    done = train_all(configs, tmp_path, "test", "local", workers=2, log=lambda *_: None)
+    assert sorted(done) == [0, 1] and all(r["env_steps"] >= 80 for r in done.values())
+    a, b = (torch.load(tmp_path / f"seed_{s}" / "checkpoint.pt", weights_only=True)["agent"] for s in (0, 1))
+    assert any(not torch.equal(a[k], b[k]) for k in a)
