@@ -307,7 +307,7 @@ def plot_summary(summary: dict, path: Path) -> None:
             pts = [scale * r[which][metric] for r in summary["seeds"].values()]
             a.plot([2 * j + 0.5] * len(pts), pts, "k.", alpha=0.5)
         a.set_xticks([0, 1, 2, 3], ["selected\nmean", "selected\nIQM", "last\nmean", "last\nIQM"])
-        a.set(ylabel=label, title=f"{label} across seeds (95 % bootstrap CI; dots: seeds)")
+        a.set(ylabel=label, title="scored across seeds: 95 % bootstrap CI, dots = seeds")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
