@@ -23,7 +23,6 @@ def local_ray():
 
 
 @pytest.mark.slow
-@pytest.mark.slow
 def test_ray_tasks_give_the_process_pools_records(local_ray):
     # a policy, a baseline that plans on the true flow, and go-to-goal; two layouts; partial last chunks;
     # a held-out offset; trajectories: every field of every record must agree
