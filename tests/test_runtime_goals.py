@@ -222,3 +222,62 @@ def test_a_fleet_of_two_flies_exactly_the_two_solo_episodes(tmp_path):
     assert sorted(result["boats"]) == ["boat1", "boat2"]
     assert [result["boats"][b]["episodes"][0]["steps"] for b in ("boat1", "boat2")] == [b1.steps, b2.steps]
     assert Path(result["png"]).stat().st_size > 20_000
+
+
+def test_a_real_boat_graph_gpr_and_policy_flies_a_goal_from_rviz(ros_session):
+    """The real boat's launch: GPR + policy under /boat1 with wall time, the test as the drivers (odometry,
+    flow sensor, motor driver), a goal from RViz's tool on goal_pose; no simulator, no mission runner."""
+    n = ros_session.node
+    ns = "boat1"
+    cfg = load_controller("go_to_goal")[1]
+    g = cfg.gpr
+    gpr_params = {"grid_size": int(g.grid_size), "extent": float(g.extent), "t_limit": int(g.t_limit),
+                  "measurement_wait": 0.25}
+    pol_params = {"policy": "go_to_goal", "measurement_wait": 0.25, "input_timeout": 1.0, "vrx_thrusters": True}
+
+    def topic(name):
+        return f"/{ns}/{name}"
+
+    def pub(name):
+        spec = c.topic_spec(name)
+        return n.create_publisher(spec.msg_type, topic(name), spec.qos_profile)
+
+    cmds, vrx_left, vrx_right = {}, [], []
+
+    def sub(name, cb):
+        spec = c.topic_spec(name)
+        return n.create_subscription(spec.msg_type, topic(name), cb, spec.qos_profile)
+
+    subs = [sub(c.THRUST_COMMAND, lambda m: cmds.setdefault(c.stamp_ns(m), c.msg_to_thrust(m))),
+            sub(c.THRUSTER_LEFT, lambda m: vrx_left.append(m.data)),
+            sub(c.THRUSTER_RIGHT, lambda m: vrx_right.append(m.data))]
+    p_odom, p_flow, p_goal = pub(c.ODOM), pub(c.FLOW_MEASURED), pub(c.GOAL_POSE)
+    t0 = 1_797_000_000 * 10**9                                       # wall-clock stamps, as on a boat
+    x, y, yaw = 50.0, 50.0, 0.0
+
+    def send(k):
+        st = c.time_from_ns(t0 + k * 10**8)
+        p_odom.publish(c.odom_to_msg(st, x + 0.05 * k, y, yaw, 0.3, 0.0))
+        p_flow.publish(c.flow_to_msg(st, 0.1, 0.0))
+
+    with spawn_node("khalasi_gpr.node", gpr_params, namespace="/" + ns) as gpr, \
+            spawn_node("khalasi_policy.node", pol_params, namespace="/" + ns) as pol:
+        for p in (p_odom, p_flow, p_goal):
+            assert wait_for_subscribers(p, 1, 30.0, ros_session.spin_once), pol.log_text() + gpr.log_text()
+        assert ros_session.spin_until(lambda: all(s.get_publisher_count() >= 1 for s in subs), 30.0)
+        send(0)                                                       # no goal yet: answered with zero thrust
+        assert ros_session.spin_until(lambda: t0 in cmds, 15.0), pol.log_text()
+        assert cmds[t0] == (0.0, 0.0)
+        p_goal.publish(rviz_goal(x + 100.0, y + 60.0))                # ahead and to the left (north-east)
+        ros_session.spin_for(0.3)
+        for k in range(1, 6):
+            send(k)
+            assert ros_session.spin_until(lambda: t0 + k * 10**8 in cmds, 15.0), pol.log_text()
+        ros_session.spin_for(0.3)
+        log = pol.log_text()
+    for s in subs:
+        n.destroy_subscription(s)
+    assert "goal_pose (150.00, 110.00) m" in log
+    flown = [cmds[t0 + k * 10**8] for k in range(1, 6)]
+    assert all(right > 0 and right > left for left, right in flown), flown   # turning left, to the goal
+    assert list(zip(vrx_left, vrx_right)) == [cmds[t] for t in sorted(cmds)]   # the VRX topics carry the same N

@@ -118,6 +118,7 @@ class PolicyNode(Node):
             c.make_subscription(self, c.FLOW_RECONSTRUCTION, self._on_image),
             c.make_subscription(self, c.FLOW_RECONSTRUCTION_INFO, self._on_info),
             c.make_subscription(self, c.GOAL, self._on_goal),
+            c.make_subscription(self, c.GOAL_POSE, self._on_goal_pose),
         ]
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.watchdog = self.create_timer(0.05, self._on_watchdog, clock=self.steady)
@@ -213,6 +214,18 @@ class PolicyNode(Node):
             self.sync.bad_goal(e)
             return
         self.get_logger().info(f"goal ({goal[0]:.2f}, {goal[1]:.2f}) m")
+        self.sync.set_goal(goal)
+
+    @guarded("goal_pose callback")
+    def _on_goal_pose(self, msg) -> None:
+        # a goal from RViz / Foxglove: on a real boat nothing else turns it into the latched goal (in a
+        # simulated graph the thrusters node re-publishes it on goal)
+        try:
+            goal = c.msg_to_goal_pose(msg)
+        except c.ContractError as e:
+            self.sync.bad_goal(e)
+            return
+        self.get_logger().info(f"goal_pose ({goal[0]:.2f}, {goal[1]:.2f}) m")
         self.sync.set_goal(goal)
 
     @guarded("watchdog timer")
