@@ -60,7 +60,8 @@ Message mappings
     Foxglove's goal tool publish: ``frame_id = "map"``, position x, y m; the
     orientation and z are ignored.  The vessel node takes it as the next
     episode's goal (from where the boat is, when idle) or as the new goal of
-    the episode being flown; ``goal`` then re-publishes it.
+    the episode being flown; ``goal`` then re-publishes it.  The policy node
+    takes it directly too: on a real boat nothing else turns it into ``goal``.
 ``thrust/command`` ``geometry_msgs/Vector3Stamped``
     ``frame_id = "base_link"``, ``vector.x`` = LEFT thrust N, ``vector.y`` =
     RIGHT thrust N, ``vector.z`` = 0; stamped with the odometry stamp it

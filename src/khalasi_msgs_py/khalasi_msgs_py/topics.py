@@ -128,8 +128,9 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(GOAL, PoseStamped, "latched", MAP_FRAME,
               "mission goal position x, y (m), identity orientation", "khalasi_thrusters"),
     TopicSpec(GOAL_POSE, PoseStamped, "input", MAP_FRAME,
-              "a new goal x, y (m) at run time (RViz / Foxglove goal tool; orientation ignored): starts the "
-              "next episode when idle, replaces the goal being flown", "user, khalasi_bringup mission"),
+              "a new goal x, y (m) at run time (RViz / Foxglove goal tool; orientation ignored): the vessel "
+              "sim starts the next episode when idle, replaces the goal being flown; the policy flies it",
+              "user, khalasi_bringup mission"),
     TopicSpec(THRUST_COMMAND, Vector3Stamped, "stream", BASE_FRAME,
               "thrust in N: x = left, y = right, z = 0; stamped with the odom stamp it answers",
               "khalasi_policy"),
