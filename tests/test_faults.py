@@ -75,6 +75,39 @@ def test_a_no_sample_before_its_pose_sends_the_grid_with_the_pose_not_after_the_
     assert g.added and len(s.rec) == 1
 
 
+def test_the_contract_refuses_implausible_values_and_stamps_before_zero():
+    from builtin_interfaces.msg import Time
+
+    from khalasi_msgs_py import contract as c
+
+    fast = c.flow_to_msg(0.0, 0.0, 0.0)
+    fast.vector.x = 16.0
+    with pytest.raises(c.ContractError, match="plausibility bound 15"):
+        c.msg_to_flow(fast)
+    assert c.msg_to_flow(c.flow_to_msg(0.0, 14.0, 0.0)) == (14.0, 0.0)
+    with pytest.raises(c.ContractError, match="sec must be >= 0"):
+        c.ns_from_time(Time(sec=-1, nanosec=0))
+    odom = c.odom_to_msg(0.0, 1.0, 2.0, 0.0)
+    odom.pose.pose.position.x = 2e7
+    with pytest.raises(c.ContractError, match="plausibility bound"):
+        c.msg_to_odom(odom)
+    # no sample: (NaN, NaN) on flow/measured, only both together
+    assert all(math.isnan(v) for v in c.msg_to_flow(c.flow_to_msg(0.0, math.nan, math.nan, allow_nan=True),
+                                                     allow_nan=True))
+
+
+def test_fault_counters_round_trip_and_an_older_status_still_decodes():
+    from khalasi_msgs_py import contract as c
+
+    msg = c.faults_to_msg(1.5, "gpr", {"pose_jumps": 2, "non_finite": 0})
+    assert c.msg_to_faults(msg) == {"gpr": {"non_finite": 0, "pose_jumps": 2}}
+    assert msg.status[0].level == msg.status[0].WARN and msg.status[0].message == "2 faults"
+    st = c.status_to_msg(0.5, c.MissionStatus("running", 3, 0, 10.0, rejected_flow=4, ignored_stamps=1))
+    assert c.msg_to_status(st).rejected_flow == 4 and c.msg_to_status(st).ignored_stamps == 1
+    st.status[0].values = [kv for kv in st.status[0].values if kv.key not in c.STATUS_FAULT_KEYS]
+    assert c.msg_to_status(st).rejected_flow == 0           # a bag from before the fault counters
+
+
 STRICT_NODE = textwrap.dedent("""
     import sys
     from collections import Counter
