@@ -4,16 +4,26 @@ from __future__ import annotations
 from pathlib import Path
 
 
-def untrained_policy_file(path: Path, seed: int = 0) -> Path:
-    """A policy file (khalasi-policy-1) holding an untrained SAC actor: a real network, instantly made."""
+def untrained_policy_file(path: Path, seed: int = 0, observation=None, max_steps: int | None = None) -> Path:
+    """A policy file (khalasi-policy-1) holding an untrained SAC actor: a real network, instantly made.
+
+    ``observation`` (an ObservationConfig) widens its inputs (chart, time left); ``max_steps`` its step budget.
+    """
     import torch
 
     from khalasi_policy.env import EnvConfig
     from khalasi_policy.policy import Policy, save_policy
     from khalasi_policy.sac import SAC, SACConfig
 
+    from dataclasses import replace
+
     torch.manual_seed(seed)
     cfg = EnvConfig()
-    sac_cfg = SACConfig(grid_size=cfg.gpr.grid_size)
+    if observation is not None:
+        cfg = replace(cfg, observation=observation)
+    if max_steps is not None:
+        cfg = replace(cfg, max_steps=int(max_steps))
+    sac_cfg = SACConfig(grid_size=cfg.gpr.grid_size, grid_channels=cfg.observation.grid_channels,
+                        state_dim=cfg.observation.state_dim)
     save_policy(Policy(SAC(sac_cfg), sac_cfg, cfg, {"name": f"untrained-{seed}"}), path)
     return path

@@ -40,7 +40,16 @@ summary: reached or why not, steps, both energy measures, wall time, steps/s,
 messages recorded against the one-per-pose count the protocol publishes
 (exactly: one more means another graph's messages got in).  The bag,
 ``trajectory.png`` and ``summary.json`` go into the output folder.  A node
-that dies is reported by name with its last log lines.
+that dies is reported by name with its last log lines, and ``summary.json``
+is written for a failed or interrupted mission too (which node, its exit
+code, when, the last step reached; for a killed recorder the ``reindex``
+command that recovers the bag).  ``--respawn [gpr] [policy]`` restarts those
+nodes when they die instead, and the mission goes on (the GPR window refills).
+Arguments, the parameters file and every ``--set`` value (against each node's
+own parameter table) are checked before anything starts: a mistake is one
+line and exit code 2, no folder left (:mod:`.mission_checks`).  Lockstep
+missions run the nodes in strict mode (``KHALASI_STRICT``): a bug in a
+callback stops that node with a named failure instead of a stall.
 
 The graph stays up for the whole mission.  With ``--episodes N`` the first
 episode is the env's own (start, heading, start phase of ``seed``); when an

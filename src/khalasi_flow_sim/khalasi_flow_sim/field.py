@@ -34,6 +34,7 @@ node, the env, the baselines and the evaluation only call these.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -115,6 +116,38 @@ def chart_raster(flow, resolution: float) -> tuple[np.ndarray, tuple[float, floa
     ys = y0 + (np.arange(ny) + 0.5) * resolution
     X, Y = np.meshgrid(np.minimum(xs, x1), np.minimum(ys, y1))
     return is_water(flow, X, Y), (x0, y0)
+
+
+@dataclass(frozen=True)
+class Chart:
+    """Navigable water on a regular grid, as the ``map`` topic carries it.
+
+    ``water`` (H, W) bool, rows y ascending, columns x ascending; ``origin`` the
+    lower-left corner of cell (0, 0) in m; ``resolution`` m per cell.  The env
+    and the policy node both read the chart through :meth:`water_at` of the
+    same raster (:meth:`of_flow`), so they see the same shore.
+    """
+
+    water: np.ndarray
+    origin: tuple
+    resolution: float
+
+    @classmethod
+    def of_flow(cls, flow, resolution: float = 1.0) -> "Chart":
+        water, origin = chart_raster(flow, resolution)
+        return cls(water, (float(origin[0]), float(origin[1])), float(resolution))
+
+    def water_at(self, x, y) -> np.ndarray:
+        """True where (x, y) falls in a water cell (its cell by floor; outside the grid: False)."""
+        x = np.asarray(x, dtype=np.float64)
+        y = np.asarray(y, dtype=np.float64)
+        i = np.floor((y - self.origin[1]) / self.resolution).astype(np.int64)
+        j = np.floor((x - self.origin[0]) / self.resolution).astype(np.int64)
+        h, w = self.water.shape
+        ok = (i >= 0) & (i < h) & (j >= 0) & (j < w)
+        out = np.zeros(np.broadcast(x, y).shape, dtype=bool)
+        out[ok] = self.water[i[ok], j[ok]]
+        return out
 
 
 def inside(flow, x, y) -> np.ndarray:

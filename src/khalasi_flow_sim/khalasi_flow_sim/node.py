@@ -52,7 +52,7 @@ from khalasi_msgs_py import contract as c
 from khalasi_msgs_py.node_utils import (STRICT_PARAMETER, FaultCounters, declare_parameter_table, frange, guarded,
                                         irange, run_node, strict_default)
 
-from .field import FlowError, check_flow, peak_speed
+from .field import Chart, FlowError, check_flow, peak_speed
 from .flows import make_flow
 from .sensor import FlowSensor
 
@@ -63,7 +63,8 @@ def load_flow(spec: str):
     ``attribute`` may be a flow object, a flow class or a zero-argument factory.
     """
     spec = str(spec)
-    if ":" in spec and not spec.lower().endswith((".nc", ".nc4", ".netcdf", ".cdf")):
+    netcdf = spec.lower().endswith((".nc", ".nc4", ".netcdf", ".cdf"))
+    if ":" in spec and not spec.startswith("family:") and not netcdf:
         mod_name, _, attr = spec.partition(":")
         try:
             obj = getattr(importlib.import_module(mod_name), attr)
@@ -83,10 +84,12 @@ PARAMETERS = {
     "time_offset": (0.0, "s added to the odometry stamp to get the flow time (episode start phase)", None),
     "seed": (0, "seed of the sensor noise and dropout", irange(0, 2**31 - 1)),
     "noise_std": (0.0, "std of Gaussian noise on each measured component, m/s", frange(0.0, 100.0)),
-    "dropout": (0.0, "probability that a measurement is not published", frange(0.0, 1.0)),
+    "dropout": (0.0, "probability that a measurement is lost (published as no sample)", frange(0.0, 1.0)),
     "field_markers_period_s": (0.0, "publish the whole field as arrows every this many s (0 = never)",
                                frange(0.0, 1e6)),
     "field_markers_spacing": (10.0, "arrow spacing of the field markers, m", frange(1e-3, 1e6)),
+    "map_resolution": (1.0, "cell size of the chart published on map (latched, once), m; 0 = no map",
+                       frange(0.0, 1e4)),
     "diagnostics_period": (1.0, "wall s between two diagnostics messages (when a counter changed)",
                            frange(0.01, 3600.0)),
     STRICT_PARAMETER[0]: (strict_default(), STRICT_PARAMETER[1], None),
@@ -117,6 +120,9 @@ class FlowSimNode(Node):
         self.pub_measured = c.make_publisher(self, c.FLOW_MEASURED)
         self.pub_markers = c.make_publisher(self, c.MARKERS)
         self.sub_odom = c.make_subscription(self, c.ODOM, self._on_odom)
+        if p["map_resolution"] > 0:
+            self.pub_map = c.make_publisher(self, c.MAP)
+            self._publish_map(float(p["map_resolution"]))
         if p["field_markers_period_s"] > 0:
             self.create_timer(p["field_markers_period_s"], self._publish_field)
         self.get_logger().info(
@@ -182,6 +188,23 @@ class FlowSimNode(Node):
             self._no_sample(stamp)
             return
         self.pub_measured.publish(meas_msg)
+
+    def _publish_map(self, resolution: float) -> None:
+        """The flow's chart on ``map`` (latched: a late joiner, the policy node, still gets it).
+
+        A domain too large for the contract's cell limit at ``resolution`` gets coarser cells (logged).
+        """
+        x0, x1, y0, y1 = (float(b) for b in self.flow.bounds)
+        coarsest = math.sqrt((x1 - x0) * (y1 - y0) / (0.9 * c.MAX_CHART_CELLS))
+        if coarsest > resolution:
+            self.get_logger().warn(f"map: {resolution} m cells exceed {c.MAX_CHART_CELLS} over this domain; "
+                                   f"using {coarsest:.3g} m")
+            resolution = coarsest
+        chart = Chart.of_flow(self.flow, resolution)
+        water = chart.water
+        self.pub_map.publish(c.chart_to_msg(c.time_from_ns(0), chart.water, chart.origin, chart.resolution))
+        self.get_logger().info(f"map: {water.shape[1]} x {water.shape[0]} cells at {resolution} m, "
+                               f"{100 * water.mean():.1f} % water")
 
     @guarded("field markers timer")
     def _publish_field(self) -> None:

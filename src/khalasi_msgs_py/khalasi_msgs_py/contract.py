@@ -147,6 +147,8 @@ from .markers import (MARKER_NS_FLOW, MARKER_NS_GOAL, MARKER_NS_TRAJECTORY, flow
 from .stamps import (NS_PER_S, Stamp, as_time, ns_from_time, seconds_from_time, stamp_ns, step_time,
                      time_from_ns, time_from_seconds)
 from .topics import DIAGNOSTICS
+from .chart import MAX_CHART_CELLS, chart_to_msg, msg_to_chart
+from .topics import MAP
 from .conversions import msg_to_goal_pose
 from .markers import SPEED_IMAGE_COLORMAP, SPEED_IMAGE_ENCODING, speed_image_msg
 from .topics import FLOW_SPEED_IMAGE, THRUSTER_LEFT, THRUSTER_RIGHT
@@ -178,6 +180,8 @@ __all__ = [
     # plausibility bounds, node fault counters
     "MAX_FLOW_SPEED", "MAX_COORDINATE", "MAX_SURGE", "MAX_YAW_RATE", "MAX_POSE_SPEED", "DIAGNOSTICS", "DIAGNOSTICS_PREFIX",
     "STATUS_FAULT_KEYS", "faults_to_msg", "msg_to_faults",
+    # the chart
+    "MAP", "MAX_CHART_CELLS", "chart_to_msg", "msg_to_chart",
     # run-time goals
     "GOAL_POSE", "QOS_INPUT", "msg_to_goal_pose",
     # viewers and other simulators / motor drivers

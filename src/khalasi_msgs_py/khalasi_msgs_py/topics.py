@@ -11,7 +11,7 @@ from typing import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
-from nav_msgs.msg import MapMetaData, Odometry
+from nav_msgs.msg import MapMetaData, OccupancyGrid, Odometry
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, JointState
@@ -47,6 +47,7 @@ FLOW_SPEED_IMAGE = "flow/reconstruction/speed"
 #: one thruster's command in N, VRX's convention (what its Gazebo thruster plugin and many motor drivers take)
 THRUSTER_LEFT = "thrusters/left/thrust"
 THRUSTER_RIGHT = "thrusters/right/thrust"
+MAP = "map"
 
 # --------------------------------------------------------------------------- QoS
 
@@ -125,6 +126,10 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(FLOW_RECONSTRUCTION_INFO, MapMetaData, "latched_stream", MAP_FRAME,
               "grid geometry per image: map_load_time = image stamp, resolution (m), width, height, "
               "origin = lower-left corner", "khalasi_gpr"),
+    TopicSpec(MAP, OccupancyGrid, "latched", MAP_FRAME,
+              "the chart: 0 = navigable water, 100 = no water (land, an obstacle), -1 = unknown (water); "
+              "rows y ascending from origin (lower-left corner); outside the grid is not water",
+              "khalasi_flow_sim (from the flow's land mask), or a boat's map source"),
     TopicSpec(GOAL, PoseStamped, "latched", MAP_FRAME,
               "mission goal position x, y (m), identity orientation", "khalasi_thrusters"),
     TopicSpec(GOAL_POSE, PoseStamped, "input", MAP_FRAME,

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field, replace
 import gymnasium as gym
 import numpy as np
 
-from khalasi_flow_sim import check_flow, is_water, phase_period
+from khalasi_flow_sim import Chart, check_flow, phase_period
 from khalasi_gpr import BatchedFlowReconstructor, GPRConfig
 from khalasi_thrusters import (RUNNING, REACHED, STATUS_NAMES, TIMED_OUT, VesselParams, VesselState,
                                action_to_thrust, classify, sanitize_thrust, step_energy)
@@ -51,6 +51,7 @@ class EnvConfig:
     goal_radius: float = 5.0            # m
     heading_noise: float = np.pi / 4    # initial heading = bearing to goal + U(-h, h)
     sensor_noise: float = 0.0           # m/s, std of Gaussian noise on the measured flow
+    chart_resolution: float = 1.0       # m, cells of the chart raster (the flow sim's map_resolution)
     sensor_dropout: float = 0.0         # probability that a step's measurement is lost (the flow sim's dropout)
     gpr: GPRConfig = POLICY_GPR
     vessel: VesselParams = field(default_factory=VesselParams)
@@ -79,6 +80,7 @@ class NavigationCore:
         if len(self.layouts) != len(self.flows):
             raise ValueError(f"layouts: {len(self.layouts)} given for {len(self.flows)} flows")
         self.pools = None if pools is None else [np.asarray(p, dtype=np.int64) for p in pools]
+        self._charts: dict[int, Chart] = {}
         if self.pools is not None and len(self.pools) != self.n:
             raise ValueError(f"pools: {len(self.pools)} given for {self.n} slots")
         self.reward_cfg = make_reward(config.reward)
@@ -115,6 +117,13 @@ class NavigationCore:
             out[sel, 1] = v
         return out
 
+    def flow_chart(self, f_i: int) -> Chart:
+        """Flow f_i's chart raster, built on first use (the same raster the flow sim node publishes)."""
+        ch = self._charts.get(f_i)
+        if ch is None:
+            ch = self._charts[f_i] = Chart.of_flow(self.flows[f_i], self.cfg.chart_resolution)
+        return ch
+
     def chart(self):
         """Navigable water (B, N, N) on each slot's observation grid (rows y, columns x)."""
         off = self.cfg.gpr.offsets()
@@ -124,7 +133,7 @@ class NavigationCore:
         out = np.ones(X.shape, dtype=bool)
         for f_i in np.unique(self.flow_index):
             sel = self.flow_index == f_i
-            out[sel] = is_water(self.flows[f_i], X[sel], Y[sel])
+            out[sel] = self.flow_chart(f_i).water_at(X[sel], Y[sel])
         return out
 
     def _measure(self, idx):

@@ -3,7 +3,7 @@
     python -m khalasi_policy.node --ros-args -p policy:=khalasi -p use_sim_time:=true
 
 Subscribes ``flow/reconstruction`` (+ ``flow/reconstruction/info``), ``odom``,
-``flow/measured`` and ``goal``; publishes ``thrust/command`` (N, left/right)
+``flow/measured``, ``goal`` and ``map`` (the chart, for a policy that sees it); publishes ``thrust/command`` (N, left/right)
 stamped with the stamp it answers.  Every odometry stamp gets exactly one
 command:
 
@@ -57,6 +57,8 @@ from khalasi_msgs_py import contract as c
 from khalasi_msgs_py.node_utils import (STRICT_PARAMETER, FaultCounters, declare_parameter_table, frange, guarded,
                                         irange, run_node, strict_default)
 
+from khalasi_flow_sim import Chart
+
 from .pilot import Pilot, StepInputs, load_controller
 from .sync import CommandSync
 
@@ -73,13 +75,17 @@ PARAMETERS = {
     "torch_threads": (1, "torch intra-op threads", irange(1, 64)),
     "vrx_thrusters": (False, "also publish each thruster's command as std_msgs/Float64 in N on "
                              "thrusters/left/thrust and thrusters/right/thrust (VRX, motor drivers)", None),
+    "deadline_s": (0.0, "s a goal may take, for a policy that sees the time left (0 = its training budget, "
+                        "max_steps * dt)", frange(0.0, 1e7)),
     "diagnostics_period": (1.0, "wall s between two diagnostics messages (when a counter changed)",
                            frange(0.01, 3600.0)),
     STRICT_PARAMETER[0]: (strict_default(), STRICT_PARAMETER[1] + "; also a failing controller", None),
 }
 #: counters published on ``diagnostics`` from the start (CommandSync adds more as they happen)
-FAULT_KEYS = ("bad_odometry", "bad_measured flow", "bad_reconstruction", "bad_goal", "no_sample", "flow_dropped",
-              "dropped_old", "zero_bad_input", "zero_mismatch", "zero_missing_input", "zero_policy_error")
+FAULT_KEYS = ("bad_odometry", "bad_measured flow", "bad_reconstruction", "bad_goal", "bad_map", "no_sample",
+              "flow_dropped",
+              "dropped_old", "repeated_odometry", "late_inputs", "zero_bad_input", "zero_mismatch",
+              "zero_missing_input", "zero_policy_error")
 
 
 class PolicyNode(Node):
@@ -93,7 +99,8 @@ class PolicyNode(Node):
         import torch
         torch.set_num_threads(int(p["torch_threads"]))
         controller, env_cfg, label = load_controller(str(p["policy"]))   # PolicyLoadError -> main reports, exit 1
-        self.pilot = Pilot(controller, env_cfg, float(p["centre_tolerance"]))
+        self.pilot = Pilot(controller, env_cfg, float(p["centre_tolerance"]), deadline_s=float(p["deadline_s"]))
+        self.goal_stamp: int | None = None
         self.get_logger().info(f"policy {label}: grid {env_cfg.gpr.grid_size} x {env_cfg.gpr.grid_size} "
                                f"over {env_cfg.gpr.extent} m, max thrust {env_cfg.vessel.max_thrust} N")
 
@@ -119,6 +126,7 @@ class PolicyNode(Node):
             c.make_subscription(self, c.FLOW_RECONSTRUCTION_INFO, self._on_info),
             c.make_subscription(self, c.GOAL, self._on_goal),
             c.make_subscription(self, c.GOAL_POSE, self._on_goal_pose),
+            c.make_subscription(self, c.MAP, self._on_map),
         ]
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.watchdog = self.create_timer(0.05, self._on_watchdog, clock=self.steady)
@@ -143,7 +151,7 @@ class PolicyNode(Node):
 
     def _decide(self, stamp: int, od: c.VesselOdometry, grid: c.FlowGrid, goal: tuple, flow) -> tuple:
         inp = StepInputs(stamp, grid.mean, grid.std, grid.origin, grid.resolution, od.x, od.y, od.yaw,
-                         od.surge, od.yaw_rate, goal, flow)
+                         od.surge, od.yaw_rate, goal, flow, goal_stamp_ns=self.goal_stamp)
         left, right, _ = self.pilot.thrust(inp)
         return left, right
 
@@ -214,19 +222,33 @@ class PolicyNode(Node):
             self.sync.bad_goal(e)
             return
         self.get_logger().info(f"goal ({goal[0]:.2f}, {goal[1]:.2f}) m")
+        self.goal_stamp = self._stamp_or_none(msg)
         self.sync.set_goal(goal)
 
     @guarded("goal_pose callback")
     def _on_goal_pose(self, msg) -> None:
         # a goal from RViz / Foxglove: on a real boat nothing else turns it into the latched goal (in a
-        # simulated graph the thrusters node re-publishes it on goal)
+        # simulated graph the thrusters node re-publishes it on goal, whose stamp stays the goal's stamp)
         try:
             goal = c.msg_to_goal_pose(msg)
         except c.ContractError as e:
             self.sync.bad_goal(e)
             return
         self.get_logger().info(f"goal_pose ({goal[0]:.2f}, {goal[1]:.2f}) m")
+        self.goal_stamp = self._stamp_or_none(msg)       # the time left counts from when the goal was set
         self.sync.set_goal(goal)
+
+    @guarded("map callback")
+    def _on_map(self, msg) -> None:
+        try:
+            chart = Chart(*c.msg_to_chart(msg))
+        except c.ContractError as e:
+            self.faults["bad_map"] += 1
+            self._warn("bad_map", f"rejected map (keeping the previous chart): {e}")
+            return
+        self.pilot.chart = chart
+        self.get_logger().info(f"chart {chart.water.shape[1]} x {chart.water.shape[0]} cells at {chart.resolution} m, "
+                               f"{100 * chart.water.mean():.1f} % water")
 
     @guarded("watchdog timer")
     def _on_watchdog(self) -> None:

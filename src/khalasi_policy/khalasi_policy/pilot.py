@@ -16,6 +16,17 @@ casts the observation to float32 anyway; gradients and the normalised grid
 can differ in the last bit).  A reference controller that reads only the
 state vector (go-to-goal, drift) therefore behaves bit-identically.
 
+A policy trained with the chart (``observation.chart``) reads it from the
+``map`` topic (a :class:`khalasi_flow_sim.Chart`), sampled at the grid's cell
+centres; without a map, all is water.  The env reads the same raster of its
+flow (``Chart.of_flow`` at ``EnvConfig.chart_resolution``), so both see the
+same shore.  A policy trained
+with the time left (``observation.time_left``) gets ``1 - (t - t_goal) /
+deadline``, t_goal the stamp of the goal being flown (the thrusters node
+stamps it with the episode's start) and ``deadline`` the policy's step budget
+(``max_steps * dt``) unless the node's ``deadline_s`` sets another; without a
+goal stamp, 1.
+
 A measured-flow sample that the sensor dropped (``flow/measured`` allows
 dropouts) is replaced by the reconstruction at the vessel: the mean of the
 grid's 2 x 2 centre cells.  The simulated sensor drops nothing by default.
@@ -55,6 +66,7 @@ class StepInputs:
     yaw_rate: float
     goal: tuple                 # (x, y) m
     flow: tuple | None          # measured (u, v) m/s at the stamp; None = dropped
+    goal_stamp_ns: int | None = None   # when the goal being flown was set (the time left counts from it)
 
 
 def load_controller(spec: str = "khalasi"):
@@ -70,9 +82,12 @@ def load_controller(spec: str = "khalasi"):
 class Pilot:
     """Observation -> action -> thrust, for one vessel (see module docstring)."""
 
-    def __init__(self, controller, env_config: EnvConfig = EnvConfig(), centre_tolerance: float = 0.01):
+    def __init__(self, controller, env_config: EnvConfig = EnvConfig(), centre_tolerance: float = 0.01,
+                 deadline_s: float | None = None):
         self.controller = controller
         self.cfg = env_config
+        self.chart = None            # khalasi_flow_sim.Chart from the ``map`` topic; None = all water
+        self.deadline_s = float(deadline_s) if deadline_s else env_config.max_steps * env_config.dt
         self.centre_tolerance = float(centre_tolerance)
         self.prior_std = np.asarray(env_config.gpr.signal_std, dtype=np.float64)
         self.grid_size = int(env_config.gpr.grid_size)
@@ -116,9 +131,24 @@ class Pilot:
         u, v = self.flow_at_vessel(inp)
         a = lambda val: np.array([float(val)], dtype=np.float64)  # noqa: E731
         return build_observation(self.cfg.observation, mean=mean, std=std, prior_std=self.prior_std,
+                                 water=self.water(inp), time_left=a(self.time_left(inp)),
                                  gradients=grads, x=a(inp.x), y=a(inp.y), yaw=a(inp.yaw), surge=a(inp.surge),
                                  yaw_rate=a(inp.yaw_rate), goal_x=a(inp.goal[0]), goal_y=a(inp.goal[1]),
                                  flow_u=a(u), flow_v=a(v))
+
+    def water(self, inp: StepInputs):
+        """Navigable water (1, N, N) at the grid's cell centres from the chart; None = no chart (all water)."""
+        if self.chart is None or not self.cfg.observation.chart:
+            return None
+        centres = (np.arange(self.grid_size) + 0.5) * float(inp.resolution)
+        X, Y = np.meshgrid(inp.origin[0] + centres, inp.origin[1] + centres)
+        return self.chart.water_at(X, Y)[None]
+
+    def time_left(self, inp: StepInputs) -> float:
+        """Fraction of the deadline left since the goal's stamp (1 without one), clipped to [0, 1]."""
+        if inp.goal_stamp_ns is None:
+            return 1.0
+        return float(np.clip(1.0 - (inp.stamp_ns - inp.goal_stamp_ns) / (self.deadline_s * 1e9), 0.0, 1.0))
 
     def act(self, obs: dict) -> np.ndarray:
         """Action (2,) in [-1, 1]: the controller's, NaN zeroed and clipped as the env does."""
