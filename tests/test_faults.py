@@ -300,8 +300,9 @@ def test_respawn_keeps_the_mission_going_when_the_gpr_and_the_policy_die(tmp_pat
 
 @pytest.mark.slow
 @pytest.mark.ros
-@pytest.mark.parametrize("victim, module", [("policy", b"khalasi_policy.node"), ("recorder", b"khalasi_bringup record")])
+@pytest.mark.parametrize("victim, module", [("recorder", b"khalasi_bringup record")])
 def test_a_dead_node_leaves_a_summary_naming_it_and_the_step_reached(tmp_path, victim, module):
+    """The recorder here; a dead GPR's summary is checked in test_bringup_mission (one mission each)."""
     import json
     import signal
 
