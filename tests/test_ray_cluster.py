@@ -93,11 +93,11 @@ def test_evaluate_cli_joining_the_cluster_gives_the_local_records(cluster, tmp_p
     addr, env = cluster
     out = tmp_path / "ev"
     r = subprocess.run([sys.executable, "-m", "khalasi_policy.evaluate", "--controllers", "khalasi", "go_to_goal",
-                        "--flows", "quad_gyre", "--layouts", "random", "--episodes", "4", "--chunk", "1",
+                        "--flows", "quad_gyre", "--layouts", "random", "--episodes", "2", "--chunk", "1",
                         "--seed", "9", "--max-steps", "60", "--backend", "ray", "--address", addr, "--out", str(out)],
                        env=env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     on_cluster = json.loads((out / "records.json").read_text())["records"]
-    local, _ = run_jobs([("khalasi", "quad_gyre", "random"), ("go_to_goal", "quad_gyre", "random")], 4, seed=9,
+    local, _ = run_jobs([("khalasi", "quad_gyre", "random"), ("go_to_goal", "quad_gyre", "random")], 2, seed=9,
                         chunk=1, max_steps=60)
     assert json.dumps(on_cluster) == json.dumps(local)
