@@ -261,3 +261,5 @@ def test_a_dead_node_is_reported_by_name_with_its_log(tmp_path):
     assert "GPR ready" in out                     # its last log lines are shown
     assert _our_processes(str(tmp_path / "run")) == []
     assert is_finalised(tmp_path / "run" / "bag")
+    failure = json.loads((tmp_path / "run" / "summary.json").read_text())["failure"]   # the record survives
+    assert (failure["node"], failure["exit_code"]) == ("gpr", -9) and failure["last_step"] >= 29
