@@ -1,7 +1,6 @@
 """``python -m khalasi_bringup reindex DIR`` and ``info DIR`` (no ROS)."""
 from __future__ import annotations
 
-import argparse
 import sys
 
 from .bag import BagError, bag_info, is_finalised, iter_stream, bag_mcap_files, reindex

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable
 
 S = 1_000_000_000
@@ -263,7 +263,8 @@ def _gpr() -> tuple[Harness, list[Case]]:
         h.feed(c.FLOW_MEASURED, _flow(h.k))
 
     def jump_check(h, before):
-        ok = h.count(c.FLOW_RECONSTRUCTION) == before[c.FLOW_RECONSTRUCTION] + 1 and len(h.node.stream.rec) == before["window"]
+        ok = (h.count(c.FLOW_RECONSTRUCTION) == before[c.FLOW_RECONSTRUCTION] + 1
+              and len(h.node.stream.rec) == before["window"])
         return ok, "" if ok else "the jumped pose's sample joined the window (or no grid)"
 
     cases.append(Case(c.ODOM, "pose.x", "+500 m in 0.5 s (jump)", jump, "pose_jumps",

@@ -289,7 +289,8 @@ def main(argv=None) -> int:
     ap.add_argument("--rate", type=float_in(0.0, open_lo=True), default=1.0, help="playback speed factor (default 1)")
     ap.add_argument("--topics", nargs="+", default=None, help="only these topics (default: all)")
     ap.add_argument("--clock", choices=("auto", "bag", "playback", "none"), default="auto")
-    ap.add_argument("--clock-hz", type=float_in(0.0, open_lo=True), default=50.0, help="/clock timer rate, Hz (default 50)")
+    ap.add_argument("--clock-hz", type=float_in(0.0, open_lo=True), default=50.0,
+                    help="/clock timer rate, Hz (default 50)")
     ap.add_argument("--loop", action="store_true", help="start again at the end")
     ap.add_argument("--trigger", default=None, metavar="TOPIC",
                     help="lockstep driver mode: publish the bag's messages stamped t when TOPIC (e.g. odom) "
@@ -302,7 +303,8 @@ def main(argv=None) -> int:
                     help="only these topics' messages are held (default: all)")
     ap.add_argument("--wait-for", nargs="+", default=[], metavar="TOPIC",
                     help="wait until these topics have a subscriber before starting")
-    ap.add_argument("--wait-count", type=int_in(1), default=1, help="subscribers each --wait-for topic needs (default 1)")
+    ap.add_argument("--wait-count", type=int_in(1), default=1,
+                    help="subscribers each --wait-for topic needs (default 1)")
     ap.add_argument("--wait-timeout", type=float_in(0.0), default=30.0)
     ap.add_argument("--exit", action="store_true", help="exit when the bag is done (default: keep latched "
                                                         "topics alive until Ctrl-C)")

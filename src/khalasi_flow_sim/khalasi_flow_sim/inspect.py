@@ -16,7 +16,6 @@ Exit code 2 with one line on a dataset the loader refuses.
 """
 from __future__ import annotations
 
-import argparse
 import sys
 import warnings
 from pathlib import Path
@@ -101,7 +100,9 @@ def main(argv=None) -> int:
     from .netcdf import load_netcdf_flow
     from .plot import _parse_params
 
-    ap = argparse.ArgumentParser(prog="python -m khalasi_flow_sim.inspect", description=__doc__.split("\n\n")[0])
+    from khalasi_msgs_py.cli import CliParser  # one-line usage errors, exit 2
+
+    ap = CliParser(prog="python -m khalasi_flow_sim.inspect", description=__doc__.split("\n\n")[0])
     ap.add_argument("paths", nargs="+", help="NetCDF file(s), folder, glob or Zarr store")
     ap.add_argument("--out", help="quick-look PNG")
     ap.add_argument("--time", type=float, default=0.0, help="time of the plot in seconds from the first frame")

@@ -56,7 +56,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -112,7 +112,8 @@ class CylinderFlowConfig:
                 f"reynolds {self.reynolds:g} needs tau {self.tau:.4f} on this lattice ({self.dx:g} m cells, "
                 f"D = {self.diameter / self.dx:g} cells, {self.dt_lattice:.4g} s steps), below {MIN_STABLE_TAU:.4f}, "
                 f"where the solver blows up (measured: Re 170 blew up, 150 held on the shipped channel); "
-                f"this lattice takes reynolds <= {self.max_stable_reynolds:.0f} (a finer one, more nx / ny, takes more)")
+                f"this lattice takes reynolds <= {self.max_stable_reynolds:.0f} (a finer one, more nx / ny, "
+                "takes more)")
         if self.record_control_steps % self.record_every:
             raise ValueError("record_control_steps must be a multiple of record_every")
 

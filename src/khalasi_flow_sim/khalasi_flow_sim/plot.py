@@ -13,7 +13,6 @@ Land / no-water cells are grey.  Uses matplotlib's Agg canvas (no display).
 """
 from __future__ import annotations
 
-import argparse
 import sys
 import math
 from pathlib import Path

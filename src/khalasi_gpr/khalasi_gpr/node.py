@@ -99,8 +99,9 @@ class GPRNode(Node):
                 self._blas_limit = threadpool_limits(limits=int(p["blas_threads"]))
             except ImportError:
                 self.get_logger().warn("threadpoolctl is not installed: BLAS threads left as they are")
-        self.stream = ReconstructionStream(FlowReconstructor(self.config, refit_every=p["refit_every"]), p["measurement_wait"],
-                                           p["pairing_timeout"], max_pose_speed=p["max_pose_speed"])
+        self.stream = ReconstructionStream(FlowReconstructor(self.config, refit_every=p["refit_every"]),
+                                           p["measurement_wait"], p["pairing_timeout"],
+                                           max_pose_speed=p["max_pose_speed"])
         self.strict = bool(p["strict"])
         self.diagnostics = FaultCounters(self, (), p["diagnostics_period"], counts=self.stream.counts)
         self.faults = self.stream.counts

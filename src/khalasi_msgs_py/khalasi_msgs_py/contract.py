@@ -178,7 +178,8 @@ __all__ = [
     "MissionStatus", "status_to_msg", "msg_to_status", "GRID_ENCODING", "GRID_CHANNELS", "FlowGrid",
     "grid_to_msg", "flow_grid_to_msg", "msg_to_grid", "GridPairer",
     # plausibility bounds, node fault counters
-    "MAX_FLOW_SPEED", "MAX_COORDINATE", "MAX_SURGE", "MAX_YAW_RATE", "MAX_POSE_SPEED", "DIAGNOSTICS", "DIAGNOSTICS_PREFIX",
+    "MAX_FLOW_SPEED", "MAX_COORDINATE", "MAX_SURGE", "MAX_YAW_RATE", "MAX_POSE_SPEED", "DIAGNOSTICS",
+    "DIAGNOSTICS_PREFIX",
     "STATUS_FAULT_KEYS", "faults_to_msg", "msg_to_faults",
     # the chart
     "MAP", "MAX_CHART_CELLS", "chart_to_msg", "msg_to_chart",

@@ -29,7 +29,6 @@ dt, step limit and goal radius must agree (checked).
 """
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import os

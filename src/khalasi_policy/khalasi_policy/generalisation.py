@@ -564,7 +564,9 @@ def run_for_paper(policy: str, out: Path, repo: Path, episodes: int, workers: in
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="python -m khalasi_policy.generalisation", description=__doc__.split("\n")[0])
+    from khalasi_msgs_py.cli import CliParser  # one-line usage errors, exit 2
+
+    ap = CliParser(prog="python -m khalasi_policy.generalisation", description=__doc__.split("\n")[0])
     ap.add_argument("--policy", action="append", default=None,
                     help="a shipped policy name or a policy file (repeatable; default khalasi)")
     ap.add_argument("--part", choices=("benchmark", "robustness", "both"), default="benchmark")

@@ -330,7 +330,9 @@ def main(argv=None) -> int:
     from .evaluate import check_comparable
     from .train import env_config_from, load_config, sac_config_from
 
-    ap = argparse.ArgumentParser(prog="python -m khalasi_policy.sweep", description=__doc__,
+    from khalasi_msgs_py.cli import CliParser  # one-line usage errors, exit 2
+
+    ap = CliParser(prog="python -m khalasi_policy.sweep", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--config", required=True, type=Path)
     ap.add_argument("--seeds", required=True, type=int, nargs="+")

@@ -248,7 +248,9 @@ def run_paper(a: argparse.Namespace, repo: Path, run_jobs: Callable | None = Non
 
 # ---- the command line --------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(description="Reproduce the paper's tables and figures on our code.")
+    from khalasi_msgs_py.cli import CliParser  # one-line usage errors, exit 2
+
+    ap = CliParser(description="Reproduce the paper's tables and figures on our code.")
     ap.add_argument("--quick", action="store_true", help="a few episodes of everything (CI smoke test)")
     ap.add_argument("--scale", choices=sorted(SCALES), default=None,
                     help="episode counts (default full; --quick = quick)")
