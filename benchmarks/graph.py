@@ -89,7 +89,7 @@ def main() -> int:
     tmp = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="khalasi-graph-bench-"))
     tmp.mkdir(parents=True, exist_ok=True)
     spec = _policy(args.policy, tmp)
-    quiet = lambda *a: None  # noqa: E731
+    quiet = lambda *a: None
     print(f"graph benchmark: flow {args.flow}, policy {spec}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, load average before {os.getloadavg()[0]:.2f}")
     result = {"flow": args.flow, "policy": spec, "cores": os.cpu_count()}

@@ -36,13 +36,13 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from threadpoolctl import threadpool_limits  # noqa: E402
-from tqdm import tqdm  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from threadpoolctl import threadpool_limits
+from tqdm import tqdm
 
-from khalasi_flow_sim import make_flow  # noqa: E402
-from khalasi_gpr import BatchedFlowReconstructor, FlowReconstructor, GPRConfig  # noqa: E402
+from khalasi_flow_sim import make_flow
+from khalasi_gpr import BatchedFlowReconstructor, FlowReconstructor, GPRConfig
 
 T_LIMITS = (5, 10, 20, 35, 55, 75, 100, 150)
 EXTENTS = (32.0, 64.0, 128.0)

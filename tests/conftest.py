@@ -1,7 +1,7 @@
 """Shared pytest fixtures: ROS isolation (see khalasi_msgs_py.testing)."""
-from khalasi_msgs_py.testing import ros_env, ros_session  # noqa: F401  (fixtures)
+from khalasi_msgs_py.testing import ros_env, ros_session
 
-import os  # noqa: E402
+import os
 
 # Strict mode is the default in tests: an unexpected exception in a node callback stops the node with a
 # named failure (exit 3) instead of being logged while the test waits (khalasi_msgs_py.node_utils.guarded).

@@ -152,8 +152,8 @@ def test_bicubic_lookup_is_exact_for_quadratics_inside_and_linear_functions_to_t
     x = np.array([3.3, 5.5, 7.25, 0.0, 10.0, 0.4, 9.9])
     y = np.array([2.2, 3.3, 1.5, 0.0, 5.0, 4.7, 0.2])
     inner = slice(0, 3)                     # at least one node from every edge
-    quad = lambda x, y: 0.5 * x ** 2 - x * y + 2.0 * y ** 2 + 3.0  # noqa: E731
-    lin = lambda x, y: 2.0 * x - 3.0 * y + 1.0  # noqa: E731
+    quad = lambda x, y: 0.5 * x ** 2 - x * y + 2.0 * y ** 2 + 3.0
+    lin = lambda x, y: 2.0 * x - 3.0 * y + 1.0
     got = interpolate(quad(X, Y), xs, ys, x, y, "bicubic")
     np.testing.assert_allclose(got[inner], quad(x, y)[inner], rtol=1e-12)
     # bilinear is not exact for a quadratic: this is what piles up in the DP

@@ -21,16 +21,16 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from khalasi_fixtures import untrained_policy_file  # noqa: E402
+from khalasi_fixtures import untrained_policy_file
 
-from khalasi_bringup import mission  # noqa: E402
-from khalasi_bringup.analysis import load_series  # noqa: E402
-from khalasi_bringup.bag import bag_info, is_finalised, read_messages, read_messages_mcap  # noqa: E402
-from khalasi_flow_sim import make_flow  # noqa: E402
-from khalasi_msgs_py import contract as c  # noqa: E402
-from khalasi_msgs_py.testing import RosSession, isolated_ros_env, spawn_node  # noqa: E402
-from khalasi_policy.evaluation import evaluate_controller  # noqa: E402
-from khalasi_policy.pilot import load_controller  # noqa: E402
+from khalasi_bringup import mission
+from khalasi_bringup.analysis import load_series
+from khalasi_bringup.bag import bag_info, is_finalised, read_messages, read_messages_mcap
+from khalasi_flow_sim import make_flow
+from khalasi_msgs_py import contract as c
+from khalasi_msgs_py.testing import RosSession, isolated_ros_env, spawn_node
+from khalasi_policy.evaluation import evaluate_controller
+from khalasi_policy.pilot import load_controller
 
 FLOW, SEED = "double_gyre", 0
 

@@ -14,15 +14,15 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from khalasi_fixtures import untrained_policy_file  # noqa: E402
+from khalasi_fixtures import untrained_policy_file
 
-from khalasi_bringup import mission  # noqa: E402
-from khalasi_bringup.analysis import load_series  # noqa: E402
-from khalasi_flow_sim import Chart, make_flow  # noqa: E402
-from khalasi_msgs_py.testing import isolated_ros_env  # noqa: E402
-from khalasi_policy.evaluation import evaluate_controller  # noqa: E402
-from khalasi_policy.observation import ObservationConfig  # noqa: E402
-from khalasi_policy.pilot import load_controller  # noqa: E402
+from khalasi_bringup import mission
+from khalasi_bringup.analysis import load_series
+from khalasi_flow_sim import Chart, make_flow
+from khalasi_msgs_py.testing import isolated_ros_env
+from khalasi_policy.evaluation import evaluate_controller
+from khalasi_policy.observation import ObservationConfig
+from khalasi_policy.pilot import load_controller
 
 FLOW, SEED, STEPS = "family:11", 0, 400
 

@@ -363,7 +363,7 @@ def test_every_contract_message_crosses_between_processes(ros_session):
             assert wait_for_publishers(sub, 1, timeout=20.0), (name, proc.log_text())
         expected_counts = {n: len(m) for n, m in samples.sample_messages().items()}
         expected_counts[c.CLOCK] = 1
-        streams_done = lambda: all(len(got[n]) >= expected_counts[n] for n in subs)  # noqa: E731
+        streams_done = lambda: all(len(got[n]) >= expected_counts[n] for n in subs)
         assert ros_session.spin_until(streams_done, timeout=20.0), ({n: len(v) for n, v in got.items()},
                                                                      proc.log_text())
         # the latched goal reaches a subscriber created long after it was published

@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from khalasi_fixtures import untrained_policy_file  # noqa: E402
+from khalasi_fixtures import untrained_policy_file
 
-from khalasi_flow_sim import make_flow  # noqa: E402
-from khalasi_msgs_py import contract as c  # noqa: E402
-from khalasi_msgs_py.testing import spawn_node, wait_for_publishers, wait_for_subscribers  # noqa: E402
-from khalasi_policy.controllers import GoToGoalController  # noqa: E402
-from khalasi_policy.env import EnvConfig, NavigationCore  # noqa: E402
-from khalasi_policy.pilot import InputError, Pilot, StepInputs, load_controller  # noqa: E402
+from khalasi_flow_sim import make_flow
+from khalasi_msgs_py import contract as c
+from khalasi_msgs_py.testing import spawn_node, wait_for_publishers, wait_for_subscribers
+from khalasi_policy.controllers import GoToGoalController
+from khalasi_policy.env import EnvConfig, NavigationCore
+from khalasi_policy.pilot import InputError, Pilot, StepInputs, load_controller
 
 
 def _core(seed=0):

@@ -11,10 +11,10 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from flows_for_tests import VortexStreet  # noqa: E402
-from khalasi_policy.env import EnvConfig, NavigationEnv  # noqa: E402
-from khalasi_policy.evaluation import evaluate_controller  # noqa: E402
-from khalasi_policy.sac import SAC, GridEncoder, SACConfig  # noqa: E402
+from flows_for_tests import VortexStreet
+from khalasi_policy.env import EnvConfig, NavigationEnv
+from khalasi_policy.evaluation import evaluate_controller
+from khalasi_policy.sac import SAC, GridEncoder, SACConfig
 
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks" / "sac_vs_sb3.py"
 

@@ -242,7 +242,7 @@ class LatticeBoltzmann:
         """Work arrays reused by :meth:`step`."""
         if getattr(self, "_buf", None) is None:
             ny, nx = self.cfg.ny, self.cfg.nx
-            z = lambda *lead: np.empty((*lead, ny, nx), dtype=np.float32)  # noqa: E731
+            z = lambda *lead: np.empty((*lead, ny, nx), dtype=np.float32)
             self._buf = {"rho": z(), "ux": z(), "uy": z(), "usq": z(), "t2": z(), "feq": z(9), "post": z(9),
                          "cu": z(2), "q": z(2), "a": z(2), "b": z(2), "c": z(2)}
             self._c_p = np.float32(self.om_p * 0.5)

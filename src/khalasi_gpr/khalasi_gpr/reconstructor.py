@@ -121,7 +121,7 @@ class BatchedFlowReconstructor:
         b = np.arange(self.n) if mask is None else np.flatnonzero(mask)
         if b.size == 0:
             return
-        sel = lambda a: np.broadcast_to(np.asarray(a, dtype=np.float64), (self.n,))[b]  # noqa: E731
+        sel = lambda a: np.broadcast_to(np.asarray(a, dtype=np.float64), (self.n,))[b]
         x, y, t, vx, vy = sel(x), sel(y), sel(t), sel(vx), sel(vy)
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y)) and np.all(np.isfinite(vx))
                 and np.all(np.isfinite(vy)) and np.all(np.isfinite(t))):

@@ -129,7 +129,7 @@ class Pilot:
         std = np.asarray(inp.std, dtype=np.float64).transpose(2, 0, 1)[None]
         grads = grid_gradients(mean, self.resolution)
         u, v = self.flow_at_vessel(inp)
-        a = lambda val: np.array([float(val)], dtype=np.float64)  # noqa: E731
+        a = lambda val: np.array([float(val)], dtype=np.float64)
         return build_observation(self.cfg.observation, mean=mean, std=std, prior_std=self.prior_std,
                                  water=self.water(inp), time_left=a(self.time_left(inp)),
                                  gradients=grads, x=a(inp.x), y=a(inp.y), yaw=a(inp.yaw), surge=a(inp.surge),

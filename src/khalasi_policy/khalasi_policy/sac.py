@@ -139,7 +139,7 @@ class ReplayBuffer:
 
     def sample(self, batch_size):
         i = self.rng.integers(0, self.size, batch_size)
-        t = lambda a: torch.from_numpy(np.asarray(a, dtype=np.float32))  # noqa: E731
+        t = lambda a: torch.from_numpy(np.asarray(a, dtype=np.float32))
         return (t(self.grid[i]), t(self.state[i]), t(self.action[i]), t(self.reward[i]),
                 t(self.next_grid[i]), t(self.next_state[i]), t(self.done[i]))
 

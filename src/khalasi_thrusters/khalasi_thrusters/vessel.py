@@ -130,7 +130,7 @@ class VesselState:
     @classmethod
     def at(cls, x, y, yaw, surge=0.0, yaw_rate=0.0) -> "VesselState":
         x = np.atleast_1d(np.asarray(x, dtype=np.float64)).copy()
-        bc = lambda v: np.broadcast_to(np.asarray(v, dtype=np.float64), x.shape).copy()  # noqa: E731
+        bc = lambda v: np.broadcast_to(np.asarray(v, dtype=np.float64), x.shape).copy()
         return cls(x, bc(y), bc(yaw), bc(surge), bc(yaw_rate))
 
     def copy(self) -> "VesselState":

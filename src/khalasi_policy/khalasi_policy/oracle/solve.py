@@ -43,7 +43,7 @@ class OracleSolution:
         a = float(np.clip(s - m0, 0.0, 1.0))
         x = np.asarray(x, dtype=np.float64)
         y = np.asarray(y, dtype=np.float64)
-        look = lambda m: lookup(self.V[m], self.xs, self.ys, x, y, self.goal, self.goal_radius,  # noqa: E731
+        look = lambda m: lookup(self.V[m], self.xs, self.ys, x, y, self.goal, self.goal_radius,
                                  self.penalty, self.config.interpolation)
         return (1 - a) * look(m0) + a * look(m1)
 
