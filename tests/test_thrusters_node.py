@@ -254,7 +254,7 @@ def test_with_the_real_flow_node_a_dry_pose_ends_as_collided(ros_session):
     n = ros_session.node
     pub = c.make_publisher(n, c.THRUST_COMMAND)
     odom, finals = [], []
-    thrust = lambda k: (3.0, 3.2)  # noqa: E731  (a slight left turn)
+    thrust = lambda k: (3.0, 3.2)  # a slight left turn
 
     def on_odom(msg):
         odom.append(c.msg_to_odom(msg))

@@ -6,7 +6,7 @@ Process supervision (node child processes, an in-process participant) is in
 :mod:`khalasi_msgs_py.testing` (import them explicitly; the nodes need neither).
 """
 from . import contract
-from .contract import *  # noqa: F401,F403
+from .contract import *  # noqa: F403 - the package re-exports the contract; its __all__ bounds the names
 from .contract import __all__ as _contract_all
 
 __all__ = ["contract", *_contract_all]

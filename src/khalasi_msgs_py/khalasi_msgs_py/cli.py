@@ -19,7 +19,7 @@ class UsageError(ValueError):
 class CliParser(argparse.ArgumentParser):
     """``argparse.ArgumentParser`` whose errors are one line (no usage block) and exit 2."""
 
-    def error(self, message: str):  # noqa: D401 - argparse's hook
+    def error(self, message: str):  # argparse's hook
         self.exit(2, f"{self.prog}: error: {message}\n")
 
     def fail(self, error: Exception | str):

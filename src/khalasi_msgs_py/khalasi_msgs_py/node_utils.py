@@ -148,7 +148,7 @@ def guarded(where: str):
                 return fn(self, *args, **kwargs)
             except CallbackFailure:
                 raise
-            except Exception as err:  # noqa: BLE001 - the point: nothing unexpected passes silently
+            except Exception as err:  # the point: nothing unexpected passes silently
                 self.faults["callback_errors"] += 1
                 if self.strict:
                     raise CallbackFailure(f"{self.get_name()}: unexpected {type(err).__name__} in {where}: "

@@ -121,7 +121,7 @@ def load_policy(name_or_path="khalasi") -> Policy:
         raise PolicyLoadError(f"no policy file {name_or_path!r} (shipped: {shipped})")
     try:
         blob = torch.load(p, weights_only=True, map_location="cpu")
-    except Exception as e:  # noqa: BLE001 - anything unreadable is reported the same way
+    except Exception as e:  # anything unreadable is reported the same way
         raise PolicyLoadError(f"{p}: not a weights-only torch file ({type(e).__name__}: {e})") from e
     if not isinstance(blob, dict) or blob.get("format") != FORMAT:
         raise PolicyLoadError(f"{p}: not a Khalasi policy file (expected format {FORMAT!r})")
@@ -135,7 +135,7 @@ def load_policy(name_or_path="khalasi") -> Policy:
             raise PolicyLoadError(f"{p}: weights do not fit the network (missing {need[:3]}, unexpected {unexpected[:3]})")
     except PolicyLoadError:
         raise
-    except Exception as e:  # noqa: BLE001
+    except Exception as e:  # a config or state dict that does not fit: one error naming the file
         raise PolicyLoadError(f"{p}: incompatible policy file ({type(e).__name__}: {e})") from e
     agent.eval()
     pol = Policy(agent, sac_cfg, env_cfg, json.loads(blob["meta"]))

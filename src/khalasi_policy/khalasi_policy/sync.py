@@ -220,7 +220,7 @@ class CommandSync:
         except InputError as e:
             self._zero(stamp, str(e), "mismatch")
             return
-        except Exception as e:  # noqa: BLE001 - the controller itself failed: never crash, never hold thrust
+        except Exception as e:  # the controller itself failed: never crash, never hold thrust
             if self.strict:
                 raise
             self._zero(stamp, f"policy error {type(e).__name__}: {e}", "policy_error")

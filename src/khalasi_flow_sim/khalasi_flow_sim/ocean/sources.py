@@ -73,7 +73,7 @@ def open_one(path: str, zarr: bool, lazy: bool = False):
         if zarr:
             return xr.open_dataset(path, engine="zarr", decode_times=False, mask_and_scale=True, chunks=chunks)
         return xr.open_dataset(path, decode_times=False, mask_and_scale=True, chunks=chunks)
-    except Exception as e:  # noqa: BLE001 - any reader failure is a bad file to the user
+    except Exception as e:  # any reader failure is a bad file to the user
         kind = "a Zarr store" if zarr else "NetCDF"
         raise FlowError(f"{path}: cannot be read as {kind} ({type(e).__name__}: {e})") from e
 
