@@ -91,7 +91,8 @@ def time_sklearn(rec: BatchedFlowReconstructor, centres, ours, n_windows: int):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=15)
-    ap.add_argument("--sklearn-windows", type=int, default=4, help="sklearn fits timed per row (cycling through the B windows)")
+    ap.add_argument("--sklearn-windows", type=int, default=4,
+                    help="sklearn fits timed per row (cycling through the B windows)")
     ap.add_argument("--t-limit", type=int, default=GPRConfig.t_limit)
     ap.add_argument("--sizes", type=int, nargs="+", default=[64, 16])
     ap.add_argument("--batches", type=int, nargs="+", default=[1, 16, 64])

@@ -158,11 +158,11 @@ class Clock:
 def alternate(contenders: dict, seconds: float, chunk: int):
     """Run each contender's ``fn(chunk)`` in turn until each has used ``seconds`` of wall time."""
     clocks = {k: Clock() for k in contenders}
-    for name, (fn, per_call) in contenders.items():   # one untimed chunk each (allocations, caches)
+    for fn, _ in contenders.values():   # one untimed chunk each (allocations, caches)
         fn(max(1, chunk // 4))
     while min(c.wall for c in clocks.values()) < seconds:
         for name, (fn, per_call) in contenders.items():
-            clocks[name].time(lambda: fn(chunk), chunk * per_call)
+            clocks[name].time(lambda fn=fn: fn(chunk), chunk * per_call)
     return {k: c.rates() for k, c in clocks.items()}
 
 

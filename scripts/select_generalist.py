@@ -47,11 +47,13 @@ def main(argv=None) -> None:
     for run in runs:
         for succ, nimp, steps, _ in keys(run):
             snap = run / "snapshots" / f"policy_{steps:08d}.pt"
-            print(f"{run.name:28s} {steps:8d}  success {succ:.3f}  impulse {-nimp:7.1f}  {'' if snap.exists() else '(no snapshot)'}")
+            note = "" if snap.exists() else "(no snapshot)"
+            print(f"{run.name:28s} {steps:8d}  success {succ:.3f}  impulse {-nimp:7.1f}  {note}")
             if snap.exists():
                 allk.append((succ, nimp, steps, run))
     best = max(allk, key=lambda k: (k[0], k[1]))
-    print(f"candidate: {best[3] / 'snapshots' / f'policy_{best[2]:08d}.pt'} (success {best[0]:.3f}, impulse {-best[1]:.1f})")
+    pick = best[3] / "snapshots" / f"policy_{best[2]:08d}.pt"
+    print(f"candidate: {pick} (success {best[0]:.3f}, impulse {-best[1]:.1f})")
 
 
 if __name__ == "__main__":
