@@ -18,7 +18,8 @@ setup(
     zip_safe=False,
     maintainer="Khalasi developers",
     maintainer_email="khalasi@example.org",
-    description="Flow fields (lattice-Boltzmann cylinder wakes, gyres, NetCDF currents) and the flow sensor simulation node.",
+    description=("Flow fields (lattice-Boltzmann cylinder wakes, gyres, NetCDF currents) "
+                 "and the flow sensor simulation node."),
     license="Apache-2.0",
     entry_points={"console_scripts": [
         "flow_sim_node = khalasi_flow_sim.node:main",

@@ -18,6 +18,7 @@ setup(
     zip_safe=False,
     maintainer="Khalasi developers",
     maintainer_email="khalasi@example.org",
-    description="The Khalasi interface contract: topic names, message types, QoS, frames and numpy/message conversions.",
+    description=("The Khalasi interface contract: topic names, message types, QoS, frames "
+                 "and numpy/message conversions."),
     license="Apache-2.0",
 )

@@ -65,7 +65,6 @@ class BagError(RuntimeError):
 def qos(reliable: bool = True, transient_local: bool = False, depth: int = 10,
         keep_all: bool = False) -> Qos:
     """A rosbags :class:`Qos` (what ``offered_qos_profiles`` stores) from the usual knobs."""
-    zero = QosTime(0, 0)
     inf = QosTime(2147483647, 4294967295)   # rmw's "infinite" as rosbag2 writes it
     return Qos(history=QosHistory.KEEP_ALL if keep_all else QosHistory.KEEP_LAST, depth=int(depth),
                reliability=QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
@@ -380,7 +379,7 @@ def reindex(path, keep_original: bool = True) -> dict[str, int]:
     with tempfile.TemporaryDirectory(dir=p.parent, prefix=f".{p.name}-reindex-") as tmp:
         new_dir = Path(tmp) / p.name
         with BagWriter(new_dir, custom_data=custom) as w:
-            for cid, ch in sorted(contents.channels.items()):
+            for _, ch in sorted(contents.channels.items()):
                 schema = contents.schemas.get(ch.schema_id)
                 msgtype = schema.name if schema is not None else ""
                 qos_text = ch.metadata.get("offered_qos_profiles", "")

@@ -9,5 +9,5 @@ from .gridded import GriddedFlow
 from .gyre import GyreFlow
 from .lbm import CylinderFlow, CylinderFlowConfig
 
-__all__ = ["FLOW_NAMES", "Chart", "CylinderFlow", "CylinderFlowConfig", "FlowError", "FlowField", "GriddedFlow", "GyreFlow",
-           "chart_raster", "check_flow", "inside", "is_water", "make_flow", "peak_speed", "phase_period"]
+__all__ = ["FLOW_NAMES", "Chart", "CylinderFlow", "CylinderFlowConfig", "FlowError", "FlowField", "GriddedFlow",
+           "GyreFlow", "chart_raster", "check_flow", "inside", "is_water", "make_flow", "peak_speed", "phase_period"]

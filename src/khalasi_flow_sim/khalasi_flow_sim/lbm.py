@@ -446,7 +446,7 @@ class CylinderFlow(GriddedFlow):
                             for k in data.files if k not in ("u", "v", "config")}
                 if u.shape != (cfg.record_control_steps // cfg.record_every + 1, cfg.ny, cfg.nx):
                     raise ValueError("cache shape does not match its config")
-            except Exception:  # a truncated or foreign cache file is rebuilt, not trusted
+            except Exception:  # noqa: BLE001 - a truncated or foreign cache file is rebuilt, not trusted
                 u = v = info = None
         self.from_cache = u is not None
         if u is None:
