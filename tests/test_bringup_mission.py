@@ -28,7 +28,7 @@ from khalasi_bringup.analysis import load_series
 from khalasi_bringup.bag import bag_info, is_finalised, read_messages, read_messages_mcap
 from khalasi_flow_sim import make_flow
 from khalasi_msgs_py import contract as c
-from khalasi_msgs_py.testing import RosSession, isolated_ros_env, spawn_node
+from khalasi_msgs_py.testing import isolated_ros_env
 from khalasi_policy.evaluation import evaluate_controller
 from khalasi_policy.pilot import load_controller
 

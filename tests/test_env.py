@@ -6,7 +6,7 @@ from gymnasium.utils.env_checker import check_env
 
 from flows_for_tests import UniformFlow, VortexStreet
 from khalasi_policy import ENV_IDS, GoToGoalController, NavigationEnv, VectorNavigationEnv, make_layout
-from khalasi_policy.env import EnvConfig, NavigationCore
+from khalasi_policy.env import EnvConfig
 from khalasi_policy.evaluation import evaluate_controller, summarize
 from khalasi_policy.reward import PRESETS, reward_terms
 from khalasi_thrusters import VesselParams, action_to_thrust, step as vessel_step

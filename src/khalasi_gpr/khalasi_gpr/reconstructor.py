@@ -40,7 +40,7 @@ Count 0 (empty window): mean 0 and std = ``signal_std`` everywhere (the prior).
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -68,7 +68,8 @@ class GPRConfig:
 
     def __post_init__(self):
         if self.t_limit < 1 or self.grid_size < 2 or not self.extent > 0:
-            raise ValueError(f"invalid GPRConfig: t_limit={self.t_limit}, grid_size={self.grid_size}, extent={self.extent}")
+            raise ValueError(f"invalid GPRConfig: t_limit={self.t_limit}, grid_size={self.grid_size}, "
+                             f"extent={self.extent}")
         for name in ("length_scale", "signal_std", "noise_std"):
             v = np.broadcast_to(np.asarray(getattr(self, name), dtype=float), (2,))
             if not np.all(v > 0) or not np.all(np.isfinite(v)):
@@ -297,7 +298,8 @@ def fit_hyperparameters(pos, val, init: GPRConfig, bounds=((1.0, 200.0), (1e-3, 
     for c in range(2):
         y = val[:, c] - val[:, c].mean()
         kernel = (ConstantKernel(init.signal_std[c] ** 2, (s_lo ** 2, s_hi ** 2))
-                  * RBF(init.length_scale[c], (l_lo, l_hi)) + WhiteKernel(init.noise_std[c] ** 2, (n_lo ** 2, n_hi ** 2)))
+                  * RBF(init.length_scale[c], (l_lo, l_hi))
+                  + WhiteKernel(init.noise_std[c] ** 2, (n_lo ** 2, n_hi ** 2)))
         k = GaussianProcessRegressor(kernel, optimizer="fmin_l_bfgs_b").fit(pos, y).kernel_
         out[:, c] = (k.k1.k2.length_scale, np.sqrt(k.k1.k1.constant_value), np.sqrt(k.k2.noise_level))
     return out[0], out[1], out[2]

@@ -8,9 +8,9 @@ Controllers (:func:`make_controller`): ``khalasi`` and ``naive`` (the shipped
 policies), any policy file path (``*.pt``), ``astar`` (the paper's graph
 baseline), ``astar_dijkstra`` (the same plans by scipy's Dijkstra),
 ``astar_fixed`` (one through-water speed, 0.6 m/s, for every edge),
-``go_to_goal`` (cruise duty 0.25; ``go_to_goal:0.35`` another), ``drift`` and ``oracle`` (the energy oracle's rollout; one
-dynamic programme per episode, slow).  Flows (:func:`load_flow`): the shipped
-names (``single_cylinder``, ``double_cylinder``, ``oscillating_cylinder``,
+``go_to_goal`` (cruise duty 0.25; ``go_to_goal:0.35`` another), ``drift`` and
+``oracle`` (the energy oracle's rollout; one dynamic programme per episode, slow).
+Flows (:func:`load_flow`): the shipped names (``single_cylinder``, ``double_cylinder``, ``oscillating_cylinder``,
 ``double_gyre``, ``quad_gyre``) or a NetCDF path, loaded the paper's way
 (2x refined in space and time) and rescaled to the training flows' scale
 (300 m wide, 0.8 m/s peak) unless ``--ocean-native``.

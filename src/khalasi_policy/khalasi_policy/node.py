@@ -3,8 +3,8 @@
     python -m khalasi_policy.node --ros-args -p policy:=khalasi -p use_sim_time:=true
 
 Subscribes ``flow/reconstruction`` (+ ``flow/reconstruction/info``), ``odom``,
-``flow/measured``, ``goal`` and ``map`` (the chart, for a policy that sees it); publishes ``thrust/command`` (N, left/right)
-stamped with the stamp it answers.  Every odometry stamp gets exactly one
+``flow/measured``, ``goal`` and ``map`` (the chart, for a policy that sees it); publishes
+``thrust/command`` (N, left/right) stamped with the stamp it answers.  Every odometry stamp gets exactly one
 command:
 
 * the policy's, as soon as the grid, odometry and goal of that stamp are in

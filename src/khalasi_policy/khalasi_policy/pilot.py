@@ -101,7 +101,8 @@ class Pilot:
             raise InputError(f"reconstruction grid is {shape[:2]} cells, the policy needs {n} x {n} "
                              f"(gpr.grid_size {n}, extent {self.cfg.gpr.extent} m): configure the GPR node "
                              f"with grid_size {n} and extent {self.cfg.gpr.extent}")
-        if inp.resolution is None or abs(float(inp.resolution) - float(np.float32(self.resolution))) > 1e-6 * self.resolution:
+        if (inp.resolution is None
+                or abs(float(inp.resolution) - float(np.float32(self.resolution))) > 1e-6 * self.resolution):
             raise InputError(f"reconstruction resolution {inp.resolution} m, the policy needs {self.resolution} m "
                              f"(extent {self.cfg.gpr.extent} m / {n} cells)")
         cx = inp.origin[0] + 0.5 * n * float(inp.resolution)

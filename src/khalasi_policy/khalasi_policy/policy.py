@@ -132,7 +132,8 @@ def load_policy(name_or_path="khalasi") -> Policy:
         missing, unexpected = agent.load_state_dict(blob["state_dict"], strict=False)
         need = [k for k in missing if k.startswith(("encoder.", "actor."))]
         if need or unexpected:
-            raise PolicyLoadError(f"{p}: weights do not fit the network (missing {need[:3]}, unexpected {unexpected[:3]})")
+            raise PolicyLoadError(f"{p}: weights do not fit the network "
+                                  f"(missing {need[:3]}, unexpected {unexpected[:3]})")
     except PolicyLoadError:
         raise
     except Exception as e:  # a config or state dict that does not fit: one error naming the file

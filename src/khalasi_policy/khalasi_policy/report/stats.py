@@ -1,4 +1,4 @@
-"""Statistics of evaluation records (dicts from :func:`khalasi_policy.evaluation.evaluate_controller`) and their text."""
+"""Statistics of evaluation records (dicts from :func:`khalasi_policy.evaluation.evaluate_controller`), and text."""
 from __future__ import annotations
 
 import numpy as np
