@@ -246,7 +246,9 @@ def _grid_mutations():
     def info_stamp(img, info): info.map_load_time.sec += 1
     def info_resolution(img, info): info.resolution = 0.0
     def info_nan_origin(img, info): info.origin.position.x = math.nan
-    def info_rotated(img, info): info.origin.orientation.z = 1.0; info.origin.orientation.w = 0.0
+    def info_rotated(img, info):
+        info.origin.orientation.z = 1.0
+        info.origin.orientation.w = 0.0
     return [encoding, short_data, small_step, nan_value, negative_std, frame, info_size, info_stamp,
             info_resolution, info_nan_origin, info_rotated]
 
@@ -278,7 +280,7 @@ def test_grid_without_info_has_no_geometry():
     g = c.msg_to_grid(img)
     assert np.array_equal(g.mean, mean) and not g.has_geometry
     with pytest.raises(c.ContractError):
-        g.centre
+        _ = g.centre
 
 
 def test_grid_pairer_pairs_by_stamp_in_any_order():

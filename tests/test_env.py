@@ -153,7 +153,7 @@ def test_arriving_is_worth_more_than_lingering_under_khalasi_reward():
 def test_vector_env_autoresets_and_reports_final_obs():
     venv = VectorNavigationEnv([UniformFlow(u=0.0)], 4, EnvConfig(max_steps=20), seed=0)
     obs = venv.reset()
-    for k in range(20):
+    for _ in range(20):
         obs, r, te, tr, info = venv.step(np.zeros((4, 2)))
     assert tr.all() and not te.any()
     assert info["final_obs"]["state"].shape == (4, 10) and len(info["episodes"]) == 4

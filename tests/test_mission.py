@@ -29,7 +29,7 @@ def test_stepper_composes_the_cores_exactly():
     m.reset((50.0, 40.0), (290.0, 50.0), yaw=0.4)
     ref = VesselState.at(50.0, 40.0, 0.4)
     imp_sum = el_sum = 0.0
-    for k in range(30):
+    for _ in range(30):
         u, v = rng.normal(0, 0.3, 2)
         tl, tr = rng.uniform(-5, 10, 2)
         assert m.observe(u, v)[0] == RUNNING

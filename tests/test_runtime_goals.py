@@ -272,7 +272,7 @@ def test_a_real_boat_graph_gpr_and_policy_flies_a_goal_from_rviz(ros_session):
         ros_session.spin_for(0.3)
         for k in range(1, 6):
             send(k)
-            assert ros_session.spin_until(lambda: t0 + k * 10**8 in cmds, 15.0), pol.log_text()
+            assert ros_session.spin_until(lambda k=k: t0 + k * 10**8 in cmds, 15.0), pol.log_text()
         ros_session.spin_for(0.3)
         log = pol.log_text()
     for s in subs:

@@ -83,7 +83,7 @@ def test_warmup_transitions_are_reproducible_and_keep_final_obs(bench):
     trans = list(bench.warmup_transitions(VortexStreet(), env_cfg, n, warmup, seed=0))
     again = list(bench.warmup_transitions(VortexStreet(), env_cfg, n, warmup, seed=0))
     assert len(trans) == warmup // n
-    for (o, nx, a, r, d), (o2, nx2, a2, r2, d2) in zip(trans, again):   # reproducible from the seed
+    for (o, _nx, a, r, _d), (o2, _nx2, a2, r2, _d2) in zip(trans, again):   # reproducible from the seed
         np.testing.assert_array_equal(a, a2)
         np.testing.assert_array_equal(o["grid"], o2["grid"])
         np.testing.assert_array_equal(r, r2)
