@@ -51,7 +51,7 @@ CFG_DIR = Path(__file__).resolve().parents[1] / "src/khalasi_policy/khalasi_poli
 def sb3_parts():
     """Import SB3 lazily (optional extra) and build the classes that need its base types."""
     try:
-        import stable_baselines3  # noqa: F401
+        import stable_baselines3  # noqa: F401 - only whether the optional extra is installed
     except ImportError as exc:  # clear message instead of a traceback deep in the script
         raise SystemExit("stable-baselines3 is not installed: pip install -e '.[bench]'") from exc
     import torch

@@ -587,7 +587,7 @@ def run_case(h: Harness, case: Case) -> Outcome:
     n1 = _counter(h, case.counter)
     try:
         published = h.published_faults().get(case.counter)
-    except Exception as err:  # noqa: BLE001
+    except Exception as err:  # noqa: BLE001 - a node that cannot report its counters is a finding, not a crash
         published, why = None, f"{why} counters not published: {err!r}"
     out.counted = n1 > n0 and published == n1
     out.detail = "; ".join(x for x in (why, why_alive, "" if out.counted else

@@ -34,7 +34,7 @@ backward sweep and the value), :mod:`.converge` (the refinement table) and
 :mod:`.controller` (the rollout in the env).
 """
 # kernels first: importing it sets numba's threading layer, which must happen before any numba use
-from . import kernels  # noqa: F401
+from . import kernels  # noqa: F401 - imported for its side effect (see above)
 from .config import OracleConfig
 from .controller import OracleController
 from .converge import converge_oracle
