@@ -87,6 +87,7 @@ def test_sensor_waits_are_long_only_where_no_sample_can_be_lost():
     assert merged["policy"]["ros__parameters"]["measurement_wait"] == mission.LOSSLESS_MEASUREMENT_WAIT_S
 
 
+@pytest.mark.slow
 def test_go_to_goal_is_bit_identical_to_the_env(tmp_path):
     """A controller that reads only the state vector sees no float32 grid: the graph equals the env exactly."""
     controller, cfg, _ = load_controller("go_to_goal")
@@ -222,6 +223,7 @@ def _wait_stepping(tmp_path, proc, steps=30, timeout=150):
     raise AssertionError("the mission did not start stepping")
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_every_node_and_finalises_the_bag(tmp_path):
     with isolated_ros_env(log_dir=tmp_path / "roslog"):
         proc = _runner(tmp_path)

@@ -21,7 +21,7 @@ def strip(recs):
     return [{k: v for k, v in r.items()} for r in recs]
 
 
-@pytest.mark.parametrize("make", [GoToGoalController, AStarController,
+@pytest.mark.parametrize("make", [GoToGoalController, pytest.param(AStarController, marks=pytest.mark.slow),
                                   pytest.param(lambda: load_policy("khalasi"), marks=pytest.mark.slow)],
                          ids=["go_to_goal", "astar", "khalasi"])
 def test_evaluate_is_deterministic_for_a_seed_and_chunks_match_one_call(make):

@@ -46,6 +46,7 @@ def test_ray_tasks_give_the_process_pools_records(local_ray):
     assert any(c for c, _ in seen)
 
 
+@pytest.mark.slow
 def test_evaluate_cli_on_ray_writes_what_the_local_cli_writes(local_ray, tmp_path, capsys):
     base = ["--controllers", "go_to_goal", "drift", "--flows", "quad_gyre", "--layouts", "vertical",
             "--episodes", "3", "--chunk", "1", "--seed", "2", "--max-steps", "60"]
