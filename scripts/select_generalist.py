@@ -1,6 +1,6 @@
 """Pick the generalist candidate by the rule fixed before the runs (docs/generalisation.md).
 
-    python scripts/select_generalist.py runs/khalasi_general runs/khalasi_general_scratch
+    python scripts/select_generalist.py runs/khalasi_general runs/khalasi_general_scratch [--plot F.png]
 
 Each run's ``eval.csv`` holds, per evaluation, the success on 10 vertical episodes per wake and on one episode in
 each of its held-out family worlds (row ``family``); a snapshot's key is the success over all those episodes
@@ -14,11 +14,13 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 
 def episodes_per_row(run: Path) -> dict:
-    cfg = yaml.safe_load((run / "config.yaml").read_text())
+    cfg_file = run / "config.yaml" if (run / "config.yaml").exists() else run / "config_as_run.yaml"
+    cfg = yaml.safe_load(cfg_file.read_text())
     per_flow = int(cfg["train"]["eval_episodes_per_flow"])
     worlds = int((cfg.get("family") or {}).get("eval_worlds", 0))
     return defaultdict(lambda: per_flow, {"family": worlds})
@@ -41,20 +43,57 @@ def keys(run: Path) -> list[tuple]:
     return out
 
 
+def plot(runs: list[Path], path: Path) -> None:
+    """Evaluation success against env steps per run: the wakes (vertical) and the held-out worlds."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axs = plt.subplots(1, 3, figsize=(13, 3.6), sharey=True)
+    for run in runs:
+        rows = defaultdict(dict)
+        with open(run / "eval.csv") as f:
+            for r in csv.DictReader(f):
+                rows[r["flow"]][int(r["env_steps"])] = float(r["success"])
+        wakes = [k for k in rows if k != "family"]
+        steps = sorted(rows[wakes[0]])
+        axs[0].plot(steps, [np.mean([rows[w][s] for w in wakes]) for s in steps], marker="o", label=run.name)
+        if "family" in rows:
+            axs[1].plot(steps, [rows["family"][s] for s in steps], marker="o", label=run.name)
+        axs[2].plot([k[2] for k in keys(run)], [k[0] for k in keys(run)], marker="o", label=run.name)
+    for ax, title in zip(axs, ("three wakes, vertical (30 episodes)", "held-out worlds (30 episodes)",
+                               "selection key (all 60)")):
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("env steps")
+        ax.grid(alpha=0.3)
+    axs[0].set_ylabel("success")
+    axs[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
 def main(argv=None) -> None:
-    runs = [Path(a) for a in (argv if argv is not None else sys.argv[1:])]
+    args = list(argv if argv is not None else sys.argv[1:])
+    out = None
+    if "--plot" in args:
+        i = args.index("--plot")
+        out = Path(args[i + 1])
+        del args[i:i + 2]
+    runs = [Path(a) for a in args]
+    if out is not None:
+        plot(runs, out)
     allk = []
     for run in runs:
         for succ, nimp, steps, _ in keys(run):
             snap = run / "snapshots" / f"policy_{steps:08d}.pt"
             note = "" if snap.exists() else "(no snapshot)"
             print(f"{run.name:28s} {steps:8d}  success {succ:.3f}  impulse {-nimp:7.1f}  {note}")
-            if snap.exists():
-                allk.append((succ, nimp, steps, run))
-    best = max(allk, key=lambda k: (k[0], k[1]))
-    pick = best[3] / "snapshots" / f"policy_{best[2]:08d}.pt"
-    print(f"candidate: {pick} (success {best[0]:.3f}, impulse {-best[1]:.1f})")
-
+            allk.append((succ, nimp, steps, run, snap.exists()))
+    # pick among the snapshots kept (a run folder copied without its snapshots: among all evaluations)
+    kept = [k for k in allk if k[4]] or allk
+    best = max(kept, key=lambda k: (k[0], k[1]))
+    print(f"candidate: {best[3].name} at {best[2]} env steps (success {best[0]:.3f}, impulse {-best[1]:.1f}): "
+          f"{best[3] / 'snapshots' / f'policy_{best[2]:08d}.pt'}")
 
 if __name__ == "__main__":
     main()
