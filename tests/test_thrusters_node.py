@@ -221,7 +221,9 @@ def test_bad_messages_are_logged_not_fatal(ros_session):
     log = g.run({**BASE, "max_steps": 5})
     final = g.finals()[0]
     assert final.state == "timed_out" and final.missed_commands == 0 and final.missing_flow == 0
-    assert final.rejected_commands == 6 and final.rejected_flow == 6 and final.callback_errors == 0
+    # each bad twin comes from another publisher than its good message, so the two are not ordered: the
+    # twin of the last stamp may be rejected after the episode's final status went out (5 counted, not 6)
+    assert final.rejected_commands in (5, 6) and final.rejected_flow in (5, 6) and final.callback_errors == 0
     assert "rejected thrust/command" in log and "rejected flow/true" in log and "plausibility bound" in log
     poses, _ = reference({**BASE, "max_steps": 5}, swirl, lambda k: (1.0, 1.0))
     assert odom_tuples(g.odom) == poses
