@@ -22,8 +22,9 @@ def episodes_per_row(run: Path) -> dict:
     cfg_file = run / "config.yaml" if (run / "config.yaml").exists() else run / "config_as_run.yaml"
     cfg = yaml.safe_load(cfg_file.read_text())
     per_flow = int(cfg["train"]["eval_episodes_per_flow"])
-    worlds = int((cfg.get("family") or {}).get("eval_worlds", 0))
-    return defaultdict(lambda: per_flow, {"family": worlds})
+    fam = cfg.get("family") or {}
+    return defaultdict(lambda: per_flow, {"family": int(fam.get("eval_worlds", 0)),
+                                          "calm": int(fam.get("eval_calm", 0))})
 
 
 def keys(run: Path) -> list[tuple]:
@@ -55,14 +56,16 @@ def plot(runs: list[Path], path: Path) -> None:
         with open(run / "eval.csv") as f:
             for r in csv.DictReader(f):
                 rows[r["flow"]][int(r["env_steps"])] = float(r["success"])
-        wakes = [k for k in rows if k != "family"]
+        wakes = [k for k in rows if k not in ("family", "calm")]
         steps = sorted(rows[wakes[0]])
         axs[0].plot(steps, [np.mean([rows[w][s] for w in wakes]) for s in steps], marker="o", label=run.name)
         if "family" in rows:
             axs[1].plot(steps, [rows["family"][s] for s in steps], marker="o", label=run.name)
+        if "calm" in rows:
+            axs[1].plot(steps, [rows["calm"][s] for s in steps], marker="x", ls="--", label=f"{run.name} (calm)")
         axs[2].plot([k[2] for k in keys(run)], [k[0] for k in keys(run)], marker="o", label=run.name)
-    for ax, title in zip(axs, ("three wakes, vertical (30 episodes)", "held-out worlds (30 episodes)",
-                               "selection key (all 60)")):
+    for ax, title in zip(axs, ("three wakes, vertical (30 episodes)", "held-out worlds (30; calm dashed)",
+                               "selection key (all episodes)")):
         ax.set_title(title, fontsize=10)
         ax.set_xlabel("env steps")
         ax.grid(alpha=0.3)

@@ -37,10 +37,30 @@ def test_family_world_is_decided_by_its_seed():
     assert make_flow("family:18").bounds != a.bounds
 
 
-@pytest.mark.parametrize("spec", ["family:", "family:x", "family:-3"])
+@pytest.mark.parametrize("spec", ["family:", "family:x", "family:-3", "family:3:windy", "family:3:calm:1"])
 def test_family_spec_errors_are_one_line(spec):
     with pytest.raises(FlowError, match="family:SEED"):
         make_flow(spec)
+
+
+def test_calm_worlds_are_the_same_worlds_at_a_calm_peak():
+    peaks = []
+    for s in range(40):
+        plain, calm = FamilyFlow(s), make_flow(f"family:{s}:calm")
+        assert calm.calm and not plain.calm and calm.bounds == plain.bounds
+        X, Y = np.meshgrid(np.linspace(*plain.bounds[:2], 40), np.linspace(*plain.bounds[2:], 30))
+        np.testing.assert_array_equal(calm.water(X, Y), plain.water(X, Y))   # same land, same chart
+        u, v = calm.velocity(X, Y, 300.0)
+        np.testing.assert_array_equal(np.isfinite(u), calm.water(X, Y))
+        if calm.peak_speed == 0.0:
+            assert np.nanmax(np.abs(np.concatenate([u, v]))) == 0.0          # exactly still water
+        else:
+            pu, pv = plain.velocity(X, Y, 300.0)                              # the plain world's flow, scaled
+            k = calm.peak_speed / plain.peak_speed
+            np.testing.assert_allclose(u, k * pu, rtol=1e-6, atol=1e-9)
+        peaks.append(calm.peak_speed)
+    peaks = np.array(peaks)
+    assert 4 <= (peaks == 0).sum() <= 20 and peaks.max() <= 0.3 and (peaks > 0.1).any()
 
 
 def test_family_peak_speed_chart_and_land_agree():
@@ -189,3 +209,18 @@ def test_validation_worlds_are_not_training_worlds():
         training_worlds({**cfg, "family": {**cfg["family"], "train_seeds": [0, VALIDATION_SEED0 + 1]}}, 4)
     with pytest.raises(ValueError, match="unknown keys"):
         training_worlds({**cfg, "family": {**cfg["family"], "slot": 2}}, 4)
+    with pytest.raises(ValueError, match="calm_slots"):
+        training_worlds({**cfg, "family": {**cfg["family"], "calm_slots": 3}}, 4)
+
+
+def test_calm_slots_draw_calm_worlds_and_calm_evaluation_worlds_are_held_out():
+    from khalasi_policy.train import CALM_EVAL_SEED0, training_worlds
+    cfg = {"flows": ["double_gyre"], "family": {"train_seeds": [0, 4], "slots": 3, "calm_slots": 1,
+                                                "eval_worlds": 2, "eval_calm": 3}}
+    names, flows, layouts, pools, evals = training_worlds(cfg, 5)
+    assert names == ["double_gyre"] and len(flows) == 1 + 4 + 4 and layouts[1:] == ["random"] * 8
+    assert pools[:2] == [[0], [0]] and pools[2] == pools[3] == [1, 2, 3, 4] and pools[4] == [5, 6, 7, 8]
+    assert [flows[i].calm for i in pools[2]] == [False] * 4 and [flows[i].calm for i in pools[4]] == [True] * 4
+    assert [w.p.seed for w in evals["family"]] == [VALIDATION_SEED0, VALIDATION_SEED0 + 1]
+    assert [w.p.seed for w in evals["calm"]] == [CALM_EVAL_SEED0 + i for i in range(3)]
+    assert all(w.calm for w in evals["calm"]) and CALM_EVAL_SEED0 >= VALIDATION_SEED0

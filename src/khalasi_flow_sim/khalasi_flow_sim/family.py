@@ -23,6 +23,12 @@ more where a vortex core meets the mean current):
 from still water to most of the vessel's 1.2 m/s, so a policy cannot count on a
 helpful current.  The chart (``water``) is exactly the land mask.
 
+``family:SEED:calm`` is the same world (domain, land, the shape of its flow) at
+a **calm** peak instead: exactly still water in 30 % of seeds, otherwise a peak
+in [0.02, 0.3] m/s (drawn from the seed too).  A world's peak is drawn
+uniformly, so weak water is rare in the plain family; calm worlds let training
+see enough of it that a policy cannot learn a current it expects everywhere.
+
 The family shares no instance with any evaluation flow (the gyres, the ocean
 samples, the cylinder wakes): it has no cylinder wakes, and its worlds are drawn
 from seeds.  Seeds below :data:`VALIDATION_SEED0` are training worlds, seeds from
@@ -30,12 +36,17 @@ it on are held out for choosing a snapshot.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
 #: Family seeds from here on are never used for training (snapshot selection only).
 VALIDATION_SEED0 = 1_000_000
+
+#: Calm worlds (``family:SEED:calm``): the fraction that is exactly still, and the peak range of the rest (m/s).
+CALM_STILL_FRACTION = 0.3
+CALM_PEAK = (0.02, 0.3)
+CALM_STREAM = 1           # the calm peak's own random stream, so the world's geometry stays the seed's
 
 # Shielded vortex: psi = A exp(-r^2 / rc^2) has |v| = 2 A r / rc^2 exp(-r^2 / rc^2), whose
 # peak at r = rc / sqrt(2) is A sqrt(2) / rc exp(-1/2).
@@ -106,12 +117,18 @@ class FamilyFlow:
 
     phase_period = 500.0
 
-    def __init__(self, seed: int):
-        self.p = draw_params(seed)
+    def __init__(self, seed: int, calm: bool = False):
+        p = draw_params(seed)
+        if calm:
+            rng = np.random.default_rng([int(seed), CALM_STREAM])
+            p = replace(p, peak=0.0 if rng.uniform() < CALM_STILL_FRACTION else float(rng.uniform(*CALM_PEAK)))
+        self.p = p
+        self.calm = bool(calm)
         self._scale = 1.0
         self._scale = self.p.peak / max(self._raw_peak(), 1e-9)
         self.peak_speed = self.p.peak
-        self.params = {"family_seed": self.p.seed, **{k: v for k, v in asdict(self.p).items() if k != "seed"}}
+        self.params = {"family_seed": self.p.seed, "calm": self.calm,
+                       **{k: v for k, v in asdict(self.p).items() if k != "seed"}}
 
     @property
     def bounds(self) -> tuple[float, float, float, float]:
@@ -191,12 +208,16 @@ class FamilyFlow:
 
 
 def make_family_flow(spec: str) -> FamilyFlow:
-    """``"family:SEED"`` -> that world."""
+    """``"family:SEED"`` or ``"family:SEED:calm"`` -> that world."""
     from .field import FlowError
+    parts = str(spec).split(":")
+    bad = f"family flow must be 'family:SEED' or 'family:SEED:calm' with an integer SEED >= 0, got {spec!r}"
+    if len(parts) not in (2, 3) or (len(parts) == 3 and parts[2] != "calm"):
+        raise FlowError(bad)
     try:
-        seed = int(str(spec).split(":", 1)[1])
-    except (IndexError, ValueError):
-        raise FlowError(f"family flow must be 'family:SEED' with an integer SEED >= 0, got {spec!r}") from None
+        seed = int(parts[1])
+    except ValueError:
+        raise FlowError(bad) from None
     if seed < 0:
-        raise FlowError(f"family flow must be 'family:SEED' with an integer SEED >= 0, got {spec!r}")
-    return FamilyFlow(seed)
+        raise FlowError(bad)
+    return FamilyFlow(seed, calm=len(parts) == 3)

@@ -29,9 +29,12 @@ An optional top-level ``family:`` section adds the procedural training worlds
 (``khalasi_flow_sim.family``): ``slots`` of the ``num_envs`` slots draw a world
 per episode from ``family:SEED`` for SEED in ``train_seeds: [first, end)``, on
 ``layout`` (default random); the other slots run ``flows`` on ``env.layout``.
+``calm_slots`` of those family slots draw the same seeds' calm worlds
+(``family:SEED:calm``: a peak of 0-0.3 m/s, some exactly still) instead.
 The evaluation then also flies one episode in each of ``eval_worlds`` held-out
-worlds (seeds from ``family.VALIDATION_SEED0``), and the snapshot key is the
-success over all evaluation episodes together.
+worlds (seeds from ``family.VALIDATION_SEED0``) and of ``eval_calm`` held-out
+calm worlds (from ``CALM_EVAL_SEED0``), and the snapshot key is the success
+over all evaluation episodes together.
 
 Ctrl-C (SIGINT) or SIGTERM stops the run cleanly: the current step finishes,
 ``checkpoint.pt`` and ``last.pt`` are written, the command that resumes is
@@ -87,16 +90,22 @@ def sac_config_from(cfg: dict, env_cfg: EnvConfig) -> SACConfig:
                      state_dim=env_cfg.observation.state_dim, **s)
 
 
-FAMILY_KEYS = {"train_seeds", "slots", "layout", "eval_worlds"}
+FAMILY_KEYS = {"train_seeds", "slots", "layout", "eval_worlds", "calm_slots", "eval_calm"}
+
+#: Held-out calm worlds start here (their geometry differs from the plain held-out worlds').
+CALM_EVAL_SEED0 = VALIDATION_SEED0 + 500_000
 
 
 def training_worlds(cfg: dict, num_envs: int):
-    """(flows, layouts, pools, eval_worlds) of a config: the named flows plus its ``family:`` worlds."""
+    """(names, flows, layouts, pools, eval_worlds) of a config: the named flows plus its ``family:`` worlds.
+
+    ``eval_worlds`` maps an evaluation group ("family", "calm") to its held-out worlds.
+    """
     names = list(cfg["flows"])
     flows = [make_flow(n) for n in names]
     fam = cfg.get("family")
     if not fam:
-        return names, flows, None, None, []
+        return names, flows, None, None, {}
     unknown = set(fam) - FAMILY_KEYS
     if unknown:
         raise ValueError(f"family: unknown keys {sorted(unknown)}; expected {sorted(FAMILY_KEYS)}")
@@ -106,22 +115,32 @@ def training_worlds(cfg: dict, num_envs: int):
     slots = int(fam["slots"])
     if not 0 < slots < num_envs:
         raise ValueError(f"family.slots must be in 1..{num_envs - 1} (num_envs {num_envs}), got {slots}")
-    worlds = [FamilyFlow(s) for s in range(first, end)]
-    layouts = [None] * len(flows) + [fam.get("layout", "random")] * len(worlds)
+    calm_slots = int(fam.get("calm_slots", 0))
+    if not 0 <= calm_slots <= slots:
+        raise ValueError(f"family.calm_slots must be in 0..slots ({slots}), got {calm_slots}")
+    seeds = range(first, end)
+    worlds = [FamilyFlow(s) for s in seeds] if slots > calm_slots else []
+    calm = [FamilyFlow(s, calm=True) for s in seeds] if calm_slots else []
+    layout = fam.get("layout", "random")
+    layouts = [None] * len(flows) + [layout] * (len(worlds) + len(calm))
     n_named = num_envs - slots
-    pools = [[i % len(flows)] for i in range(n_named)] + [list(range(len(flows), len(flows) + len(worlds)))] * slots
-    evals = [FamilyFlow(VALIDATION_SEED0 + i) for i in range(int(fam.get("eval_worlds", 0)))]
-    return names, flows + worlds, layouts, pools, evals
+    plain_idx = list(range(len(flows), len(flows) + len(worlds)))
+    calm_idx = list(range(len(flows) + len(worlds), len(flows) + len(worlds) + len(calm)))
+    pools = ([[i % len(flows)] for i in range(n_named)] + [plain_idx] * (slots - calm_slots)
+             + [calm_idx] * calm_slots)
+    evals = {"family": [FamilyFlow(VALIDATION_SEED0 + i) for i in range(int(fam.get("eval_worlds", 0)))],
+             "calm": [FamilyFlow(CALM_EVAL_SEED0 + i, calm=True) for i in range(int(fam.get("eval_calm", 0)))]}
+    return names, flows + worlds + calm, layouts, pools, {k: v for k, v in evals.items() if v}
 
 
-def run_eval(agent_policy, flows, env_cfg, episodes, seed=10_000, worlds=(), worlds_layout="random"):
-    """Per-flow summaries (vertical) plus, with ``worlds``, one episode in each held-out world as "family"."""
+def run_eval(agent_policy, flows, env_cfg, episodes, seed=10_000, worlds=None, worlds_layout="random"):
+    """Per-flow summaries (vertical) plus one episode in each held-out world of each group in ``worlds``."""
     out = {}
     for name, flow in flows.items():
         out[name] = summarize(evaluate_controller(agent_policy, flow, "vertical", episodes, seed, env_cfg))
-    if worlds:
-        out["family"] = summarize(evaluate_controller(agent_policy, list(worlds), worlds_layout, len(worlds), seed,
-                                                      env_cfg))
+    for group, held_out in (worlds or {}).items():
+        out[group] = summarize(evaluate_controller(agent_policy, list(held_out), worlds_layout, len(held_out), seed,
+                                                   env_cfg))
     return out
 
 
