@@ -128,28 +128,21 @@ def test_train_smoke_and_resume(tmp_path, monkeypatch):
     load_policy(out / "best.pt")
 
 
-def test_critic_only_update_leaves_encoder_actor_and_alpha_alone():
+def test_an_update_moves_encoder_critic_actor_and_temperature_and_the_targets_slowly():
     agent, buf = small_agent_and_buffer()
-    frozen = [p.detach().clone() for p in [*agent.encoder.parameters(), *agent.actor.parameters(), agent.log_alpha]]
-    critic0 = [p.detach().clone() for p in agent.critic.parameters()]
-    for _ in range(3):
-        stats = agent.update(buf.sample(32), critic_only=True)
-    assert np.isfinite(stats["q_loss"])
-    now = [*agent.encoder.parameters(), *agent.actor.parameters(), agent.log_alpha]
-    assert all(torch.equal(a, b) for a, b in zip(frozen, now))
-    assert any(not torch.equal(a, b) for a, b in zip(critic0, agent.critic.parameters()))
-    agent.update(buf.sample(32))               # the full update then moves the actor
-    assert any(not torch.equal(a, b) for a, b in zip(frozen, [*agent.encoder.parameters(), *agent.actor.parameters()]))
-
-
-def test_full_update_with_a_frozen_encoder_moves_actor_and_critic_only():
-    agent, buf = small_agent_and_buffer()
-    enc0 = [p.detach().clone() for p in agent.encoder.parameters()]
-    actor0 = [p.detach().clone() for p in agent.actor.parameters()]
-    for _ in range(3):
-        agent.update(buf.sample(32), train_encoder=False)
-    assert all(torch.equal(a, b) for a, b in zip(enc0, agent.encoder.parameters()))
-    assert any(not torch.equal(a, b) for a, b in zip(actor0, agent.actor.parameters()))
+    parts = {"encoder": agent.encoder, "critic": agent.critic, "actor": agent.actor}
+    before = {k: [p.detach().clone() for p in m.parameters()] for k, m in parts.items()}
+    alpha0 = agent.log_alpha.detach().clone()
+    target0 = [p.detach().clone() for p in agent.critic_target.parameters()]
+    stats = agent.update(buf.sample(32))
+    assert all(np.isfinite(stats[k]) for k in ("q_loss", "pi_loss", "alpha", "entropy"))
+    for k, m in parts.items():
+        assert any(not torch.equal(a, b) for a, b in zip(before[k], m.parameters())), k
+    assert not torch.equal(alpha0, agent.log_alpha)
+    # Polyak: the target moved, by far less than the online critic
+    moved_t = sum(float((a - b.detach()).abs().sum()) for a, b in zip(target0, agent.critic_target.parameters()))
+    moved_q = sum(float((a - b.detach()).abs().sum()) for a, b in zip(before["critic"], agent.critic.parameters()))
+    assert 0 < moved_t < moved_q
 
 
 def test_policy_actions_do_not_depend_on_the_rest_of_the_batch():

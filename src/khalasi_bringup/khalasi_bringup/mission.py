@@ -70,27 +70,28 @@ separate missions never hear each other; ``--domain-id`` joins a given one
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import math
 import os
-import re
-import shlex
 import signal
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from pathlib import Path
 
 import yaml
 
 from khalasi_msgs_py.cli import CliParser, UsageError, int_in
+from khalasi_msgs_py.supervision import RosSession
 
-from khalasi_msgs_py.supervision import NodeProcess, RosSession
+from .mission_checks import NODE_MODULES
+# The runner's parts, re-exported: users and tests reach them as ``mission.<name>``.
+from .mission_params import (  # noqa: F401 - re-exports
+    ALL_NODES, LOSSLESS_MEASUREMENT_WAIT_S, LOSSY_MEASUREMENT_WAIT_S, SHIPPED_PARAMS, derived_params,
+    episode_setup, get_param, load_params, merge_params, sensor_waits, write_params)
+from .mission_types import RESPAWNABLE, EpisodeResult, EpisodeSetup, MissionError
+from .node_graph import Graph, fleet_namespaces, read_json, topic_in
 
-SHIPPED_PARAMS = Path(__file__).parent / "config" / "mission.yaml"
-NODE_MODULES = {"flow_sim": "khalasi_flow_sim.node", "gpr": "khalasi_gpr.node", "policy": "khalasi_policy.node",
-                "thrusters": "khalasi_thrusters.node"}
 #: topics one message per pose (step 0 .. final), with who publishes them
 PER_POSE_TOPICS = {"/clock": "thrusters", "/odom": "thrusters", "/energy": "thrusters",
                    "/mission/status": "thrusters", "/flow/true": "flow_sim", "/flow/measured": "flow_sim",
@@ -100,294 +101,6 @@ PER_POSE_TOPICS = {"/clock": "thrusters", "/odom": "thrusters", "/energy": "thru
 SUBSCRIBERS_BEFORE_START = {"/odom": ("flow_sim", "gpr", "policy", "khalasi_recorder"),
                             "/flow/measured": ("gpr", "policy"),
                             "/flow/reconstruction": ("policy",), "/flow/reconstruction/info": ("policy",)}
-
-
-class MissionError(RuntimeError):
-    """A mission could not run to its end (the message says which node and why).
-
-    ``node`` and ``exit_code`` are set when a node died.
-    """
-
-    node: str | None = None
-    exit_code: int | None = None
-
-
-#: nodes ``--respawn`` may restart when they die (both keep only a sliding state: the GPR window refills,
-#: the policy needs nothing but the latched goal); the clock owner, flow sim and recorder may not
-RESPAWNABLE = ("gpr", "policy")
-
-
-@dataclass
-class EpisodeSetup:
-    index: int
-    seed: int
-    start: tuple
-    goal: tuple
-    t0: float
-    yaw: float
-
-
-@dataclass
-class EpisodeResult:
-    index: int
-    seed: int
-    flow: str
-    policy: str
-    state: str
-    reached: bool
-    steps: int
-    thrust_impulse: float
-    electrical: float
-    path_length: float
-    wall_s: float
-    steps_per_s: float
-    recorded: dict = field(default_factory=dict)     # topic -> messages in the bag
-    expected: dict = field(default_factory=dict)     # topic -> one per pose
-    complete: bool = True
-    out: str = ""
-    bag: str = ""
-    picture: str = ""
-    setup: dict = field(default_factory=dict)
-    node_exit_codes: dict = field(default_factory=dict)
-    boat: str = ""                                   # namespace in a fleet ("" = the solo graph)
-
-    def lines(self) -> list[str]:
-        why = "reached the goal" if self.reached else f"did not reach the goal: {self.state}"
-        short = [f"{t.lstrip('/')} {self.recorded.get(t, 0)}/{n}" for t, n in self.expected.items()]
-        return [f"episode {self.index} (seed {self.seed}, {self.flow}, policy {self.policy}): {why}",
-                f"  steps {self.steps}, thrust impulse {self.thrust_impulse:.2f} N s, "
-                f"electrical {self.electrical:.1f} J, path {self.path_length:.1f} m",
-                f"  wall {self.wall_s:.2f} s, {self.steps_per_s:.1f} steps/s",
-                f"  messages recorded/published (one per pose): {'all complete' if self.complete else 'MISSING SOME'} ("
-                + ", ".join(short) + ")",
-                f"  bag: {self.bag}",
-                f"  picture: {self.picture}"]
-
-
-# --------------------------------------------------------------------------- parameters
-
-#: a params-file block for every node in every namespace
-ALL_NODES = "/**"
-
-
-def _node_key(key) -> str:
-    """A params-file key -> the node it addresses here: ``/**/gpr`` (any namespace) and ``gpr`` -> ``gpr``."""
-    k = str(key)
-    return k[len(ALL_NODES) + 1:] if k.startswith(ALL_NODES + "/") else k
-
-
-def load_params(path=None) -> dict:
-    """A parameters file as {node name: {"ros__parameters": ...}}; ``/**/node`` keys read as ``node``."""
-    p = Path(path) if path else SHIPPED_PARAMS
-    try:
-        data = yaml.safe_load(p.read_text()) or {}
-    except (OSError, yaml.YAMLError) as e:
-        raise MissionError(f"cannot read parameters file {p}: {e}") from None
-    if not isinstance(data, dict):
-        raise MissionError(f"{p}: expected a mapping of node names to ros__parameters")
-    out = {}
-    for key, block in data.items():
-        if not isinstance(block, dict) or "ros__parameters" not in block:
-            raise MissionError(f"{p}: node {key!r} needs a 'ros__parameters' mapping")
-        node = _node_key(key)
-        if node in out:
-            raise MissionError(f"{p}: node {node!r} appears twice (as {node!r} and {ALL_NODES}/{node})")
-        out[node] = block
-    return out
-
-
-def write_params(path: Path, params: dict) -> None:
-    """Write ``params`` with ``/**/node`` keys, so every block applies in any namespace (``-r __ns:=/boat1``)."""
-    keyed = {(k if k == ALL_NODES or k.startswith("/") else f"{ALL_NODES}/{k}"): v for k, v in params.items()}
-    Path(path).write_text("# written by python -m khalasi_bringup mission\n" + yaml.safe_dump(keyed, sort_keys=False))
-
-
-def _get(params: dict, node: str, key: str, default=None):
-    for block in (params.get(node), params.get(ALL_NODES)):
-        rp = (block or {}).get("ros__parameters") or {}
-        if key in rp:
-            return rp[key]
-    return default
-
-
-def episode_setup(flow, env_cfg, seed: int, index: int = 0) -> EpisodeSetup:
-    """The env's own episode i for ``seed``: start, goal, start phase and heading."""
-    from khalasi_policy.env import NavigationCore
-
-    core = NavigationCore([flow], 1, env_cfg)
-    core.reset([0], seeds=[int(seed)], episode_index=[int(index)])
-    return EpisodeSetup(int(index), int(seed), (float(core.start[0, 0]), float(core.start[0, 1])),
-                        (float(core.goal[0, 0]), float(core.goal[0, 1])), float(core.t0[0]),
-                        float(core.state.yaw[0]))
-
-
-# Wall seconds the GPR and policy nodes wait for a pose's measured sample before going on without it.
-# In a lockstep graph the flow sim answers every pose on flow/measured, with a sample or with its explicit
-# "no sample" (dropout, no water), so the wait is never waited out and may be long: a loaded machine then
-# cannot make a node fly without a late sample (with 0.25 s a CI run's graph once left the domain a step
-# after the env did), and a lossy sensor costs no wall time.  Realtime keeps the short wait: a real
-# sensor driver may say nothing for a lost sample.
-LOSSLESS_MEASUREMENT_WAIT_S = 2.0
-LOSSY_MEASUREMENT_WAIT_S = 0.25
-
-
-def sensor_waits(base: dict, overrides: dict | None = None) -> dict:
-    """The waits for the measured sample, chosen by whether the graph can lose one (see above)."""
-    merged = merge_params(base, {}, overrides)
-    lockstep = str(_get(merged, "thrusters", "mode", "lockstep")) == "lockstep"
-    wait = LOSSLESS_MEASUREMENT_WAIT_S if lockstep else LOSSY_MEASUREMENT_WAIT_S
-    # the policy hears of a dry pose's grid only after the GPR's wait, then waits its own
-    return {"gpr": {"measurement_wait": wait},
-            "policy": {"measurement_wait": wait, "input_timeout": 2 * wait + 2.0}}
-
-
-def derived_params(flow_name: str, flow, env_cfg, setup: EpisodeSetup, odom_listeners: int = 4,
-                   sensor: dict | None = None) -> dict:
-    """Node parameters the seed, the flow and the policy's env config decide (plus ``sensor_waits``'s)."""
-    v = env_cfg.vessel
-    b = [float(x) for x in flow.bounds]
-    g = env_cfg.gpr
-    out = {
-        "thrusters": {"start_x": setup.start[0], "start_y": setup.start[1], "start_yaw": setup.yaw,
-                      "goal_x": setup.goal[0], "goal_y": setup.goal[1],
-                      "x_min": b[0], "x_max": b[1], "y_min": b[2], "y_max": b[3],
-                      "control_dt": float(env_cfg.dt), "max_steps": int(env_cfg.max_steps),
-                      "goal_radius": float(env_cfg.goal_radius), "max_episodes": 1,
-                      "wait_odom_subscribers": int(odom_listeners),
-                      "max_thrust": float(v.max_thrust), "mass": float(v.mass),
-                      "surge_damping": float(v.surge_damping), "arm": float(v.arm),
-                      "yaw_inertia": float(v.yaw_inertia), "yaw_damping": float(v.yaw_damping),
-                      "kinematic": bool(v.kinematic), "battery_voltage": float(v.battery_voltage),
-                      "motor_resistance": float(v.motor_resistance)},
-        "flow_sim": {"flow": flow_name, "time_offset": setup.t0, "seed": int(setup.seed) % (2**31 - 1),
-                     "noise_std": float(env_cfg.sensor_noise), "map_resolution": float(env_cfg.chart_resolution)},
-        "gpr": {"grid_size": int(g.grid_size), "extent": float(g.extent), "t_limit": int(g.t_limit),
-                "length_scale": [float(x) for x in g.length_scale],
-                "signal_std": [float(x) for x in g.signal_std], "noise_std": [float(x) for x in g.noise_std]},
-        "policy": {},
-    }
-    for node, vals in (sensor or {}).items():
-        out[node].update(vals)
-    return out
-
-
-def merge_params(base: dict, derived: dict, overrides: dict | None = None) -> dict:
-    """``base`` (the file) wins over ``derived``; ``overrides`` (CLI) win over both."""
-    out = copy.deepcopy(base)
-    for node, vals in derived.items():
-        rp = out.setdefault(node, {}).setdefault("ros__parameters", {})
-        for k, val in vals.items():
-            rp.setdefault(k, val)
-    for node, vals in (overrides or {}).items():
-        out.setdefault(node, {}).setdefault("ros__parameters", {}).update(vals)
-    return out
-
-
-# --------------------------------------------------------------------------- processes
-
-def _display(argv: list[str], cwd: Path) -> str:
-    shown = ["python" if i == 0 else a for i, a in enumerate(argv)]
-    out = []
-    for a in shown:
-        try:
-            p = Path(a)
-            if p.is_absolute() and p.exists() and p.resolve().is_relative_to(cwd.resolve()):
-                a = os.path.relpath(p, cwd)
-        except (OSError, ValueError):
-            pass
-        out.append(shlex.quote(a))
-    return " ".join(out)
-
-
-class Graph:
-    """The node processes of one episode, started and stopped together."""
-
-    def __init__(self, log_dir: Path, env: dict, echo=print, respawn=()):
-        self.log_dir = Path(log_dir)
-        self.log_dir.mkdir(parents=True, exist_ok=True)
-        self.env = env
-        self.procs: dict[str, object] = {}
-        self.commands: dict[str, str] = {}
-        self.argvs: dict[str, list[str]] = {}
-        self.echo = echo
-        self.respawn = set(respawn)          # base node names (gpr, policy) restarted when they die
-        self.events: list[dict] = []         # respawns, written to logs/events.json as they happen
-        self.t0 = time.monotonic()
-
-    def start(self, name: str, argv: list[str]) -> None:
-        full_env = dict(os.environ)
-        full_env.update(self.env)
-        full_env.setdefault("PYTHONUNBUFFERED", "1")
-        self.commands[name] = _display(argv, Path.cwd())
-        self.argvs[name] = list(argv)
-        self.echo(f"  $ {self.commands[name]}")
-        n = sum(e["node"] == name for e in self.events)
-        self.procs[name] = NodeProcess(argv, full_env, self.log_dir / (f"{name}.log" if not n else f"{name}.{n}.log"))
-
-    def dead(self) -> list[str]:
-        return [n for n, p in self.procs.items() if not p.alive]
-
-    def tail(self, name: str, n: int = 15) -> str:
-        text = self.procs[name].log_text().rstrip().splitlines()
-        return "\n".join("    | " + line for line in text[-n:])
-
-    def check_alive(self) -> None:
-        for name in self.dead():
-            rc = self.procs[name].returncode
-            base = re.sub(r"^boat\d+_", "", name)
-            if base in self.respawn:
-                self.events.append({"event": "respawn", "node": name, "exit_code": rc,
-                                    "wall_s": round(time.monotonic() - self.t0, 3)})
-                (self.log_dir / "events.json").write_text(json.dumps(self.events, indent=1))
-                self.echo(f"node {name} died with exit code {rc}: respawning it (--respawn)")
-                self.procs[name].stop(timeout=0.1)
-                self.start(name, self.argvs[name])
-                continue
-            hint = ("; the bag recorded so far is recovered by `python -m khalasi_bringup reindex BAG`"
-                    if base == "recorder" else "")
-            err = MissionError(f"node {name} ({self.commands[name]}) died with exit code {rc}{hint}; "
-                               f"last log lines:\n{self.tail(name)}")
-            err.node, err.exit_code = name, rc
-            raise err
-
-    def stop(self, names=None, timeout: float = 10.0) -> dict[str, int | None]:
-        names = [n for n in (names or list(self.procs)) if n in self.procs]
-        for n in names:                       # signal all first: they shut down in parallel
-            p = self.procs[n]
-            if p.alive:
-                try:
-                    os.killpg(p.pid, signal.SIGINT)
-                except (ProcessLookupError, PermissionError):
-                    pass
-        deadline = time.monotonic() + timeout
-        for n in names:                       # then wait; stop() escalates (SIGTERM, SIGKILL) only if needed
-            try:
-                self.procs[n].proc.wait(max(0.0, deadline - time.monotonic()))
-            except Exception:  # noqa: BLE001 - subprocess.TimeoutExpired
-                pass
-        return {n: self.procs[n].stop(timeout=2.0) for n in names}
-
-
-# --------------------------------------------------------------------------- one episode
-
-def _read_json(path: Path) -> dict | None:
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-
-
-def fleet_namespaces(n: int) -> list[str]:
-    """Namespaces of a fleet of ``n``: none for one boat (the solo graph), ``boat1`` ... otherwise."""
-    return [""] if n == 1 else [f"boat{i + 1}" for i in range(n)]
-
-
-def _topic(ns: str, name: str) -> str:
-    """A contract topic (``odom`` or ``/odom``) as it resolves in namespace ``ns`` (``/clock`` stays absolute)."""
-    if name == "/clock":
-        return name
-    rel = name.lstrip("/")
-    return f"/{ns}/{rel}" if ns else f"/{rel}"
 
 
 def run_graph(*, flow_name: str, flow, controller_spec: str, env_cfg, boats: list[list[EpisodeSetup]],
@@ -434,7 +147,7 @@ def run_graph(*, flow_name: str, flow, controller_spec: str, env_cfg, boats: lis
         env["ROS_LOG_DIR"] = str((out / "logs" / "ros").resolve())
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(int(domain_id))
-    lockstep = str(_get(params_of[spaces[0]], "thrusters", "mode", "lockstep")) == "lockstep"
+    lockstep = str(get_param(params_of[spaces[0]], "thrusters", "mode", "lockstep")) == "lockstep"
     if lockstep and "KHALASI_STRICT" not in os.environ:
         # strict mode (node_utils.guarded): a bug in a callback is a named failure, not a 90 s stall
         env["KHALASI_STRICT"] = "1"
@@ -454,8 +167,8 @@ def run_graph(*, flow_name: str, flow, controller_spec: str, env_cfg, boats: lis
     for k, v in meta.items():
         rec_argv += ["--meta", f"{k}={v}"]
     if any(spaces):
-        rec_argv += [c.CLOCK] + [_topic(ns, t.name) for ns in spaces for t in c.TOPICS if t.name != c.CLOCK]
-    per_pose = {_topic(ns, t): who for ns in spaces for t, who in PER_POSE_TOPICS.items()
+        rec_argv += [c.CLOCK] + [topic_in(ns, t.name) for ns in spaces for t in c.TOPICS if t.name != c.CLOCK]
+    per_pose = {topic_in(ns, t): who for ns in spaces for t, who in PER_POSE_TOPICS.items()
                 if ns == spaces[0] or t != "/clock"}
     statuses: dict[str, list] = {ns: [] for ns in spaces}     # every status, in arrival order
     t_first: dict[tuple, float] = {}
@@ -485,10 +198,10 @@ def run_graph(*, flow_name: str, flow, controller_spec: str, env_cfg, boats: lis
             goal_pubs = {}
             for ns in spaces:
                 ros.node.create_subscription(c.topic_spec(c.MISSION_STATUS).msg_type,
-                                             _topic(ns, c.MISSION_STATUS), status_cb(ns),
+                                             topic_in(ns, c.MISSION_STATUS), status_cb(ns),
                                              c.topic_spec(c.MISSION_STATUS).qos_profile)
                 goal_pubs[ns] = ros.node.create_publisher(c.topic_spec(c.GOAL_POSE).msg_type,
-                                                          _topic(ns, c.GOAL_POSE),
+                                                          topic_in(ns, c.GOAL_POSE),
                                                           c.topic_spec(c.GOAL_POSE).qos_profile)
             echo(f"starting the graph ({len(boats)} boat(s), {len(boats[0])} episode(s) each; logs in "
                  f"{out / 'logs'}):")
@@ -507,13 +220,13 @@ def run_graph(*, flow_name: str, flow, controller_spec: str, env_cfg, boats: lis
             deadline = time.monotonic() + startup_timeout
             while True:
                 graph.check_alive()
-                st = _read_json(status_file) or {}
+                st = read_json(status_file) or {}
                 pubs = st.get("publishers", {})
                 missing = [t for t, who in per_pose.items() if who != "thrusters" and pubs.get(t, 0) < 1]
                 for ns in spaces:
                     for topic, nodes in SUBSCRIBERS_BEFORE_START.items():
-                        have = {i.node_name for i in ros.node.get_subscriptions_info_by_topic(_topic(ns, topic))}
-                        missing += [f"{n} on {_topic(ns, topic)}" for n in (ros_names.get(x, x) for x in nodes)
+                        have = {i.node_name for i in ros.node.get_subscriptions_info_by_topic(topic_in(ns, topic))}
+                        missing += [f"{n} on {topic_in(ns, topic)}" for n in (ros_names.get(x, x) for x in nodes)
                                     if n not in have]
                 if not missing:
                     break
@@ -547,8 +260,8 @@ def run_graph(*, flow_name: str, flow, controller_spec: str, env_cfg, boats: lis
                     if sent[ns] < n_episodes and (sent[ns] - 1) in fin:
                         # the next goal once the last pose's command is in: nothing of this episode is
                         # answered while the next one runs
-                        answered = (_read_json(status_file) or {}).get("messages", {}).get(
-                            _topic(ns, c.THRUST_COMMAND), 0)
+                        answered = (read_json(status_file) or {}).get("messages", {}).get(
+                            topic_in(ns, c.THRUST_COMMAND), 0)
                         if (goal_pubs[ns].get_subscription_count() < 1
                                 or answered < sum(fin[e].step + 1 for e in range(sent[ns]))):
                             continue
@@ -575,8 +288,8 @@ def run_graph(*, flow_name: str, flow, controller_spec: str, env_cfg, boats: lis
             drain_deadline = time.monotonic() + 10.0
             while time.monotonic() < drain_deadline:
                 graph.check_alive()
-                msgs = (_read_json(status_file) or {}).get("messages", {})
-                if all(msgs.get(_topic(ns, t), 0) >= (n_pose[ns] if t != "/clock" else n_pose[spaces[0]])
+                msgs = (read_json(status_file) or {}).get("messages", {})
+                if all(msgs.get(topic_in(ns, t), 0) >= (n_pose[ns] if t != "/clock" else n_pose[spaces[0]])
                        for ns in spaces for t in PER_POSE_TOPICS if t != "/flow/measured"):
                     break
                 ros.spin_once(0.05)
@@ -603,7 +316,7 @@ def run_graph(*, flow_name: str, flow, controller_spec: str, env_cfg, boats: lis
         where.mkdir(parents=True, exist_ok=True)
         picture = plot(res, series, where / "trajectory.png", flow, episodes[0].t0)
         by_ep = {e["episode"]: e for e in res["episodes"]}
-        recorded = {t: res["message_counts"].get(_topic(ns, t), 0) for t in PER_POSE_TOPICS}
+        recorded = {t: res["message_counts"].get(topic_in(ns, t), 0) for t in PER_POSE_TOPICS}
         expected = {t: n_pose[ns] if t != "/clock" else n_pose[spaces[0]] for t in PER_POSE_TOPICS}
         if ns and ns != spaces[0]:
             recorded.pop("/clock"), expected.pop("/clock")
@@ -668,7 +381,7 @@ def run_mission(flow_name: str = "single_cylinder", seed: int = 0, params_path=N
         raise UsageError(f"argument --params: {e}") from None
     base = check_node_params(base, f"argument --params {params_path or SHIPPED_PARAMS.name}", nested=True)
     overrides = check_node_params(overrides, "argument --set")
-    spec = policy or _get(base, "policy", "policy", "khalasi")
+    spec = policy or get_param(base, "policy", "policy", "khalasi")
     out = Path(out or f"runs/mission_{flow_name}_seed{seed}")
     check_out(out)
     echo(f"loading policy {spec!r} and flow {flow_name!r} ...")
@@ -704,8 +417,8 @@ def run_mission(flow_name: str = "single_cylinder", seed: int = 0, params_path=N
         raise
     finally:
         claim.__exit__(None, None, None)
-    events = _read_json(out / "logs" / "events.json")
-    summary = _read_json(out / "summary.json")
+    events = read_json(out / "logs" / "events.json")
+    summary = read_json(out / "summary.json")
     if events and summary is not None:      # respawns happened: the summary says so
         summary["events"] = events
         (out / "summary.json").write_text(json.dumps(summary, indent=2))
@@ -721,7 +434,7 @@ def run_mission(flow_name: str = "single_cylinder", seed: int = 0, params_path=N
                 "thrust_impulse_mean_success": (sum(r.thrust_impulse for r in ok) / len(ok)) if ok else None,
                 "electrical_mean_success": (sum(r.electrical for r in ok) / len(ok)) if ok else None,
                 "results": [asdict(r) for r in results]}
-        summ = {**(_read_json(out / "summary.json") or {}), **summ}   # keeps a single boat's bag analysis
+        summ = {**(read_json(out / "summary.json") or {}), **summ}   # keeps a single boat's bag analysis
         (out / "summary.json").write_text(json.dumps(summ, indent=2))
         echo(f"{len(ok)}/{len(results)} reached; summary in {out / 'summary.json'}")
     return results
@@ -736,14 +449,14 @@ def write_failure_summary(out: Path, err: BaseException, wall_s: float, spaces: 
     """
     from .bag import is_finalised
 
-    msgs = (_read_json(out / "logs" / "recorder_status.json") or {}).get("messages", {})
-    last = {ns or "solo": msgs.get(_topic(ns, "odom"), 0) - 1 for ns in spaces}
+    msgs = (read_json(out / "logs" / "recorder_status.json") or {}).get("messages", {})
+    last = {ns or "solo": msgs.get(topic_in(ns, "odom"), 0) - 1 for ns in spaces}
     bag = out / "bag"
     failure = {"error": str(err).splitlines()[0] if str(err) else type(err).__name__,
                "interrupted": isinstance(err, KeyboardInterrupt),
                "node": getattr(err, "node", None), "exit_code": getattr(err, "exit_code", None),
                "wall_s": round(float(wall_s), 3), "last_step": last if len(last) > 1 else last[spaces[0] or "solo"],
-               "events": _read_json(out / "logs" / "events.json") or []}
+               "events": read_json(out / "logs" / "events.json") or []}
     try:
         finalised = bag.exists() and is_finalised(bag)
     except Exception:  # noqa: BLE001 - a bag too broken to inspect is not finalised

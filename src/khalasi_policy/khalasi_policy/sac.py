@@ -173,12 +173,9 @@ class SAC(nn.Module):
         a, _, a_det = self.actor.sample(feat, state)
         return a_det if deterministic else a
 
-    def update(self, batch, critic_only: bool = False, train_encoder: bool = True):
-        """One SAC step.  ``critic_only``: fit the critic on frozen features and
-        leave the encoder, actor and temperature alone (the warm-up of a fresh
-        critic under a loaded policy, so bad early Q-values cannot undo it).
-        ``train_encoder=False`` keeps the encoder frozen in full updates too (a
-        fine-tune that must not move the features the loaded actor reads)."""
+    def update(self, batch):
+        """One SAC step: the critic (and through it the encoder), then the actor and the temperature
+        on the critic's features detached (the actor's loss must not reshape the features)."""
         g, s, a, r, g2, s2, d = batch
         alpha = self.log_alpha.exp().detach()
         with torch.no_grad():
@@ -187,17 +184,12 @@ class SAC(nn.Module):
             f2 = self.encoder_target(g2)
             q1t, q2t = self.critic_target(f2, s2, a2)
             y = r + self.cfg.gamma * (1 - d) * (torch.min(q1t, q2t) - alpha * logp2)
-        with torch.set_grad_enabled(train_encoder and not critic_only):
-            feat = self.encoder(g)
+        feat = self.encoder(g)
         q1, q2 = self.critic(feat, s, a)
         q_loss = F.mse_loss(q1, y) + F.mse_loss(q2, y)
         self.q_opt.zero_grad(set_to_none=True)
         q_loss.backward()
-        self.q_opt.step()   # Adam skips the encoder's parameters when they got no gradient
-        if critic_only:
-            self._soft_update_targets()
-            return {"q_loss": q_loss.item(), "pi_loss": float("nan"), "alpha": alpha.item(),
-                    "q_mean": q1.mean().item(), "entropy": float("nan")}
+        self.q_opt.step()
 
         feat_d = feat.detach()
         a_pi, logp, _ = self.actor.sample(feat_d, s)
