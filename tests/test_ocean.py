@@ -6,31 +6,17 @@ the point (the chart invariant, the aeqd frame).
 """
 from __future__ import annotations
 
-import os
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from khalasi_flow_sim import FlowError, chart_raster, is_water, make_flow
 from khalasi_flow_sim.netcdf import FlowWarning, load_netcdf_flow
+from ocean_data import OCEAN, needs_ocean
 
-REPO = Path(__file__).resolve().parents[1]
 LAT = np.linspace(40.0, 40.45, 10)
 LON = np.linspace(-70.0, -69.4, 13)
-
-
-def _ocean_dir() -> Path | None:
-    for d in (os.environ.get("KHALASI_OCEAN_DATA"), REPO.parent / "shared" / "data" / "ocean"):
-        if d and Path(d, "met_arctic20km_2017-02.nc").exists() and Path(d, "noaa_rtofs_washington_2024-10.nc").exists():
-            return Path(d)
-    return None
-
-
-OCEAN = _ocean_dir()
-needs_ocean = pytest.mark.skipif(OCEAN is None, reason="ocean samples not found in ../shared/data/ocean "
-                                                      "or $KHALASI_OCEAN_DATA")
 
 
 def field(hours):
