@@ -142,3 +142,45 @@ def test_end_to_end_one_case_and_the_robustness_curves(tmp_path):
     assert set(rob["summary"]["khalasi"]) == {gen.setting_name(k, v) for k, v in gen.robustness_settings()}
     assert len(rob["records"]) == 7 * 2
     assert (out / "robustness.png").stat().st_size > 10_000
+
+
+def test_a_killed_benchmark_resumes_from_its_finished_chunks_and_a_new_policy_file_is_flown_again(tmp_path,
+                                                                                                    monkeypatch):
+    from khalasi_policy.chunk_store import ChunkStore, controller_fingerprint
+
+    calls = []
+
+    def fake_chunk(case, controller, first, n, **kw):
+        calls.append((controller, first))
+        if len(calls) == 3 and fail["now"]:
+            raise KeyboardInterrupt                       # killed in the middle of the third chunk
+        recs = [{"case": case.name, "controller": controller, "episode_index": np.int64(first + i),
+                 "thrust_impulse": np.float32(0.5 * (first + i)), "status": "reached"} for i in range(n)]
+        return recs, 1.5
+
+    monkeypatch.setattr(gen, "run_chunk", fake_chunk)
+    monkeypatch.setattr("khalasi_policy.evaluate._init_worker", lambda **kw: None)
+    case = gen.Case("quad_gyre/random", "unseen flow", "quad_gyre", "random", 2700)
+    tasks = [t for c in ("astar", "naive") for t in gen.chunked(case, c, 5, 2)]     # 3 chunks each
+    fail = {"now": True}
+    with pytest.raises(KeyboardInterrupt):
+        gen.run_tasks(tasks, 1, store=ChunkStore(tmp_path / "chunks.jsonl"))
+    with open(tmp_path / "chunks.jsonl", "a") as f:
+        f.write('{"key": "cut short')                      # a line the kill truncated
+    fail["now"], calls[:] = False, []
+    recs, secs = gen.run_tasks(tasks, 1, store=ChunkStore(tmp_path / "chunks.jsonl"))
+    assert calls == [("astar", 4), ("naive", 0), ("naive", 2), ("naive", 4)]     # the two done chunks read back
+    fresh, fresh_secs = gen.run_tasks(tasks, 1, store=ChunkStore(tmp_path / "other.jsonl"))
+    assert recs == fresh and secs == fresh_secs == {("quad_gyre/random", "astar"): 4.5,
+                                                    ("quad_gyre/random", "naive"): 4.5}
+    assert type(recs[0]["episode_index"]) is int
+    calls[:] = []
+    gen.run_tasks(tasks, 1, store=ChunkStore(tmp_path / "chunks.jsonl"))
+    assert calls == []                                     # all done: nothing flown
+    # a policy file is keyed by its bytes: retrained under the same path, it is flown again
+    pol = tmp_path / "p.pt"
+    pol.write_bytes(b"one")
+    a = controller_fingerprint(str(pol))
+    pol.write_bytes(b"two")
+    assert controller_fingerprint(str(pol)) != a and controller_fingerprint("astar") == "astar"
+    assert controller_fingerprint("khalasi").startswith("khalasi@")

@@ -80,6 +80,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .chunk_store import ChunkStore
+
 BENCHMARK_SEED = 1700          # disjoint from the paper run's seed 0 and the selection's episodes
 ROBUSTNESS_SEED = 1900
 EPISODES = 100
@@ -216,8 +218,12 @@ def run_chunk(case: Case, controller: str, first: int, n: int, ocean: str | None
     return recs, secs
 
 
-def run_tasks(tasks, workers: int = 1, desc: str = "generalisation"):
-    """Run ``tasks`` (kwargs of :func:`run_chunk`); returns (records, {(case, controller): seconds})."""
+def run_tasks(tasks, workers: int = 1, desc: str = "generalisation", store=None):
+    """Run ``tasks`` (kwargs of :func:`run_chunk`); returns (records, {(case, controller): seconds}).
+
+    With ``store`` (a :class:`~khalasi_policy.chunk_store.ChunkStore`) a chunk done before is read
+    back instead of flown, and each new one is saved as it finishes (the run resumes).
+    """
     from tqdm import tqdm
 
     from .evaluate import _init_worker
@@ -226,19 +232,34 @@ def run_tasks(tasks, workers: int = 1, desc: str = "generalisation"):
     bar = tqdm(total=sum(t["n"] for t in tasks), desc=desc, unit="ep", file=sys.stderr, dynamic_ncols=True)
 
     def collect(task, result):
+        if store is not None:
+            result = store.put(task, result)
         recs, secs = result
         records.extend(recs)
         k = (task["case"].name, task["controller"])
         seconds[k] = seconds.get(k, 0.0) + secs
         bar.update(task["n"])
 
+    todo = []
+    for t in tasks:
+        done = store.get(t) if store is not None else None
+        if done is None:
+            todo.append(t)
+        else:                   # read back, not saved again
+            records.extend(done[0])
+            k = (t["case"].name, t["controller"])
+            seconds[k] = seconds.get(k, 0.0) + done[1]
+            bar.update(t["n"])
+    if store is not None and len(todo) < len(tasks):
+        print(f"{desc}: {len(tasks) - len(todo)} of {len(tasks)} chunks read back from {store.path}",
+              file=sys.stderr)
     if workers <= 1:
         _init_worker(quiet_flows=False)
-        for t in tasks:
+        for t in todo:
             collect(t, run_chunk(**t))
     else:
         with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker) as pool:
-            futs = {pool.submit(run_chunk, **t): t for t in tasks}
+            futs = {pool.submit(run_chunk, **t): t for t in todo}
             for fut in as_completed(futs):
                 collect(futs[fut], fut.result())
     bar.close()
@@ -511,7 +532,7 @@ def run_benchmark(policies, out: Path, episodes: int = EPISODES, workers: int = 
         for ctl in sorted(controllers, key=lambda s: s != REFERENCE):
             tasks += chunked(c, ctl, episodes, chunk, max_steps=max_steps, ocean=str(ocean))
     t0 = time.perf_counter()
-    records, seconds = run_tasks(tasks, workers, desc="generalisation")
+    records, seconds = run_tasks(tasks, workers, desc="generalisation", store=ChunkStore(out / "chunks.jsonl"))
     wall = time.perf_counter() - t0
     summary = summarise(records, ok, controllers)
     cost = cost_summary(seconds, records, len(CASE_TABLE), EPISODES, workers)
@@ -539,7 +560,7 @@ def run_robustness(policies, out: Path, episodes: int = EPISODES, workers: int =
             tasks += chunked(case, p, episodes, chunk, env=setting_env(kind, level), max_steps=max_steps,
                              tag={"setting": setting_name(kind, level)})
     t0 = time.perf_counter()
-    records, seconds = run_tasks(tasks, workers, desc="robustness")
+    records, seconds = run_tasks(tasks, workers, desc="robustness", store=ChunkStore(out / "robustness_chunks.jsonl"))
     wall = time.perf_counter() - t0
     summary = robustness_summary(records, policies)
     meta = {"command": command, "episodes": episodes, "seed": seed, "max_steps": max_steps, "quick": quick,
