@@ -116,3 +116,39 @@ def test_the_readme_tool_re_renders_the_topic_table_too(tmp_path):
     readme.write_text(f"# x\n{t_b}\nold table\n{t_e}\n{readme_results.BEGIN}\n{readme_results.END}\n")
     assert readme_results.main(["--results", str(tmp_path), "--readme", str(readme)]) == 0
     assert _block(readme.read_text(), t_b, t_e).strip("\n") == topic_table_markdown().strip("\n")
+
+
+def test_readme_generalisation_summary_matches_results():
+    text = README.read_text()
+    block = _block(text, readme_results.GEN_BEGIN, readme_results.GEN_END)
+    assert block.strip("\n") == readme_results.render_generalisation(RESULTS).strip("\n"), (
+        "README generalisation summary is stale; run `python -m khalasi_policy.readme_results`")
+
+
+def _gen_blob(episodes, quick, success):
+    def case(ok, ratio):
+        return {"episodes": episodes, "feasible": episodes - 1, "infeasible": 1,
+                "controllers": {"khalasi": {"success_feasible": ok, "statuses_feasible": {"reached": 2, "timed_out": 1},
+                                            "impulse_vs_reference": {"n": 2, "mean": ratio, "median": ratio}}}}
+    names = [f + s for f in readme_results.CYLINDERS for s, _ in readme_results.GEN_WAKE_ROWS]
+    summary = {n: case(0.5, 0.9) for n in names + [f + "/random" for f in readme_results.GEN_FLOWS]}
+    summary["single_cylinder/random"] = case(success, 0.75)
+    return {"meta": {"episodes": episodes, "seed": 1700, "quick": quick, "command": "python -m x"},
+            "summary": summary}
+
+
+def test_generalisation_summary_follows_the_records(tmp_path):
+    """Cells come from the benchmark's summary; the largest run is the one reported."""
+    for n, quick, ok in ((3, True, 1.0), (12, False, 0.25)):
+        (tmp_path / f"generalisation_n{n}").mkdir()
+        (tmp_path / f"generalisation_n{n}" / "generalisation_records.json").write_text(
+            json.dumps(_gen_blob(n, quick, ok)))
+    text = readme_results.render_generalisation(tmp_path)
+    assert "12 episodes per case" in text and "QUICK" not in text
+    row = next(line for line in text.splitlines() if line.startswith("| random layout |"))
+    assert row.split(" | ")[1:] == ["50 % · 0.90x", "25 % · 0.75x", "50 % · 0.90x |"]
+    assert "timed out 16" in text and "16 of 192 episodes A* could not finish" in text
+    (tmp_path / "generalisation_n12" / "generalisation_records.json").unlink()
+    assert "QUICK PIPELINE RUN" in readme_results.render_generalisation(tmp_path)
+    with pytest.raises(ResultsError, match="generalisation"):
+        readme_results.render_generalisation(tmp_path / "none")

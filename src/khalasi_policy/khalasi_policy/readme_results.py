@@ -4,9 +4,11 @@ Every figure in the block comes from ``results/paper_records.json`` (the paper's
 ``results/oracle_records.json`` (the oracle's rollouts) and ``results/target/records.json`` (the
 20-episode target run); nothing is typed in. ``make paper`` calls :func:`update_readme` after writing
 the records, and ``tests/test_readme.py`` checks that the README's block equals :func:`render_results`.
-The same call re-renders the README's other generated block, the topic table
-(``khalasi_msgs_py.topic_table_markdown``), so after a contract change
-``python -m khalasi_policy.readme_results`` brings both up to date.
+The same call re-renders the README's other generated blocks: the topic table
+(``khalasi_msgs_py.topic_table_markdown``) and the generalisation benchmark's summary (from
+``results/generalisation_records.json`` at full size, else the largest ``results/generalisation_n*/``
+run), so after a contract change or a benchmark run ``python -m khalasi_policy.readme_results``
+brings them up to date.
 
     python -m khalasi_policy.readme_results [--results results] [--readme README.md] [--check]
 """
@@ -21,6 +23,7 @@ import numpy as np
 
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
 TOPICS_BEGIN, TOPICS_END = "<!-- topics:begin -->", "<!-- topics:end -->"
+GEN_BEGIN, GEN_END = "<!-- generalisation:begin -->", "<!-- generalisation:end -->"
 REPO = Path(__file__).resolve().parents[3]
 
 # The paper's column order; the flows a results folder lacks are left out.
@@ -182,6 +185,66 @@ def render_results(results: Path = REPO / "results") -> str:
     return "\n".join(md) + "\n"
 
 
+# The generalisation benchmark's wake cases as README rows (case name = f"{flow}{suffix}").
+GEN_WAKE_ROWS = (("/l_shaped", "L-shaped"), ("/random", "random layout"), ("@0.5U/vertical", "half inflow"),
+                 ("@0.25U/vertical", "quarter inflow"))
+GEN_FLOWS = ("double_gyre", "quad_gyre", "met_arctic20km_2017-02", "noaa_rtofs_washington_2024-10")
+
+
+def generalisation_records(results: Path) -> Path | None:
+    """The benchmark run the README reports: the full one in ``results/``, else the largest ``generalisation_n*``."""
+    full = Path(results) / "generalisation_records.json"
+    if full.exists():
+        return full
+    runs = sorted(Path(results).glob("generalisation_n*/generalisation_records.json"),
+                  key=lambda p: int("".join(ch for ch in p.parent.name.split("_n")[-1] if ch.isdigit()) or 0))
+    return runs[-1] if runs else None
+
+
+def _gen_cell(case: dict | None, controller: str) -> str:
+    if case is None:
+        return "-"
+    c = case["controllers"].get(controller)
+    if c is None:
+        return "-"
+    ratio = c["impulse_vs_reference"]
+    e = f" · {ratio['median']:.2f}x" if ratio["n"] else ""
+    return f"{_pct(c['success_feasible']).replace('.0 %', ' %')}{e}"
+
+
+def render_generalisation(results: Path = REPO / "results", controller: str = "khalasi") -> str:
+    """The README's generalisation block: the shipped policy's success per benchmark case, from the records."""
+    path = generalisation_records(results)
+    if path is None:
+        raise ResultsError(f"{results}: no generalisation_records.json (run `make generalisation`)")
+    blob = _load(path)
+    summ, meta = blob["summary"], blob["meta"]
+    rel = path.parent.relative_to(REPO) if path.parent.is_relative_to(REPO) else path.parent
+    quick = "QUICK PIPELINE RUN, not results: " if meta.get("quick") else ""
+    md = [f"{quick}Rendered from `{rel}/` ({meta['episodes']} episodes per case, seed {meta['seed']}; "
+          f"`{meta['command']}`; every controller in its `generalisation.md`). "
+          "Success of the shipped policy on the episodes A* (full knowledge) "
+          "finishes, and its median impulse / A*'s on the episodes both reached:", "",
+          "| case | " + " | ".join(NAMES[f] for f in CYLINDERS) + " |", "|---|---:|---:|---:|"]
+    for suffix, label in GEN_WAKE_ROWS:
+        md.append(f"| {label} | " + " | ".join(_gen_cell(summ.get(f + suffix), controller) for f in CYLINDERS)
+                  + " |")
+    flows = [f"{NAMES[f].split(' (')[0]} {_gen_cell(summ.get(f + '/random'), controller)}" for f in GEN_FLOWS
+             if f + "/random" in summ]
+    fails: dict = {}
+    infeasible = episodes = 0
+    for case in summ.values():
+        episodes += case["episodes"]
+        infeasible += case["infeasible"]
+        for st, n in case["controllers"].get(controller, {}).get("statuses_feasible", {}).items():
+            if st != "reached":
+                fails[st] = fails.get(st, 0) + n
+    why = ", ".join(f"{st.replace('_', ' ')} {n}" for st, n in sorted(fails.items(), key=lambda kv: -kv[1]))
+    md += ["", f"Unseen flows, random layout: {', '.join(flows)}. Its failures on feasible episodes: "
+           f"{why or 'none'}; {infeasible} of {episodes} episodes A* could not finish."]
+    return "\n".join(md) + "\n"
+
+
 def replace_block(text: str, block: str, begin: str = BEGIN, end: str = END) -> str:
     """``text`` with what lies between the ``begin`` / ``end`` markers replaced by ``block``."""
     if text.count(begin) != 1 or text.count(end) != 1:
@@ -199,6 +262,8 @@ def render_readme(text: str, results: Path) -> str:
     text = replace_block(text, render_results(results))
     if TOPICS_BEGIN in text:
         text = replace_block(text, topic_table_markdown(), TOPICS_BEGIN, TOPICS_END)
+    if GEN_BEGIN in text:
+        text = replace_block(text, render_generalisation(results), GEN_BEGIN, GEN_END)
     return text
 
 

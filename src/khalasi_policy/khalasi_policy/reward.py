@@ -27,7 +27,8 @@ T_l, T_r the thrust in N and T the max thrust:
   time-out is a truncation, not an outcome the policy could see coming).
 
 Presets: ``paper`` (the literal paper reward, unit weights, constants of the
-training probe), ``khalasi`` (shipped), ``khalasi_linear`` (the first shipped
+training probe), ``khalasi`` (shipped), ``khalasi_general`` / ``khalasi_brisk``
+(the generalist's: a time-out penalised; brisk at a faster cruise), ``khalasi_linear`` (the first shipped
 policy's), ``naive`` (the RL baseline: khalasi's without the thrust penalty and
 the surfing reward).  Each term is returned
 separately so it can be summed per episode and logged.
@@ -85,6 +86,12 @@ PRESETS = {
     # observation has the time left, so the deadline is part of the state).
     "khalasi_general": RewardConfig(thrust_on="electrical", thrust_weight=1.4, failure_penalty=200.0,
                                     timeout_penalty=200.0),
+    # The generalist at a brisker cruise: the rate-optimal duty ~0.3 / thrust_weight is 0.21 under 1.4
+    # (~0.25 m/s through the water: 250 m take longer than an episode has without a helping current) and
+    # 0.375 under 0.8 (~0.45 m/s).  In still water the thrust impulse per metre does not depend on speed
+    # (linear damping), so the brisker cruise costs electrical energy, not impulse.
+    "khalasi_brisk": RewardConfig(thrust_on="electrical", thrust_weight=0.8, failure_penalty=200.0,
+                                  timeout_penalty=200.0),
     # The first shipped policy's reward (linear thrust charge at 0.5, below the 0.6
     # break-even, so it thrusts at full power; kept to reproduce docs/training/khalasi_v1).
     "khalasi_linear": RewardConfig(thrust_weight=0.5, failure_penalty=200.0),
