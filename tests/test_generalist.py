@@ -224,3 +224,31 @@ def test_calm_slots_draw_calm_worlds_and_calm_evaluation_worlds_are_held_out():
     assert [w.p.seed for w in evals["family"]] == [VALIDATION_SEED0, VALIDATION_SEED0 + 1]
     assert [w.p.seed for w in evals["calm"]] == [CALM_EVAL_SEED0 + i for i in range(3)]
     assert all(w.calm for w in evals["calm"]) and CALM_EVAL_SEED0 >= VALIDATION_SEED0
+
+
+def test_the_brisk_reward_pays_best_for_a_cruise_that_beats_the_deadline_in_still_water():
+    """Reward per step (progress + thrust charge) of go-to-goal at fixed cruises in still water: its best
+    cruise under khalasi_general is too slow for 250 m in an episode, under khalasi_brisk it is not."""
+    from dataclasses import replace
+
+    from khalasi_policy.controllers import GoToGoalController
+    from khalasi_policy.env import EnvConfig
+    from khalasi_policy.evaluation import evaluate_controller
+    from khalasi_policy.reward import PRESETS
+
+    still = make_flow("family:3:calm")
+    assert still.peak_speed == 0.0
+    cruises = np.round(np.arange(0.1, 0.81, 0.1), 2)      # measured: 0.2 and 0.4 (0.24, 0.47 m/s)
+    cfg = replace(EnvConfig(reward="khalasi_general"), max_steps=160)
+    rate, speed = {}, {}
+    for c in cruises:
+        (r,) = evaluate_controller(GoToGoalController(cruise=float(c)), still, "random", 1, 5, cfg)
+        n = r["steps"]
+        k = {name: PRESETS[name].thrust_weight / PRESETS["khalasi_general"].thrust_weight
+             for name in ("khalasi_general", "khalasi_brisk")}
+        for name, scale in k.items():   # the charge scales with the weight; the motion is the same
+            rate[name, c] = (r["reward_terms"]["progress"] + scale * r["reward_terms"]["thrust"]) / n
+        speed[c] = r["reward_terms"]["progress"] / (n * cfg.dt)       # m/s towards the goal
+    best = {name: max(cruises, key=lambda c: rate[name, c]) for name in ("khalasi_general", "khalasi_brisk")}
+    need = 250.0 / (EnvConfig().max_steps * EnvConfig().dt)           # m/s to cross 250 m in one episode
+    assert speed[best["khalasi_general"]] < need < speed[best["khalasi_brisk"]]
