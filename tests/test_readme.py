@@ -147,7 +147,8 @@ def test_generalisation_summary_follows_the_records(tmp_path):
     assert "12 episodes per case" in text and "QUICK" not in text
     row = next(line for line in text.splitlines() if line.startswith("| random layout |"))
     assert row.split(" | ")[1:] == ["50 % · 0.90x", "25 % · 0.75x", "50 % · 0.90x |"]
-    assert "timed out 16" in text and "16 of 192 episodes A* could not finish" in text
+    assert "timed out 16" in text and "16 of 192 episodes A* cannot finish" in text
+    assert "0 of 16 cases reach 95 %, 1 spend at most 0.85x" in text          # the 0.75x single-cylinder case
     (tmp_path / "generalisation_n12" / "generalisation_records.json").unlink()
     assert "QUICK PIPELINE RUN" in readme_results.render_generalisation(tmp_path)
     with pytest.raises(ResultsError, match="generalisation"):

@@ -188,6 +188,7 @@ def render_results(results: Path = REPO / "results") -> str:
 # The generalisation benchmark's wake cases as README rows (case name = f"{flow}{suffix}").
 GEN_WAKE_ROWS = (("/l_shaped", "L-shaped"), ("/random", "random layout"), ("@0.5U/vertical", "half inflow"),
                  ("@0.25U/vertical", "quarter inflow"))
+GEN_TARGET_SUCCESS, GEN_TARGET_IMPULSE = 0.95, 0.85       # issue 17's targets (the gyres' 98 % aside)
 GEN_FLOWS = ("double_gyre", "quad_gyre", "met_arctic20km_2017-02", "noaa_rtofs_washington_2024-10")
 
 
@@ -209,7 +210,8 @@ def _gen_cell(case: dict | None, controller: str) -> str:
         return "-"
     ratio = c["impulse_vs_reference"]
     e = f" · {ratio['median']:.2f}x" if ratio["n"] else ""
-    return f"{_pct(c['success_feasible']).replace('.0 %', ' %')}{e}"
+    ok = c["success_feasible"]
+    return f"{'n/a' if not np.isfinite(ok) else f'{100 * ok:.0f} %'}{e}"
 
 
 def render_generalisation(results: Path = REPO / "results", controller: str = "khalasi") -> str:
@@ -221,10 +223,9 @@ def render_generalisation(results: Path = REPO / "results", controller: str = "k
     summ, meta = blob["summary"], blob["meta"]
     rel = path.parent.relative_to(REPO) if path.parent.is_relative_to(REPO) else path.parent
     quick = "QUICK PIPELINE RUN, not results: " if meta.get("quick") else ""
-    md = [f"{quick}Rendered from `{rel}/` ({meta['episodes']} episodes per case, seed {meta['seed']}; "
-          f"`{meta['command']}`; every controller in its `generalisation.md`). "
-          "Success of the shipped policy on the episodes A* (full knowledge) "
-          "finishes, and its median impulse / A*'s on the episodes both reached:", "",
+    md = [f"{quick}From `{rel}/` ({meta['episodes']} episodes per case, seed {meta['seed']}; every controller in "
+          "its `generalisation.md`): the shipped policy's success where A* (full knowledge) arrives · its median "
+          "impulse / A*'s:", "",
           "| case | " + " | ".join(NAMES[f] for f in CYLINDERS) + " |", "|---|---:|---:|---:|"]
     for suffix, label in GEN_WAKE_ROWS:
         md.append(f"| {label} | " + " | ".join(_gen_cell(summ.get(f + suffix), controller) for f in CYLINDERS)
@@ -233,6 +234,10 @@ def render_generalisation(results: Path = REPO / "results", controller: str = "k
              if f + "/random" in summ]
     fails: dict = {}
     infeasible = episodes = 0
+    mine = [case["controllers"].get(controller, {}) for case in summ.values()]
+    at_target = sum(c.get("success_feasible", 0) >= GEN_TARGET_SUCCESS for c in mine)
+    cheap = sum(c.get("impulse_vs_reference", {}).get("n", 0) > 0
+                and c["impulse_vs_reference"]["median"] <= GEN_TARGET_IMPULSE for c in mine)
     for case in summ.values():
         episodes += case["episodes"]
         infeasible += case["infeasible"]
@@ -240,8 +245,10 @@ def render_generalisation(results: Path = REPO / "results", controller: str = "k
             if st != "reached":
                 fails[st] = fails.get(st, 0) + n
     why = ", ".join(f"{st.replace('_', ' ')} {n}" for st, n in sorted(fails.items(), key=lambda kv: -kv[1]))
-    md += ["", f"Unseen flows, random layout: {', '.join(flows)}. Its failures on feasible episodes: "
-           f"{why or 'none'}; {infeasible} of {episodes} episodes A* could not finish."]
+    md += ["", f"Unseen flows: {', '.join(flows)}. Failures, all cases: "
+           f"{why or 'none'} ({infeasible} of {episodes} episodes A* cannot finish). "
+           f"{at_target} of {len(mine)} cases reach {100 * GEN_TARGET_SUCCESS:.0f} %, "
+           f"{cheap} spend at most {GEN_TARGET_IMPULSE}x A*'s impulse."]
     return "\n".join(md) + "\n"
 
 
