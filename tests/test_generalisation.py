@@ -99,9 +99,13 @@ def test_robustness_summary_compares_each_setting_with_the_clean_run():
     assert n["impulse_vs_clean"]["n"] == 2 and n["impulse_vs_clean"]["mean"] == pytest.approx(1.3)
     assert n["statuses"] == {"collision": 1, "reached": 2, "timed_out": 1}
     kinds = gen.robustness_settings()
-    assert kinds[0] == ("clean", 0.0) and len(kinds) == 1 + 3 + 3
+    assert kinds[0] == ("clean", 0.0) and len(kinds) == 1 + 3 + 3 + 3
     assert gen.setting_env("dropout", 0.3) == {"sensor_dropout": 0.3}
     assert gen.setting_env("noise", 0.05) == {"sensor_noise": 0.05}
+    from khalasi_policy.env import EnvConfig
+    told = gen.apply_env(EnvConfig(), gen.setting_env("noise_gpr", 0.05))
+    assert told.sensor_noise == 0.05 and told.gpr.noise_std == (0.05, 0.05)
+    assert gen.apply_env(EnvConfig(), gen.setting_env("noise", 0.05)).gpr == EnvConfig().gpr
 
 
 def test_cost_projection_from_measured_seconds():
@@ -140,7 +144,7 @@ def test_end_to_end_one_case_and_the_robustness_curves(tmp_path):
     assert (out / "generalisation.png").stat().st_size > 10_000
     rob = json.loads((out / "robustness.json").read_text())
     assert set(rob["summary"]["khalasi"]) == {gen.setting_name(k, v) for k, v in gen.robustness_settings()}
-    assert len(rob["records"]) == 7 * 2
+    assert len(rob["records"]) == 10 * 2
     assert (out / "robustness.png").stat().st_size > 10_000
 
 

@@ -204,7 +204,7 @@ def run_chunk(case: Case, controller: str, first: int, n: int, ocean: str | None
     if controller not in _CONTROLLERS:
         _CONTROLLERS[controller] = make_controller(controller)
     ctl, cfg = _CONTROLLERS[controller]
-    cfg = replace(cfg, **(env or {}))
+    cfg = apply_env(cfg, env)
     if max_steps is not None:
         cfg = replace(cfg, max_steps=int(max_steps))
     t0 = time.perf_counter()
@@ -433,13 +433,27 @@ def label_of(spec: str) -> str:
 
 # ---- robustness ----------------------------------------------------------------------------------
 def robustness_settings() -> list[tuple[str, float]]:
-    """(kind, level) with the shared clean setting once: ("clean", 0), then noise and dropout levels > 0."""
+    """(kind, level) with the shared clean setting once: ("clean", 0), then noise, dropout and noise with the
+    GPR told the sensor's noise (``noise_gpr``: its ``noise_std`` set to the level, as a user would) > 0."""
     return ([("clean", 0.0)] + [("noise", v) for v in NOISE_LEVELS if v > 0]
-            + [("dropout", p) for p in DROPOUT_LEVELS if p > 0])
+            + [("dropout", p) for p in DROPOUT_LEVELS if p > 0]
+            + [("noise_gpr", v) for v in NOISE_LEVELS if v > 0])
 
 
 def setting_env(kind: str, level: float) -> dict:
-    return {"noise": {"sensor_noise": level}, "dropout": {"sensor_dropout": level}}.get(kind, {})
+    """Env overrides of a setting; ``gpr_noise_std`` sets both components of the GPR's ``noise_std``."""
+    return {"noise": {"sensor_noise": level}, "dropout": {"sensor_dropout": level},
+            "noise_gpr": {"sensor_noise": level, "gpr_noise_std": level}}.get(kind, {})
+
+
+def apply_env(cfg, env: dict | None):
+    """``cfg`` with a setting's overrides (:func:`setting_env`) applied."""
+    env = dict(env or {})
+    g = env.pop("gpr_noise_std", None)
+    cfg = replace(cfg, **env)
+    if g is not None:
+        cfg = replace(cfg, gpr=replace(cfg.gpr, noise_std=(float(g), float(g))))
+    return cfg
 
 
 def setting_name(kind: str, level: float) -> str:
@@ -477,12 +491,18 @@ def robustness_figure(path: Path, summary, labels, title: str) -> None:
     for col, (kind, levels, unit) in enumerate((("noise", NOISE_LEVELS, "sensor noise std [m/s]"),
                                                 ("dropout", DROPOUT_LEVELS, "sensor dropout probability"))):
         for p, by in summary.items():
-            pts = [(lv, by.get(setting_name(kind if lv > 0 else "clean", lv))) for lv in levels]
-            pts = [(lv, s) for lv, s in pts if s is not None]
-            xs = [lv for lv, _ in pts]
-            axes[0, col].plot(xs, [s["success"] for _, s in pts], "o-", label=labels.get(p, p))
-            axes[1, col].errorbar(xs, [s["impulse_mean"] for _, s in pts], yerr=[s["impulse_std"] for _, s in pts],
-                                  fmt="o-", capsize=3, label=labels.get(p, p))
+            for k, style, note in ((kind, "o-", ""), ("noise_gpr", "s--", " (GPR noise_std = sensor's)")):
+                if k == "noise_gpr" and kind != "noise":
+                    continue
+                pts = [(lv, by.get(setting_name(k if lv > 0 else "clean", lv))) for lv in levels]
+                pts = [(lv, s) for lv, s in pts if s is not None]
+                if len(pts) < 2:
+                    continue
+                xs = [lv for lv, _ in pts]
+                axes[0, col].plot(xs, [s["success"] for _, s in pts], style, label=labels.get(p, p) + note)
+                axes[1, col].errorbar(xs, [s["impulse_mean"] for _, s in pts],
+                                      yerr=[s["impulse_std"] for _, s in pts], fmt=style, capsize=3,
+                                      label=labels.get(p, p) + note)
         axes[0, col].set_ylim(0, 1.05)
         axes[0, col].set_ylabel("success")
         axes[1, col].set_ylabel("thrust impulse of successes [N s]")
