@@ -394,7 +394,10 @@ def benchmark_markdown(summary, cases, skipped, controllers, labels, meta, cost)
            "| controller | s per episode |", "|---|---:|"]
     md += [f"| {labels.get(c, c)} | {v:.2f} |" for c, v in cost["seconds_per_episode"].items()]
     md += ["", f"Measured on {os.cpu_count()} CPUs (load average at the end {os.getloadavg()[0]:.1f}), "
-           f"{cost['workers']} worker processes, {meta['wall_s']:.0f} s wall.  Projected wall time of the full "
+           f"{cost['workers']} worker processes, {meta['wall_s']:.0f} s wall"
+           + (f" ({meta['chunks_reused']} of {meta['chunks']} chunks read back from `chunks.jsonl`; their seconds "
+              "are those measured when they ran)" if meta.get("chunks_reused") else "")
+           + ".  Projected wall time of the full "
            f"benchmark ({cost['full_cases']} cases x {cost['full_episodes_per_case']} episodes x these "
            f"controllers, {cost['workers']} workers, this load): {cost['projected_full_wall_s'] / 3600:.1f} h."
            + (" Quick-run episodes are shorter (step limit), so the projection is a lower bound." if quick else "")]
@@ -551,13 +554,16 @@ def run_benchmark(policies, out: Path, episodes: int = EPISODES, workers: int = 
     for c in ok:           # A* first: the slowest chunks start first
         for ctl in sorted(controllers, key=lambda s: s != REFERENCE):
             tasks += chunked(c, ctl, episodes, chunk, max_steps=max_steps, ocean=str(ocean))
+    store = ChunkStore(out / "chunks.jsonl")
+    reused = sum(store.get(t) is not None for t in tasks)
     t0 = time.perf_counter()
-    records, seconds = run_tasks(tasks, workers, desc="generalisation", store=ChunkStore(out / "chunks.jsonl"))
+    records, seconds = run_tasks(tasks, workers, desc="generalisation", store=store)
     wall = time.perf_counter() - t0
     summary = summarise(records, ok, controllers)
     cost = cost_summary(seconds, records, len(CASE_TABLE), EPISODES, workers)
     meta = {"command": command, "episodes": episodes, "seed": seed, "max_steps": max_steps, "quick": quick,
-            "workers": workers, "wall_s": wall, "controllers": controllers}
+            "workers": workers, "wall_s": wall, "controllers": controllers, "chunks": len(tasks),
+            "chunks_reused": reused}
     out.mkdir(parents=True, exist_ok=True)
     (out / "generalisation.md").write_text(benchmark_markdown(summary, ok, skipped, controllers, labels, meta, cost))
     benchmark_figure(out / "generalisation.png", summary, controllers, labels,
