@@ -58,12 +58,15 @@ def plot(runs: list[Path], path: Path) -> None:
                 rows[r["flow"]][int(r["env_steps"])] = float(r["success"])
         wakes = [k for k in rows if k not in ("family", "calm")]
         steps = sorted(rows[wakes[0]])
-        axs[0].plot(steps, [np.mean([rows[w][s] for w in wakes]) for s in steps], marker="o", label=run.name)
+        (line,) = axs[0].plot(steps, [np.mean([rows[w][s] for w in wakes]) for s in steps], marker="o",
+                              label=run.name)
+        color = line.get_color()            # one colour per run in every panel; calm worlds dashed
         if "family" in rows:
-            axs[1].plot(steps, [rows["family"][s] for s in steps], marker="o", label=run.name)
+            axs[1].plot(steps, [rows["family"][s] for s in steps], marker="o", color=color, label=run.name)
         if "calm" in rows:
-            axs[1].plot(steps, [rows["calm"][s] for s in steps], marker="x", ls="--", label=f"{run.name} (calm)")
-        axs[2].plot([k[2] for k in keys(run)], [k[0] for k in keys(run)], marker="o", label=run.name)
+            axs[1].plot(steps, [rows["calm"][s] for s in steps], marker="x", ls="--", color=color,
+                        label=f"{run.name} (calm)")
+        axs[2].plot([k[2] for k in keys(run)], [k[0] for k in keys(run)], marker="o", color=color, label=run.name)
     for ax, title in zip(axs, ("three wakes, vertical (30 episodes)", "held-out worlds (30; calm dashed)",
                                "selection key (all episodes)")):
         ax.set_title(title, fontsize=10)
