@@ -130,8 +130,8 @@ def _gen_blob(episodes, quick, success):
         return {"episodes": episodes, "feasible": episodes - 1, "infeasible": 1,
                 "controllers": {"khalasi": {"success_feasible": ok, "statuses_feasible": {"reached": 2, "timed_out": 1},
                                             "impulse_vs_reference": {"n": 2, "mean": ratio, "median": ratio}}}}
-    names = [f + s for f in readme_results.CYLINDERS for s, _ in readme_results.GEN_WAKE_ROWS]
-    summary = {n: case(0.5, 0.9) for n in names + [f + "/random" for f in readme_results.GEN_FLOWS]}
+    from khalasi_policy.generalisation import CASE_TABLE
+    summary = {c.name: case(0.5, 0.9) for c in CASE_TABLE}
     summary["single_cylinder/random"] = case(success, 0.75)
     return {"meta": {"episodes": episodes, "seed": 1700, "quick": quick, "command": "python -m x"},
             "summary": summary}

@@ -48,6 +48,9 @@ CALM_STILL_FRACTION = 0.3
 CALM_PEAK = (0.02, 0.3)
 CALM_STREAM = 1           # the calm peak's own random stream, so the world's geometry stays the seed's
 
+# Seed -> peak speed of the unscaled flow (a 48 x 48 sample at six times), shared by a seed's plain and calm world.
+_RAW_PEAKS: dict[int, float] = {}
+
 # Shielded vortex: psi = A exp(-r^2 / rc^2) has |v| = 2 A r / rc^2 exp(-r^2 / rc^2), whose
 # peak at r = rc / sqrt(2) is A sqrt(2) / rc exp(-1/2).
 _PEAK_PER_AMP = np.sqrt(2.0) * np.exp(-0.5)
@@ -124,8 +127,11 @@ class FamilyFlow:
             p = replace(p, peak=0.0 if rng.uniform() < CALM_STILL_FRACTION else float(rng.uniform(*CALM_PEAK)))
         self.p = p
         self.calm = bool(calm)
-        self._scale = 1.0
-        self._scale = self.p.peak / max(self._raw_peak(), 1e-9)
+        raw = _RAW_PEAKS.get(self.p.seed)
+        if raw is None:             # the unscaled flow depends on the seed alone, not on the peak (calm or not)
+            self._scale = 1.0
+            raw = _RAW_PEAKS[self.p.seed] = self._raw_peak()
+        self._scale = self.p.peak / max(raw, 1e-9)
         self.peak_speed = self.p.peak
         self.params = {"family_seed": self.p.seed, "calm": self.calm,
                        **{k: v for k, v in asdict(self.p).items() if k != "seed"}}

@@ -50,6 +50,7 @@ class ChunkStore:
         self._done: dict[str, tuple[list, float]] = {}
         self._fp: dict[str, str] = {}
         self._cut = False           # the file ends inside a line (a kill): the next put starts a new one
+        self.hits = 0               # chunks :meth:`get` found (read back instead of flown)
         if self.path.exists():
             text = self.path.read_text()
             self._cut = bool(text) and not text.endswith("\n")
@@ -71,7 +72,9 @@ class ChunkStore:
 
     def get(self, task: dict):
         """(records, seconds) of a done chunk, or None."""
-        return self._done.get(self.key(task))
+        done = self._done.get(self.key(task))
+        self.hits += done is not None
+        return done
 
     def put(self, task: dict, result) -> tuple[list, float]:
         """Append a finished chunk; returns it as a rerun will read it back (JSON types), so a

@@ -231,8 +231,8 @@ def run_tasks(tasks, workers: int = 1, desc: str = "generalisation", store=None)
     records, seconds = [], {}
     bar = tqdm(total=sum(t["n"] for t in tasks), desc=desc, unit="ep", file=sys.stderr, dynamic_ncols=True)
 
-    def collect(task, result):
-        if store is not None:
+    def collect(task, result, save=True):
+        if store is not None and save:
             result = store.put(task, result)
         recs, secs = result
         records.extend(recs)
@@ -245,11 +245,8 @@ def run_tasks(tasks, workers: int = 1, desc: str = "generalisation", store=None)
         done = store.get(t) if store is not None else None
         if done is None:
             todo.append(t)
-        else:                   # read back, not saved again
-            records.extend(done[0])
-            k = (t["case"].name, t["controller"])
-            seconds[k] = seconds.get(k, 0.0) + done[1]
-            bar.update(t["n"])
+        else:
+            collect(t, done, save=False)        # read back, not saved again
     if store is not None and len(todo) < len(tasks):
         print(f"{desc}: {len(tasks) - len(todo)} of {len(tasks)} chunks read back from {store.path}",
               file=sys.stderr)
@@ -555,7 +552,6 @@ def run_benchmark(policies, out: Path, episodes: int = EPISODES, workers: int = 
         for ctl in sorted(controllers, key=lambda s: s != REFERENCE):
             tasks += chunked(c, ctl, episodes, chunk, max_steps=max_steps, ocean=str(ocean))
     store = ChunkStore(out / "chunks.jsonl")
-    reused = sum(store.get(t) is not None for t in tasks)
     t0 = time.perf_counter()
     records, seconds = run_tasks(tasks, workers, desc="generalisation", store=store)
     wall = time.perf_counter() - t0
@@ -563,7 +559,7 @@ def run_benchmark(policies, out: Path, episodes: int = EPISODES, workers: int = 
     cost = cost_summary(seconds, records, len(CASE_TABLE), EPISODES, workers)
     meta = {"command": command, "episodes": episodes, "seed": seed, "max_steps": max_steps, "quick": quick,
             "workers": workers, "wall_s": wall, "controllers": controllers, "chunks": len(tasks),
-            "chunks_reused": reused}
+            "chunks_reused": store.hits}
     out.mkdir(parents=True, exist_ok=True)
     (out / "generalisation.md").write_text(benchmark_markdown(summary, ok, skipped, controllers, labels, meta, cost))
     benchmark_figure(out / "generalisation.png", summary, controllers, labels,

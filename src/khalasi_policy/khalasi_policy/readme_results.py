@@ -185,11 +185,18 @@ def render_results(results: Path = REPO / "results") -> str:
     return "\n".join(md) + "\n"
 
 
-# The generalisation benchmark's wake cases as README rows (case name = f"{flow}{suffix}").
-GEN_WAKE_ROWS = (("/l_shaped", "L-shaped"), ("/random", "random layout"), ("@0.5U/vertical", "half inflow"),
-                 ("@0.25U/vertical", "quarter inflow"))
+# The generalisation benchmark's wake cases as README rows: (label, layout, inflow fraction) of its case table.
+GEN_WAKE_ROWS = (("L-shaped", "l_shaped", 1.0), ("random layout", "random", 1.0), ("half inflow", "vertical", 0.5),
+                 ("quarter inflow", "vertical", 0.25))
 GEN_TARGET_SUCCESS, GEN_TARGET_IMPULSE = 0.95, 0.85       # issue 17's targets (the gyres' 98 % aside)
-GEN_FLOWS = ("double_gyre", "quad_gyre", "met_arctic20km_2017-02", "noaa_rtofs_washington_2024-10")
+
+
+def _case_names() -> tuple[dict, list]:
+    """({(flow stem, layout, inflow fraction): case name}, [(flow stem, name) of the unseen-flow cases])."""
+    from .generalisation import CASE_TABLE
+
+    names = {(Path(c.flow).stem, c.layout, c.inflow_fraction): c.name for c in CASE_TABLE}
+    return names, [(Path(c.flow).stem, c.name) for c in CASE_TABLE if c.group == "unseen flow"]
 
 
 def generalisation_records(results: Path) -> Path | None:
@@ -227,11 +234,11 @@ def render_generalisation(results: Path = REPO / "results", controller: str = "k
           "its `generalisation.md`): the shipped policy's success where A* (full knowledge) arrives · its median "
           "impulse / A*'s:", "",
           "| case | " + " | ".join(NAMES[f] for f in CYLINDERS) + " |", "|---|---:|---:|---:|"]
-    for suffix, label in GEN_WAKE_ROWS:
-        md.append(f"| {label} | " + " | ".join(_gen_cell(summ.get(f + suffix), controller) for f in CYLINDERS)
-                  + " |")
-    flows = [f"{NAMES[f].split(' (')[0]} {_gen_cell(summ.get(f + '/random'), controller)}" for f in GEN_FLOWS
-             if f + "/random" in summ]
+    names, unseen = _case_names()
+    for label, layout, frac in GEN_WAKE_ROWS:
+        md.append(f"| {label} | " + " | ".join(_gen_cell(summ.get(names.get((f, layout, frac))), controller)
+                                                for f in CYLINDERS) + " |")
+    flows = [f"{NAMES[f].split(' (')[0]} {_gen_cell(summ[n], controller)}" for f, n in unseen if n in summ]
     fails: dict = {}
     infeasible = episodes = 0
     mine = [case["controllers"].get(controller, {}) for case in summ.values()]
