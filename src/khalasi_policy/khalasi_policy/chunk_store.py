@@ -31,12 +31,11 @@ def controller_fingerprint(spec: str) -> str:
     return spec
 
 
-def chunk_key(task: dict, fingerprints: dict | None = None) -> str:
-    """The canonical key of a :func:`khalasi_policy.generalisation.run_chunk` task (its kwargs)."""
+def chunk_key(task: dict, fingerprint: str) -> str:
+    """The canonical key of a :func:`khalasi_policy.generalisation.run_chunk` task (its kwargs), with
+    ``fingerprint`` its controller's :func:`controller_fingerprint`."""
     case = task["case"]
-    ctl = task["controller"]
-    fp = (fingerprints or {}).get(ctl) or controller_fingerprint(ctl)
-    blob = {"case": asdict(case) if is_dataclass(case) else case, "controller": fp,
+    blob = {"case": asdict(case) if is_dataclass(case) else case, "controller": fingerprint,
             "first": int(task["first"]), "n": int(task["n"]), "max_steps": task.get("max_steps"),
             "env": task.get("env") or {}, "tag": task.get("tag") or {}}
     return json.dumps(blob, sort_keys=True, default=float)
@@ -61,14 +60,11 @@ class ChunkStore:
                 except (ValueError, KeyError, TypeError):
                     continue            # a line cut short by a kill: that chunk runs again
 
-    def __len__(self) -> int:
-        return len(self._done)
-
     def key(self, task: dict) -> str:
         ctl = task["controller"]
-        if ctl not in self._fp:
+        if ctl not in self._fp:             # hash a policy file once per store, not once per chunk
             self._fp[ctl] = controller_fingerprint(ctl)
-        return chunk_key(task, self._fp)
+        return chunk_key(task, self._fp[ctl])
 
     def get(self, task: dict):
         """(records, seconds) of a done chunk, or None."""
