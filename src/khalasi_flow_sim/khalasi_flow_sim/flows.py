@@ -30,6 +30,12 @@ def make_flow(name_or_path, **params):
         if params:
             raise FlowError(f"{name}: a family world takes no parameters (its seed draws them), got {sorted(params)}")
         return make_family_flow(name)
+    if name.startswith("wake:"):
+        from .wake_family import make_wake_flow
+        progress = params.pop("progress", True)
+        if params:
+            raise FlowError(f"{name}: a training wake takes no parameters (its seed draws them), got {sorted(params)}")
+        return make_wake_flow(name, progress=progress)
     if name in ("double_gyre", "quad_gyre"):
         from .gyre import GyreFlow
         return GyreFlow.named(name, **params)
@@ -38,5 +44,5 @@ def make_flow(name_or_path, **params):
             or p.exists()):                                 # a file, a folder of files, a glob or a Zarr store
         from .netcdf import load_netcdf_flow
         return load_netcdf_flow(name, **params)
-    raise FlowError(f"unknown flow {name!r}: expected one of {FLOW_NAMES}, 'family:SEED' or a NetCDF/Zarr path, "
-                    "folder or glob")
+    raise FlowError(f"unknown flow {name!r}: expected one of {FLOW_NAMES}, 'family:SEED', 'wake:SEED' or a "
+                    "NetCDF/Zarr path, folder or glob")

@@ -75,7 +75,7 @@ WEST = np.array([3, 6, 7])   # cx = -1
 # opposite pairs as contiguous blocks: (1, 2) <-> (3, 4) and (5, 6) <-> (7, 8)
 _PAIRS = ((slice(1, 3), slice(3, 5)), (slice(5, 7), slice(7, 9)))
 
-LAYOUTS = ("single", "double", "oscillating")
+LAYOUTS = ("single", "double", "oscillating", "islands")
 #: The smallest relaxation time the TRT solver is accepted at: Re 150's on the shipped lattice
 #: (module docstring: its tau 0.5167 held in every layout, Re 170's 0.5147 blew up in every layout).
 MIN_STABLE_TAU = 0.5 + 1.0 / 60.0
@@ -101,10 +101,19 @@ class CylinderFlowConfig:
     record_every: int = 2           # control steps between stored frames
     osc_amplitude_frac: float = 1 / 6   # of H
     osc_period_steps: int = 500     # control steps
+    # layout "islands": fixed circular islands (x m, y m, diameter m) anywhere in the channel, e.g. the
+    # training wakes of khalasi_flow_sim.wake_family; ``diameter`` is then the Reynolds number's length.
+    islands: tuple = ()
 
     def __post_init__(self):
         if self.layout not in LAYOUTS:
             raise ValueError(f"layout must be one of {LAYOUTS}, got {self.layout!r}")
+        if (self.layout == "islands") != bool(self.islands):
+            raise ValueError("layout 'islands' needs islands ((x, y, diameter), ...) and no other layout takes them")
+        for isl in self.islands:
+            if len(isl) != 3 or not (0 < isl[0] < self.width and 0 < isl[1] < self.height and isl[2] > 0):
+                raise ValueError(f"island {isl!r} must be (x, y, diameter) inside the {self.width:g} x "
+                                 f"{self.height:g} m channel with diameter > 0")
         if not 1 <= self.reynolds <= 1000:
             raise ValueError(f"reynolds {self.reynolds} out of the range this solver handles (1-1000)")
         if self.tau < MIN_STABLE_TAU - 1e-12:   # rounding must not refuse Re 150 itself
@@ -158,8 +167,16 @@ class CylinderFlowConfig:
             return [(W_ / 5, H_ / 2)]
         if self.layout == "double":
             return [(W_ / 5, H_ / 3), (W_ / 5, 2 * H_ / 3)]
+        if self.layout == "islands":
+            return [(float(x), float(y)) for x, y, _ in self.islands]
         A = self.osc_amplitude_frac * H_
         return [(W_ / 5, H_ / 2 + A * np.sin(2 * np.pi * t_control / self.osc_period_steps))]
+
+    def cylinder_diameters(self) -> list[float]:
+        """Each cylinder's diameter (m), in the order of :meth:`cylinder_centres`."""
+        if self.layout == "islands":
+            return [float(d) for _, _, d in self.islands]
+        return [self.diameter] * len(self.cylinder_centres(0.0))
 
     def cylinder_velocity(self, t_control: float) -> tuple[float, float]:
         """Wall velocity (m/s) of the cylinder(s) at control-step time ``t_control``."""
@@ -170,7 +187,10 @@ class CylinderFlowConfig:
         return (0.0, A * w * np.cos(2 * np.pi * t_control / self.osc_period_steps))
 
     def key(self) -> str:
-        blob = json.dumps({"v": CACHE_VERSION, **asdict(self)}, sort_keys=True)
+        fields = asdict(self)
+        if not fields["islands"]:          # the named wakes keep the keys (and caches) they had before islands
+            del fields["islands"]
+        blob = json.dumps({"v": CACHE_VERSION, **fields}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -193,8 +213,8 @@ class LatticeBoltzmann:
         # A transverse kick in the near wake breaks the symmetry so shedding is
         # developed within the first flow-through instead of waiting for round-off.
         uy0 = np.zeros_like(self.xc)
-        for cx, cy in cfg.cylinder_centres(0.0):
-            box = (self.xc > cx) & (self.xc < cx + 4 * cfg.diameter) & (np.abs(self.yc - cy) < cfg.diameter)
+        for (cx, cy), d in zip(cfg.cylinder_centres(0.0), cfg.cylinder_diameters()):
+            box = (self.xc > cx) & (self.xc < cx + 4 * d) & (np.abs(self.yc - cy) < d)
             uy0[box] = 0.3 * u0
         self.f = _equilibrium(np.ones((ny, nx)), np.full((ny, nx), u0), uy0).astype(np.float32)
         self.f_in = _equilibrium(np.ones((ny, 1)), np.full((ny, 1), u0), np.zeros((ny, 1))).astype(np.float32)
@@ -209,9 +229,9 @@ class LatticeBoltzmann:
         self.cy32 = CY.astype(np.float32)[:, None, None]
 
     def _mask(self, t_control: float) -> np.ndarray:
-        r = self.cfg.diameter / 2
         m = np.zeros(self.xc.shape, dtype=bool)
-        for cx, cy in self.cfg.cylinder_centres(t_control):
+        for (cx, cy), d in zip(self.cfg.cylinder_centres(t_control), self.cfg.cylinder_diameters()):
+            r = d / 2
             dy = self.yc - cy
             dy -= self.cfg.height * np.round(dy / self.cfg.height)  # periodic in y
             m |= (self.xc - cx) ** 2 + dy ** 2 <= r * r
@@ -387,8 +407,8 @@ def simulate(cfg: CylinderFlowConfig, progress: bool = True, probe=None):
     u = np.empty((n_frames, cfg.ny, cfg.nx), dtype=np.float16)
     v = np.empty_like(u)
     cx, cy = cfg.cylinder_centres(0.0)[0]
-    if probe is None:
-        probe = (cx + 2 * cfg.diameter, cfg.height / 2)
+    if probe is None:             # 2 D behind the first cylinder, on its axis (the named wakes': mid-channel)
+        probe = (cx + 2 * cfg.cylinder_diameters()[0], cy if cfg.layout == "islands" else cfg.height / 2)
     pi = int(probe[0] / cfg.dx)
     pj = int(probe[1] / cfg.dx)
     probe_sig = np.empty(n_rec + 1, dtype=np.float64)
@@ -483,15 +503,16 @@ class CylinderFlow(GriddedFlow):
         x = np.asarray(x, dtype=np.float64)
         y = np.asarray(y, dtype=np.float64)
         cfg = self.cfg
-        r = 0.5 * cfg.diameter + 1.5 * cfg.dx
+        margin = 1.5 * cfg.dx
         if cfg.layout == "oscillating":
+            r = 0.5 * cfg.diameter + margin
             cx, cy = cfg.cylinder_centres(0.0)[0]
             amp = cfg.osc_amplitude_frac * cfg.height
             dy = np.maximum(np.abs(y - cy) - amp, 0.0)
             return np.hypot(x - cx, dy) > r
         wet = np.ones(np.broadcast(x, y).shape, dtype=bool)
-        for cx, cy in cfg.cylinder_centres(0.0):
-            wet &= np.hypot(x - cx, y - cy) > r
+        for (cx, cy), d in zip(cfg.cylinder_centres(0.0), cfg.cylinder_diameters()):
+            wet &= np.hypot(x - cx, y - cy) > 0.5 * d + margin
         return wet
 
     @property

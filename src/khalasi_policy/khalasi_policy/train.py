@@ -30,11 +30,15 @@ An optional top-level ``family:`` section adds the procedural training worlds
 per episode from ``family:SEED`` for SEED in ``train_seeds: [first, end)``, on
 ``layout`` (default random); the other slots run ``flows`` on ``env.layout``.
 ``calm_slots`` of those family slots draw the same seeds' calm worlds
-(``family:SEED:calm``: a peak of 0-0.3 m/s, some exactly still) instead.
+(``family:SEED:calm``: a peak of 0-0.3 m/s, some exactly still) instead, and
+``wake_slots`` of them draw lattice-Boltzmann wakes behind random islands
+(``wake:SEED`` for SEED in ``wake_seeds: [first, end)``; build them ahead with
+``python -m khalasi_flow_sim.wake_family``).
 The evaluation then also flies one episode in each of ``eval_worlds`` held-out
-worlds (seeds from ``family.VALIDATION_SEED0``) and of ``eval_calm`` held-out
-calm worlds (from ``CALM_EVAL_SEED0``), and the snapshot key is the success
-over all evaluation episodes together.
+worlds (seeds from ``family.VALIDATION_SEED0``), of ``eval_calm`` held-out
+calm worlds (from ``CALM_EVAL_SEED0``) and of ``eval_wakes`` held-out wakes (from
+``wake_family.VALIDATION_SEED0``), and the snapshot key is the success over all
+evaluation episodes together.
 
 Ctrl-C (SIGINT) or SIGTERM stops the run cleanly: the current step finishes,
 ``checkpoint.pt`` and ``last.pt`` are written, the command that resumes is
@@ -60,6 +64,7 @@ from tqdm import tqdm
 
 from khalasi_flow_sim import make_flow
 from khalasi_flow_sim.family import VALIDATION_SEED0, FamilyFlow
+from khalasi_flow_sim.wake_family import VALIDATION_SEED0 as WAKE_VALIDATION_SEED0
 from khalasi_gpr import GPRConfig
 
 from .controllers import GoToGoalController
@@ -90,7 +95,8 @@ def sac_config_from(cfg: dict, env_cfg: EnvConfig) -> SACConfig:
                      state_dim=env_cfg.observation.state_dim, **s)
 
 
-FAMILY_KEYS = {"train_seeds", "slots", "layout", "eval_worlds", "calm_slots", "eval_calm"}
+FAMILY_KEYS = {"train_seeds", "slots", "layout", "eval_worlds", "calm_slots", "eval_calm", "wake_slots",
+               "wake_seeds", "eval_wakes"}
 
 #: Held-out calm worlds start here (their geometry differs from the plain held-out worlds').
 CALM_EVAL_SEED0 = VALIDATION_SEED0 + 500_000
@@ -99,7 +105,7 @@ CALM_EVAL_SEED0 = VALIDATION_SEED0 + 500_000
 def training_worlds(cfg: dict, num_envs: int):
     """(names, flows, layouts, pools, eval_worlds) of a config: the named flows plus its ``family:`` worlds.
 
-    ``eval_worlds`` maps an evaluation group ("family", "calm") to its held-out worlds.
+    ``eval_worlds`` maps an evaluation group ("family", "calm", "wake") to its held-out worlds.
     """
     names = list(cfg["flows"])
     flows = [make_flow(n) for n in names]
@@ -116,21 +122,33 @@ def training_worlds(cfg: dict, num_envs: int):
     if not 0 < slots < num_envs:
         raise ValueError(f"family.slots must be in 1..{num_envs - 1} (num_envs {num_envs}), got {slots}")
     calm_slots = int(fam.get("calm_slots", 0))
+    wake_slots = int(fam.get("wake_slots", 0))
     if not 0 <= calm_slots <= slots:
         raise ValueError(f"family.calm_slots must be in 0..slots ({slots}), got {calm_slots}")
+    if not 0 <= wake_slots <= slots - calm_slots:
+        raise ValueError(f"family.wake_slots must be in 0..slots - calm_slots ({slots - calm_slots}), got {wake_slots}")
+    wake_first, wake_end = (int(v) for v in fam.get("wake_seeds", (0, 0)))
+    if wake_slots and not 0 <= wake_first < wake_end <= WAKE_VALIDATION_SEED0:
+        raise ValueError(f"family.wake_seeds must satisfy 0 <= first < end <= {WAKE_VALIDATION_SEED0} when "
+                         f"wake_slots > 0, got {[wake_first, wake_end]}")
     seeds = range(first, end)
-    worlds = [FamilyFlow(s) for s in seeds] if slots > calm_slots else []
+    worlds = [FamilyFlow(s) for s in seeds] if slots > calm_slots + wake_slots else []
     calm = [FamilyFlow(s, calm=True) for s in seeds] if calm_slots else []
+    wakes = [make_flow(f"wake:{s}") for s in range(wake_first, wake_end)] if wake_slots else []
     layout = fam.get("layout", "random")
-    layouts = [None] * len(flows) + [layout] * (len(worlds) + len(calm))
+    layouts = [None] * len(flows) + [layout] * (len(worlds) + len(calm) + len(wakes))
     n_named = num_envs - slots
-    plain_idx = list(range(len(flows), len(flows) + len(worlds)))
-    calm_idx = list(range(len(flows) + len(worlds), len(flows) + len(worlds) + len(calm)))
-    pools = ([[i % len(flows)] for i in range(n_named)] + [plain_idx] * (slots - calm_slots)
-             + [calm_idx] * calm_slots)
+    start = len(flows)
+    plain_idx, calm_idx, wake_idx = [], [], []
+    for idx, group in ((plain_idx, worlds), (calm_idx, calm), (wake_idx, wakes)):
+        idx.extend(range(start, start + len(group)))
+        start += len(group)
+    pools = ([[i % len(flows)] for i in range(n_named)] + [plain_idx] * (slots - calm_slots - wake_slots)
+             + [calm_idx] * calm_slots + [wake_idx] * wake_slots)
     evals = {"family": [FamilyFlow(VALIDATION_SEED0 + i) for i in range(int(fam.get("eval_worlds", 0)))],
-             "calm": [FamilyFlow(CALM_EVAL_SEED0 + i, calm=True) for i in range(int(fam.get("eval_calm", 0)))]}
-    return names, flows + worlds + calm, layouts, pools, {k: v for k, v in evals.items() if v}
+             "calm": [FamilyFlow(CALM_EVAL_SEED0 + i, calm=True) for i in range(int(fam.get("eval_calm", 0)))],
+             "wake": [make_flow(f"wake:{WAKE_VALIDATION_SEED0 + i}") for i in range(int(fam.get("eval_wakes", 0)))]}
+    return names, flows + worlds + calm + wakes, layouts, pools, {k: v for k, v in evals.items() if v}
 
 
 def run_eval(agent_policy, flows, env_cfg, episodes, seed=10_000, worlds=None, worlds_layout="random"):
