@@ -6,11 +6,11 @@
 # Two runs side by side: this one (4 named slots, lr 3e-4) and khalasi_general_wakes_keep (6 named slots,
 # lr 1e-4, to keep Table I, which the brisk stage lost).  At most 70 min of one core each.
 # Snapshot rule (fixed before any result of these runs): over both runs, the highest success over all
-# evaluation episodes (10 vertical per named wake; 20 held-out family worlds; 10 held-out calm worlds;
-# 8 held-out wakes), ties to the lower mean impulse.  It is shipped only if it beats the shipped policy on the
+# evaluation episodes (10 vertical per named wake; 30 held-out family worlds; 10 held-out calm worlds;
+# 12 held-out wakes: 82 episodes, more than stage 2's 70), ties to the lower mean impulse.  It is shipped only if it beats the shipped policy on the
 # generalisation benchmark without losing Table I (the first 50 vertical episodes per wake, as before).
 #   python -m khalasi_flow_sim.wake_family 0 24 --workers 2
-#   python -m khalasi_flow_sim.wake_family 1000000 1000008 --workers 2
+#   python -m khalasi_flow_sim.wake_family 1000000 1000012 --workers 2
 #   python -m khalasi_policy.train --config khalasi_general_wakes --out runs/khalasi_general_wakes
 name: khalasi_general_wakes
 seed: 5
@@ -22,9 +22,9 @@ family:
   wake_slots: 4
   wake_seeds: [0, 24]
   layout: random
-  eval_worlds: 20
+  eval_worlds: 30
   eval_calm: 10
-  eval_wakes: 8
+  eval_wakes: 12
 env:
   layout: vertical
   reward: khalasi_brisk     # khalasi_general at thrust weight 0.8 (reward.py)
