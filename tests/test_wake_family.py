@@ -104,3 +104,21 @@ def test_wake_slots_draw_training_wakes_and_held_out_wakes_are_not_training_wake
         train.training_worlds({**cfg, "family": {**cfg["family"], "wake_slots": 4}}, 6)
     with pytest.raises(ValueError, match="wake_seeds"):
         train.training_worlds({**cfg, "family": {**cfg["family"], "wake_seeds": [0, VALIDATION_SEED0 + 1]}}, 6)
+
+
+def test_the_build_command_refuses_an_empty_range_in_one_line(capsys):
+    with pytest.raises(SystemExit) as e:
+        wake_family.main(["5", "3"])
+    assert e.value.code == 2 and "need 0 <= FIRST < END" in capsys.readouterr().err
+
+
+def test_the_build_command_reports_each_wake(monkeypatch):
+    class Fake:
+        def __init__(self, cfg):
+            self.cfg, self.peak_speed, self.from_cache = cfg, 0.42, True
+
+    monkeypatch.setattr(wake_family, "make_wake_flow", lambda spec, progress: Fake(draw_config(int(spec[5:]))))
+    line = wake_family._build(3)
+    c = draw_config(3)
+    assert line == (f"wake:3: {len(c.islands)} island(s), inflow {c.inflow_speed:.3f} m/s, Re {c.reynolds:.0f}, "
+                    "peak 0.42 m/s (cached)")
