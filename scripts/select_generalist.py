@@ -3,9 +3,9 @@
     python scripts/select_generalist.py runs/khalasi_general runs/khalasi_general_scratch [--plot F.png]
 
 Each run's ``eval.csv`` holds, per evaluation, the success on 10 vertical episodes per wake and on one episode in
-each of its held-out family worlds (row ``family``); a snapshot's key is the success over all those episodes
-together, ties to the lower mean impulse (episode-weighted over the rows that reached).  Prints every snapshot's
-key and the candidate's ``snapshots/policy_XXXXXXXX.pt``.
+each of its held-out worlds (rows ``family``, ``calm``, ``wake``: see GROUPS); a snapshot's key is the success
+over all those episodes together, ties to the lower mean impulse (episode-weighted over the rows that reached).
+Prints every snapshot's key and the candidate's ``snapshots/policy_XXXXXXXX.pt``.
 """
 from __future__ import annotations
 
@@ -17,14 +17,16 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+#: Evaluation rows that are held-out world groups (one episode per world) and the config key of their count.
+GROUPS = {"family": "eval_worlds", "calm": "eval_calm", "wake": "eval_wakes"}
+
 
 def episodes_per_row(run: Path) -> dict:
     cfg_file = run / "config.yaml" if (run / "config.yaml").exists() else run / "config_as_run.yaml"
     cfg = yaml.safe_load(cfg_file.read_text())
     per_flow = int(cfg["train"]["eval_episodes_per_flow"])
     fam = cfg.get("family") or {}
-    return defaultdict(lambda: per_flow, {"family": int(fam.get("eval_worlds", 0)),
-                                          "calm": int(fam.get("eval_calm", 0))})
+    return defaultdict(lambda: per_flow, {g: int(fam.get(k, 0)) for g, k in GROUPS.items()})
 
 
 def keys(run: Path) -> list[tuple]:
@@ -56,7 +58,7 @@ def plot(runs: list[Path], path: Path) -> None:
         with open(run / "eval.csv") as f:
             for r in csv.DictReader(f):
                 rows[r["flow"]][int(r["env_steps"])] = float(r["success"])
-        wakes = [k for k in rows if k not in ("family", "calm")]
+        wakes = [k for k in rows if k not in GROUPS]
         steps = sorted(rows[wakes[0]])
         (line,) = axs[0].plot(steps, [np.mean([rows[w][s] for w in wakes]) for s in steps], marker="o",
                               label=run.name)
@@ -66,8 +68,11 @@ def plot(runs: list[Path], path: Path) -> None:
         if "calm" in rows:
             axs[1].plot(steps, [rows["calm"][s] for s in steps], marker="x", ls="--", color=color,
                         label=f"{run.name} (calm)")
+        if "wake" in rows:
+            axs[1].plot(steps, [rows["wake"][s] for s in steps], marker="s", ls=":", color=color,
+                        label=f"{run.name} (wakes)")
         axs[2].plot([k[2] for k in keys(run)], [k[0] for k in keys(run)], marker="o", color=color, label=run.name)
-    for ax, title in zip(axs, ("three wakes, vertical (30 episodes)", "held-out worlds (30; calm dashed)",
+    for ax, title in zip(axs, ("three wakes, vertical (30 episodes)", "held-out worlds (calm dashed, wakes dotted)",
                                "selection key (all episodes)")):
         ax.set_title(title, fontsize=10)
         ax.set_xlabel("env steps")

@@ -1,0 +1,46 @@
+"""The generalist's selection rule (scripts/select_generalist.py): every evaluation episode weighs the same."""
+import importlib.util
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _load():
+    spec = importlib.util.spec_from_file_location("select_generalist", ROOT / "scripts" / "select_generalist.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _run(tmp_path, name, rows, fam):
+    run = tmp_path / name
+    (run / "snapshots").mkdir(parents=True)
+    (run / "config.yaml").write_text(yaml.safe_dump({"train": {"eval_episodes_per_flow": 10}, "family": fam}))
+    lines = ["env_steps,updates,flow,success,thrust_impulse_mean,electrical_mean,steps_mean"]
+    for steps, flow, succ, imp in rows:
+        lines.append(f"{steps},0,{flow},{succ},{imp},0,0")
+        (run / "snapshots" / f"policy_{steps:08d}.pt").write_bytes(b"")
+    (run / "eval.csv").write_text("\n".join(lines) + "\n")
+    return run
+
+
+def test_held_out_groups_weigh_by_their_world_counts_and_the_best_key_wins(tmp_path, capsys):
+    sel = _load()
+    fam = {"eval_worlds": 30, "eval_calm": 10, "eval_wakes": 20}
+    # at 40k: 10 vertical at 1.0, 30 family at 0.5, 10 calm at 1.0, 20 wakes at 0.0 -> (10 + 15 + 10) / 70 = 0.5
+    # at 80k: vertical 0.5, family 0.5, calm 0.5, wakes 1.0 -> (5 + 15 + 5 + 20) / 70 = 0.643
+    run = _run(tmp_path, "a", [(40000, "single_cylinder", 1.0, 100), (40000, "family", 0.5, 100),
+                               (40000, "calm", 1.0, 100), (40000, "wake", 0.0, 0),
+                               (80000, "single_cylinder", 0.5, 200), (80000, "family", 0.5, 200),
+                               (80000, "calm", 0.5, 200), (80000, "wake", 1.0, 200)], fam)
+    ks = sel.keys(run)
+    assert [k[2] for k in ks] == [40000, 80000]
+    assert abs(ks[0][0] - 0.5) < 1e-6 and abs(ks[1][0] - 45 / 70) < 1e-6
+    sel.main([str(run)])
+    assert "candidate: a at 80000 env steps" in capsys.readouterr().out
+    # weighed like a named flow (10 episodes), the wake row would tie the two at 35/60 and the lower impulse
+    # would pick 40k: the held-out wakes' own count decides
+    sel.plot([run], tmp_path / "p.png")
+    assert (tmp_path / "p.png").stat().st_size > 0
