@@ -187,15 +187,61 @@ def test_timeouts_hold_the_command_and_the_flow_and_reset_continues_time(ros_ses
     assert "holding the last command" in log and "using the last known value" in log
 
 
+def step_energy_and_bad(cmd, dt):
+    """The step energy (thrust impulse, electrical) a command costs, and whether it is a bad one."""
+    m = MissionStepper(MissionConfig(dt=dt, max_steps=2))
+    m.reset((BASE["start_x"], BASE["start_y"]), (BASE["goal_x"], BASE["goal_y"]), BASE["start_yaw"])
+    m.observe(0.0, 0.0)
+    m.step(*cmd)
+    return (float(m.step_thrust_impulse[0]), float(m.step_electrical[0])), int(m.bad_commands[0])
+
+
+def realtime_thrust(k):
+    """script_thrust's bad commands, each sent for three steps in a row: a realtime tick applies the newest
+    command, and a test held up by a loaded machine can answer two poses at once, so one is never applied."""
+    if 5 <= k < 8:
+        return math.nan, 4.0
+    if 11 <= k < 14:
+        return 25.0, -30.0
+    return script_thrust(k)
+
+
 def test_realtime_mode_paces_steps_by_the_wall_clock(ros_session):
-    dt = 0.05
-    g = Graph(ros_session, swirl, script_thrust, dt=dt)
-    g.run({**BASE, "mode": "realtime", "control_dt": dt, "max_steps": 20, "command_timeout_s": 1.0})
+    dt, n = 0.05, 20
+    g = Graph(ros_session, swirl, realtime_thrust, dt=dt)
+    g.run({**BASE, "mode": "realtime", "control_dt": dt, "max_steps": n, "command_timeout_s": 1.0,
+           "wait_energy_subscribers": 1})
     final = g.finals()[0]
-    assert (final.state, final.step) == ("timed_out", 20)
-    assert [round(o.t / dt) for o in g.odom] == list(range(21))
-    assert g.wall[-1] - g.wall[0] >= 20 * dt * 0.9        # not faster than the wall clock
-    assert final.bad_commands == 2                       # sanitising works the same in realtime
+    assert (final.state, final.step) == ("timed_out", n)
+    assert [round(o.t / dt) for o in g.odom] == list(range(n + 1))
+    # Not faster than the wall clock.  The wall times are when the test received each pose, which on a
+    # loaded machine can be late (the first one most often): the pace is the median slope over every pair
+    # of poses at least n/2 steps apart, so a few late poses move it by little; a node stepping as fast as
+    # it is answered (lockstep's pace) makes a few ms per step.
+    w = np.array(g.wall)
+    pace = float(np.median([(w[j] - w[i]) / (j - i) for i in range(n + 1) for j in range(i + n // 2, n + 1)]))
+    assert pace >= 0.9 * dt, (pace, np.diff(w).round(3).tolist())
+    # Sanitising works the same in realtime: each step that applies a bad command counts it once.  Which
+    # command a tick applies is the newest one received (timing: under load a bad one can be applied more
+    # often, or less), so it is read off the step's energy, which tells the scripted commands apart (the NaN
+    # one zeroed, the out-of-range one clipped); a held command (missed, the start's zero thrust while the
+    # first command is not in) is not counted again.
+    cmds = {realtime_thrust(k) for k in range(n)} | {(0.0, 0.0)}
+    cost = dict(step_energy_and_bad(cmd, dt) for cmd in cmds)
+    assert len(cost) == len(cmds)                            # each command its own step energy
+    energy = dict(g.energy)
+    status = dict(g.status)
+    dt_ns = round(dt * 1e9)
+    applied_bad = 0
+    for k in range(1, n + 1):
+        e, s, before = energy[k * dt_ns], status[k * dt_ns], status[(k - 1) * dt_ns]
+        applied = (e.step_thrust_impulse, e.step_electrical)
+        assert applied in cost, (k, applied)                 # a scripted command, sanitised as the core does
+        counted = s.bad_commands - before.bad_commands
+        held = s.missed_commands - before.missed_commands
+        assert counted == (cost[applied] if not held else 0), (k, counted, held)
+        applied_bad += counted
+    assert final.bad_commands == applied_bad >= 1
 
 
 def test_bad_messages_are_logged_not_fatal(ros_session):
@@ -295,6 +341,26 @@ def test_lockstep_waits_for_its_peers_before_step_zero(ros_session):
         assert ros_session.spin_until(lambda: len(g.finals()) == 1, 20.0), proc.log_text()
     assert [o.t for o in g.odom] == [0.0, 0.5, 1.0, 1.5]
     ros_session.node.destroy_subscription(second)
+
+
+def test_step_zero_waits_for_the_energy_subscriber(ros_session):
+    """energy is not latched and each publisher matches a subscriber on its own: with
+    wait_energy_subscribers no odometry goes out until energy has its subscriber (the mission's
+    recorder), which then gets every report, step 0's included (a fleet mission's recorder once lost it)."""
+    g = Graph(ros_session, swirl, script_thrust)
+    ros_session.node.destroy_subscription(g.subs[2])                 # no energy subscriber yet
+    params = {**BASE, "max_steps": 3, "wait_energy_subscribers": 1}
+    with spawn_node("khalasi_thrusters.node", {"mode": "lockstep", "wait_odom_subscribers": 1,
+                                               "markers_every": 0, **params}) as proc:
+        assert wait_for_subscribers(g.pub_flow, 1, 30.0), proc.log_text()
+        ros_session.spin_for(1.0)
+        assert g.odom == [], "stepped before energy had its subscriber"
+        late = []
+        sub = c.make_subscription(ros_session.node, c.ENERGY, lambda m: late.append(c.stamp_ns(m)))
+        assert ros_session.spin_until(lambda: len(g.finals()) == 1 and len(late) == 4, 20.0), (late, proc.log_text())
+    assert late == [k * 500_000_000 for k in range(4)]
+    for s in [sub, *g.subs[:2], *g.subs[3:]]:
+        ros_session.node.destroy_subscription(s)
 
 
 def test_a_late_status_subscriber_still_gets_the_final_status(ros_session):

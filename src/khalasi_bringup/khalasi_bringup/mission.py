@@ -33,7 +33,8 @@ A value already in the parameters file wins over the derived one.  The runner
 starts the thrusters node (the clock owner) last, once the recorder has a
 publisher on every topic the other nodes publish and every ``odom`` /
 ``flow/*`` subscriber is in the graph; the thrusters node itself then waits for
-its own matches (``wait_odom_subscribers`` = the four odom listeners).  It
+its own matches (``wait_odom_subscribers`` = the four odom listeners,
+``wait_energy_subscribers`` = the recorder, as energy is not latched).  It
 runs the episode in lockstep, stops every process (SIGINT, then SIGTERM,
 SIGKILL of its process group: no orphans, also on Ctrl-C), and prints the
 summary: reached or why not, steps, both energy measures, wall time, steps/s,

@@ -102,6 +102,8 @@ def derived_params(flow_name: str, flow, env_cfg, setup: EpisodeSetup, odom_list
                       "control_dt": float(env_cfg.dt), "max_steps": int(env_cfg.max_steps),
                       "goal_radius": float(env_cfg.goal_radius), "max_episodes": 1,
                       "wait_odom_subscribers": int(odom_listeners),
+                      # the recorder (energy is not latched; odom having matched it does not mean energy has)
+                      "wait_energy_subscribers": 1,
                       "max_thrust": float(v.max_thrust), "mass": float(v.mass),
                       "surge_damping": float(v.surge_damping), "arm": float(v.arm),
                       "yaw_inertia": float(v.yaw_inertia), "yaw_damping": float(v.yaw_damping),

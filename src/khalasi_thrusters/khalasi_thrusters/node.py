@@ -28,9 +28,14 @@ not come ``command_timeout_s`` wall seconds after the step's odometry went
 out, the last known true flow is used (``missing_flow``) and/or the last
 command is held (``missed_commands``).  Messages with an older stamp are
 ignored.  Before step 0 the node waits until ``odom`` has
-``wait_odom_subscribers`` subscribers and ``flow/true``/``thrust/command``
-have ``wait_flow_publishers``/``wait_thrust_publishers`` publishers (at most
+``wait_odom_subscribers`` subscribers, ``energy`` has
+``wait_energy_subscribers`` and ``flow/true``/``thrust/command`` have
+``wait_flow_publishers``/``wait_thrust_publishers`` publishers (at most
 ``startup_timeout_s``), so the first messages are not lost to discovery.
+Each publisher matches each remote subscriber on its own: ``odom`` having
+the recorder does not mean ``energy`` has it yet, and ``energy`` is not
+latched, so a recorder that ``energy`` matches a moment after step 0 never
+gets step 0's report (the mission runner asks for 1: its recorder).
 
 Faults (counted in every ``mission/status``, each kind logged through its own
 rate limit so one never hides another): a ``flow/true`` the contract refuses
@@ -102,6 +107,8 @@ PARAMETERS = {
     "on_end": ("idle", "after an episode: idle (stop stepping) or reset (start again)", None),
     "max_episodes": (0, "with on_end reset: episodes to run, 0 = unlimited", irange(0, 1_000_000_000)),
     "wait_odom_subscribers": (2, "subscribers odom must have before step 0 (flow sim + policy)", irange(0, 1000)),
+    "wait_energy_subscribers": (0, "subscribers energy must have before step 0 (a recorder: energy is not latched, "
+                                "one matched late misses the first reports)", irange(0, 1000)),
     "wait_flow_publishers": (1, "publishers flow/true must have before step 0", irange(0, 1000)),
     "wait_thrust_publishers": (1, "publishers thrust/command must have before step 0", irange(0, 1000)),
     "startup_timeout_s": (120.0, "wall s to wait for those before starting anyway (a cold cylinder cache "
@@ -197,6 +204,7 @@ class ThrustersNode(Node):
     @guarded("start-up timer")
     def _startup_check(self) -> None:
         ready = (self.pub_odom.get_subscription_count() >= self.p["wait_odom_subscribers"]
+                 and self.pub_energy.get_subscription_count() >= self.p["wait_energy_subscribers"]
                  and self.sub_flow.get_publisher_count() >= self.p["wait_flow_publishers"]
                  and self.sub_thrust.get_publisher_count() >= self.p["wait_thrust_publishers"])
         late = time.monotonic() >= self._startup_deadline
@@ -205,7 +213,8 @@ class ThrustersNode(Node):
         if not ready:
             self.get_logger().warn(
                 f"starting without the expected peers after {self.p['startup_timeout_s']} s: odom has "
-                f"{self.pub_odom.get_subscription_count()} subscribers, flow/true "
+                f"{self.pub_odom.get_subscription_count()} subscribers, energy "
+                f"{self.pub_energy.get_subscription_count()}, flow/true "
                 f"{self.sub_flow.get_publisher_count()} and thrust/command "
                 f"{self.sub_thrust.get_publisher_count()} publishers")
         self._startup_timer.cancel()
