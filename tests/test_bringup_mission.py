@@ -265,3 +265,10 @@ def test_a_dead_node_is_reported_by_name_with_its_log(tmp_path):
     assert is_finalised(tmp_path / "run" / "bag")
     failure = json.loads((tmp_path / "run" / "summary.json").read_text())["failure"]   # the record survives
     assert (failure["node"], failure["exit_code"]) == ("gpr", -9) and failure["last_step"] >= 29
+
+
+def test_an_incomplete_bag_is_named_in_one_warning_line():
+    from khalasi_bringup.mission import bag_shortfall
+    line = bag_shortfall("/boat2", {"odom": 61, "energy": 60}, {"odom": 61, "energy": 61})
+    assert line == "warning: the bag is not complete for /boat2: energy 60 of 61 messages"
+    assert "\n" not in bag_shortfall("", {}, {"odom": 3, "/clock": 3})

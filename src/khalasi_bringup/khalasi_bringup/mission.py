@@ -323,6 +323,8 @@ def run_graph(*, flow_name: str, flow, controller_spec: str, env_cfg, boats: lis
             recorded.pop("/clock"), expected.pop("/clock")
         # exact: more than one message per pose means another graph's messages got in
         complete = all(recorded[t] == expected[t] for t in expected)
+        if not complete:     # say so: a short bag would otherwise show only in summary.json
+            echo(bag_shortfall(ns, recorded, expected))
         boat_results = []
         for i, setup in enumerate(episodes):
             fin = final[ns][i]
@@ -357,6 +359,12 @@ def run_episode(*, setup: EpisodeSetup, **kwargs) -> EpisodeResult:
 
 
 # --------------------------------------------------------------------------- whole mission
+
+def bag_shortfall(ns: str, recorded: dict, expected: dict) -> str:
+    """The one-line warning for a bag whose per-pose topics do not hold one message per pose."""
+    off = ", ".join(f"{t} {recorded.get(t, 0)} of {n}" for t, n in expected.items() if recorded.get(t, 0) != n)
+    return f"warning: the bag is not complete{' for ' + ns if ns else ''}: {off} messages"
+
 
 def run_mission(flow_name: str = "single_cylinder", seed: int = 0, params_path=None, episodes: int = 1,
                 out=None, policy: str | None = None, overrides: dict | None = None, progress: bool = True,
