@@ -215,15 +215,9 @@ class FamilyFlow:
 
 def make_family_flow(spec: str) -> FamilyFlow:
     """``"family:SEED"`` or ``"family:SEED:calm"`` -> that world."""
-    from .field import FlowError
+    from .field import FlowError, parse_seed
     parts = str(spec).split(":")
     bad = f"family flow must be 'family:SEED' or 'family:SEED:calm' with an integer SEED >= 0, got {spec!r}"
     if len(parts) not in (2, 3) or (len(parts) == 3 and parts[2] != "calm"):
         raise FlowError(bad)
-    try:
-        seed = int(parts[1])
-    except ValueError:
-        raise FlowError(bad) from None
-    if seed < 0:
-        raise FlowError(bad)
-    return FamilyFlow(seed, calm=len(parts) == 3)
+    return FamilyFlow(parse_seed(parts[1], bad), calm=len(parts) == 3)

@@ -54,6 +54,17 @@ class FlowError(ValueError):
     """A flow could not be built or loaded; the message names the cause."""
 
 
+def parse_seed(text: str, error: str) -> int:
+    """The non-negative integer seed in ``text`` (a ``family:SEED`` / ``wake:SEED`` spec), else FlowError(error)."""
+    try:
+        seed = int(text)
+    except ValueError:
+        raise FlowError(error) from None
+    if seed < 0:
+        raise FlowError(error)
+    return seed
+
+
 def check_flow(flow) -> None:
     """Raise FlowError unless ``flow`` has a usable ``bounds`` and ``velocity``."""
     if not hasattr(flow, "bounds") or not callable(getattr(flow, "velocity", None)):

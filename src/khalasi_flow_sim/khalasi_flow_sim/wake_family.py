@@ -36,7 +36,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from .family import VALIDATION_SEED0
-from .field import FlowError
+from .field import FlowError, parse_seed
 from .lbm import CylinderFlow, CylinderFlowConfig
 
 INFLOW = (0.08, 0.6)        # m/s, log-uniform
@@ -90,12 +90,7 @@ def make_wake_flow(spec: str, progress: bool = True) -> CylinderFlow:
     bad = f"wake flow must be 'wake:SEED' with an integer SEED >= 0, got {spec!r}"
     if len(parts) != 2:
         raise FlowError(bad)
-    try:
-        seed = int(parts[1])
-    except ValueError:
-        raise FlowError(bad) from None
-    if seed < 0:
-        raise FlowError(bad)
+    seed = parse_seed(parts[1], bad)
     flow = CylinderFlow(draw_config(seed), progress=progress)
     flow.params = {**flow.params, "wake_seed": seed}
     flow.wake_seed = seed
