@@ -49,6 +49,7 @@ def keys(run: Path) -> list[tuple]:
 def plot(runs: list[Path], path: Path) -> None:
     """Evaluation success against env steps per run: the wakes (vertical) and the held-out worlds."""
     import matplotlib
+    import matplotlib.ticker
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -76,6 +77,7 @@ def plot(runs: list[Path], path: Path) -> None:
                                "selection key (all episodes)")):
         ax.set_title(title, fontsize=10)
         ax.set_xlabel("env steps")
+        ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v / 1e3:.0f}k"))
         ax.grid(alpha=0.3)
     axs[0].set_ylabel("success")
     axs[0].legend(fontsize=8)
