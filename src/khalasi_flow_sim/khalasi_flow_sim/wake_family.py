@@ -32,12 +32,13 @@ from __future__ import annotations
 import argparse
 import sys
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 
 import numpy as np
 
 from .family import VALIDATION_SEED0
 from .field import FlowError, parse_seed
-from .lbm import CylinderFlow, CylinderFlowConfig
+from .lbm import CylinderFlow, CylinderFlowConfig, LAYOUTS
 
 INFLOW = (0.08, 0.6)        # m/s, log-uniform
 DIAMETER = (6.0, 16.0)      # m
@@ -48,11 +49,15 @@ _STREAM = 0x77616B65        # "wake": this module's random stream, apart from th
 __all__ = ["VALIDATION_SEED0", "draw_config", "make_wake_flow"]
 
 
+# The named wakes' cylinders (centre at t = 0, diameter), from their own configs.
+_NAMED = [(centre, named.diameter) for named in (CylinderFlowConfig(layout=lay) for lay in LAYOUTS if lay != "islands")
+          for centre in named.cylinder_centres(0.0)]
+
+
 def _near_named(cfg: CylinderFlowConfig) -> bool:
-    """True when an island sits within 3 m of a named wake's cylinder with a diameter within 1 m of 10 m."""
-    named = [(cfg.width / 5, cfg.height * f) for f in (0.5, 1 / 3, 2 / 3)]
-    return any(abs(d - 10.0) < 1.0 and min(np.hypot(x - nx, y - ny) for nx, ny in named) < 3.0
-               for x, y, d in cfg.islands)
+    """True when an island sits within 3 m of a named wake's cylinder with a diameter within 1 m of its."""
+    return any(abs(d - nd) < 1.0 and np.hypot(x - nx, y - ny) < 3.0
+               for x, y, d in cfg.islands for (nx, ny), nd in _NAMED)
 
 
 def draw_config(seed: int) -> CylinderFlowConfig:
@@ -74,11 +79,10 @@ def draw_config(seed: int) -> CylinderFlowConfig:
         speed = float(np.exp(rng.uniform(np.log(INFLOW[0]), np.log(INFLOW[1]))))
         ref = max(d for _, _, d in islands)
         re = float(rng.uniform(*REYNOLDS))
-        probe = CylinderFlowConfig(layout="islands", islands=tuple(islands), diameter=ref,
-                                   inflow_speed=round(speed, 4), reynolds=1.0)
-        re = min(re, 0.98 * probe.max_stable_reynolds)
+        # Re 1 always passes the stability check; the drawn Re is then capped where this lattice holds
         cfg = CylinderFlowConfig(layout="islands", islands=tuple(islands), diameter=ref,
-                                 inflow_speed=round(speed, 4), reynolds=round(max(re, 1.0), 2))
+                                 inflow_speed=round(speed, 4), reynolds=1.0)
+        cfg = replace(cfg, reynolds=round(max(min(re, 0.98 * cfg.max_stable_reynolds), 1.0), 2))
         if not _near_named(cfg):
             return cfg
     raise FlowError(f"wake:{seed}: no draw away from the named wakes in 1000 tries")  # pragma: no cover
