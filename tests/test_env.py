@@ -178,3 +178,24 @@ def test_collision_with_dry_cell_ends_episode():
         if te or tr:
             break
     assert info["status"] == "collided" and te
+
+
+def test_time_charge_costs_every_step_and_makes_lingering_cost_more_than_arriving():
+    """khalasi_timed charges time_weight per step; the other presets charge nothing (unchanged rewards).
+    Under brisk, lingering 1000 steps at zero thrust costs only the discounted time-out; under timed it
+    costs more than that on its own."""
+    from khalasi_policy.reward import RewardConfig
+
+    kw = dict(d_prev=np.array([10.0, 10.0]), d_now=np.array([10.0, 9.0]), reached=np.array([False, True]),
+              failed=np.array([False, False]), action=np.zeros((2, 2)), prev_action=np.zeros((2, 2)),
+              thrust_left=np.zeros(2), thrust_right=np.zeros(2), max_thrust=10.0,
+              ground_speed=np.zeros(2), flow_speed=np.zeros(2))
+    timed = reward_terms(PRESETS["khalasi_timed"], **kw)
+    np.testing.assert_allclose(timed["time"], [-0.1, -0.1])
+    for name in ("khalasi", "khalasi_brisk", "paper"):
+        np.testing.assert_array_equal(reward_terms(PRESETS[name], **kw)["time"], 0.0)
+    gamma, steps = 0.995, 1000
+    linger_brisk = -PRESETS["khalasi_brisk"].timeout_penalty * gamma ** steps
+    linger_timed = linger_brisk - 0.1 * (1 - gamma ** steps) / (1 - gamma)
+    assert linger_brisk > -2 and linger_timed < -19
+    assert RewardConfig(**PRESETS["khalasi_timed"].as_dict()).time_weight == 0.1

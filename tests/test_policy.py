@@ -179,6 +179,32 @@ def test_residual_policy_acts_as_prior_plus_actor_output_everywhere():
     assert SACConfig.from_dict(cfg.as_dict()).prior_cruise == 0.35
 
 
+def test_residual_floor_bounds_how_far_below_the_prior_each_thruster_goes():
+    """sac.residual_floor f: the executed action is clip(prior + max(residual, f)); the default -1 changes
+    nothing, and a policy file keeps its floor."""
+    from khalasi_policy.controllers import GoToGoalController
+    from khalasi_policy.policy import apply_prior
+    from khalasi_policy.sac import SACConfig
+
+    rng = np.random.default_rng(1)
+    state = rng.normal(size=(64, 10)).astype(np.float32)
+    residual = rng.uniform(-1, 1, (64, 2)).astype(np.float32)
+    prior = GoToGoalController(cruise=0.35).act({"state": state})
+    floored = SACConfig(grid_size=8, hidden=32, prior_cruise=0.35, residual_floor=-0.15)
+    got = apply_prior(residual, state, floored)
+    # never more than 0.15 below the prior (or -1), and above the floor the actor's output acts unchanged
+    assert np.all(got >= np.maximum(np.clip(prior - 0.15, -1, 1), -1) - 1e-6)
+    above = residual >= -0.15
+    np.testing.assert_allclose(got[above], np.clip(prior + residual, -1, 1)[above], atol=1e-6)
+    plain = np.clip(prior + residual, -1, 1)[~above]
+    assert np.all(got[~above] >= plain) and np.mean(got[~above] > plain) > 0.5   # equal only where both clip at -1
+    default = SACConfig(grid_size=8, hidden=32, prior_cruise=0.35)
+    np.testing.assert_array_equal(apply_prior(residual, state, default), np.clip(prior + residual, -1, 1))
+    assert SACConfig.from_dict(floored.as_dict()).residual_floor == -0.15
+    with pytest.raises(ValueError, match="residual_floor"):
+        SACConfig(residual_floor=0.5)
+
+
 def test_residual_policy_trains_and_saves_its_prior(tmp_path):
     import yaml
     from khalasi_policy import train as train_mod

@@ -49,13 +49,17 @@ ACT_BLOCK = 16   # rows per network call in Policy.act (batch-invariant actions)
 
 
 def apply_prior(residual, state, sac_cfg: SACConfig) -> np.ndarray:
-    """The executed action of a residual policy: clip(go-to-goal prior + residual, -1, 1).
+    """The executed action of a residual policy: clip(go-to-goal prior + max(residual, floor), -1, 1).
 
     Without a prior (``sac_cfg.prior_cruise == 0``) the actor's output is the
-    action.  Training (the env's action) and :meth:`Policy.act` both go
-    through here, so a residual policy acts the same everywhere.
+    action (floored likewise).  ``sac_cfg.residual_floor`` -1 (the default)
+    leaves the actor's tanh output as it is.  Training (the env's action) and
+    :meth:`Policy.act` both go through here, so a residual policy acts the
+    same everywhere.
     """
     residual = np.asarray(residual, dtype=np.float32)
+    if sac_cfg.residual_floor > -1.0:
+        residual = np.maximum(residual, np.float32(sac_cfg.residual_floor))
     if not sac_cfg.prior_cruise:
         return residual
     prior = GoToGoalController(cruise=sac_cfg.prior_cruise, gain=sac_cfg.prior_gain).act({"state": state})

@@ -24,11 +24,18 @@ T_l, T_r the thrust in N and T the max thrust:
 * ``failure``  -failure_penalty on leaving the domain or hitting a cylinder / land
   (the paper has none: leaving was free), and -timeout_penalty on running out of
   steps (0 unless the observation carries the time left, without which a
-  time-out is a truncation, not an outcome the policy could see coming).
+  time-out is a truncation, not an outcome the policy could see coming);
+* ``time``     -time_weight on every step: lingering costs now, where a terminal
+  time-out penalty reaches the critic discounted by gamma^(steps left)
+  (0.995^1000 = 0.007).  In still water under linear damping the impulse per
+  metre does not depend on speed, so the charge buys time with electrical
+  energy, not impulse; with the electrical charge w d^2 the undiscounted
+  optimum duty is sqrt(time_weight / w).
 
 Presets: ``paper`` (the literal paper reward, unit weights, constants of the
 training probe), ``khalasi`` (shipped), ``khalasi_general`` / ``khalasi_brisk``
-(the generalist's: a time-out penalised; brisk at a faster cruise), ``khalasi_linear`` (the first shipped
+(the generalist's: a time-out penalised; brisk at a faster cruise), ``khalasi_timed`` (brisk with
+a time charge), ``khalasi_linear`` (the first shipped
 policy's), ``naive`` (the RL baseline: khalasi's without the thrust penalty and
 the surfing reward).  Each term is returned
 separately so it can be summed per episode and logged.
@@ -42,7 +49,7 @@ import numpy as np
 
 from khalasi_thrusters.vessel import VesselParams, thrust_to_duty
 
-TERMS = ("target", "progress", "thrust", "surf", "jitter", "failure")
+TERMS = ("target", "progress", "thrust", "surf", "jitter", "failure", "time")
 
 
 @dataclass(frozen=True)
@@ -61,6 +68,7 @@ class RewardConfig:
     jitter_weight: float = 0.05
     failure_penalty: float = 50.0
     timeout_penalty: float = 0.0
+    time_weight: float = 0.0             # per step
 
     def __post_init__(self):
         if self.progress_mode not in ("sign", "continuous"):
@@ -92,6 +100,12 @@ PRESETS = {
     # (linear damping), so the brisker cruise costs electrical energy, not impulse.
     "khalasi_brisk": RewardConfig(thrust_on="electrical", thrust_weight=0.8, failure_penalty=200.0,
                                   timeout_penalty=200.0),
+    # Brisk with a time charge of 0.1 per step (stage 4): the stage-3 policies idled short of the goal in
+    # weak water, where a cylinder hit costs 200 now and the time-out 200 discounted to nearly nothing;
+    # 0.1 makes 1000 steps of lingering cost 100 (about 20 discounted) and puts the undiscounted
+    # optimum duty at sqrt(0.1 / 0.8) = 0.35, the prior's cruise.
+    "khalasi_timed": RewardConfig(thrust_on="electrical", thrust_weight=0.8, failure_penalty=200.0,
+                                  timeout_penalty=200.0, time_weight=0.1),
     # The first shipped policy's reward (linear thrust charge at 0.5, below the 0.6
     # break-even, so it thrusts at full power; kept to reproduce docs/training/khalasi_v1).
     "khalasi_linear": RewardConfig(thrust_weight=0.5, failure_penalty=200.0),
@@ -148,4 +162,5 @@ def reward_terms(cfg: RewardConfig, *, d_prev, d_now, reached, failed, action, p
                                                         / cfg.surf_u_max), 0.0)
     out["jitter"] = -cfg.jitter_weight * np.abs(a - np.asarray(prev_action)).sum(-1)
     out["failure"] = np.where(failed, -cfg.failure_penalty, 0.0) - np.where(timed_out, cfg.timeout_penalty, 0.0)
+    out["time"] = np.full(d_now.shape, -cfg.time_weight)
     return out

@@ -47,6 +47,17 @@ class SACConfig:
     # already arrives, instead of arriving from scratch.
     prior_cruise: float = 0.0
     prior_gain: float = 1.0
+    # Floor on each thruster's residual (-1 = none): the executed action is
+    # clip(prior + max(residual, floor)), so a residual policy can take at most |floor|
+    # off the prior's duty on either thruster and cannot idle where the prior moves
+    # (docs/generalisation.md, stage 4: every learned policy idled in weak water).
+    # It steers by adding thrust on one side.  The buffer keeps the actor's own output;
+    # the critic learns that outputs below the floor act as the floor.
+    residual_floor: float = -1.0
+
+    def __post_init__(self):
+        if not -1.0 <= self.residual_floor <= 0.0:
+            raise ValueError(f"SACConfig.residual_floor must be in [-1, 0], got {self.residual_floor!r}")
 
     def as_dict(self):
         d = asdict(self)

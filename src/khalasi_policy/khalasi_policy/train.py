@@ -71,6 +71,7 @@ from .controllers import GoToGoalController
 from .env import EnvConfig, VectorNavigationEnv
 from .evaluation import evaluate_controller, summarize
 from .policy import Policy, apply_prior, save_policy
+from .reward import TERMS
 from .observation import ObservationConfig
 from .sac import SAC, ReplayBuffer, SACConfig, widen_state_dict
 from .train_config import ConfigError, TrainConfig, load_config, require_init_from
@@ -214,8 +215,7 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
     prog = csv.writer(prog_f)
     if prog_f.tell() == 0:
         prog.writerow(["env_steps", "updates", "wall_s", "episodes", "success", "return", "thrust_impulse",
-                       "q_loss", "alpha", "entropy"] + [f"term_{k}" for k in
-                                                         ("target", "progress", "thrust", "surf", "jitter", "failure")])
+                       "q_loss", "alpha", "entropy"] + [f"term_{k}" for k in TERMS])
     eval_f = open(out / "eval.csv", "a", newline="")
     evw = csv.writer(eval_f)
     if eval_f.tell() == 0:
@@ -270,8 +270,7 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
                    np.mean([e["status"] == "reached" for e in last]), np.mean([e["return"] for e in last]),
                    np.mean([e["thrust_impulse"] for e in last]), stats.get("q_loss", np.nan),
                    stats.get("alpha", np.nan), stats.get("entropy", np.nan)]
-            row += [np.mean([e["reward_terms"][k] for e in last]) for k in
-                    ("target", "progress", "thrust", "surf", "jitter", "failure")]
+            row += [np.mean([e["reward_terms"][k] for e in last]) for k in TERMS]
             prog.writerow([round(float(v), 4) if isinstance(v, (float, np.floating)) else v for v in row])
             prog_f.flush()
             bar.set_postfix(success=f"{row[4]:.2f}", ret=f"{row[5]:.0f}", alpha=f"{row[8]:.3f}")
