@@ -165,10 +165,10 @@ def test_residual_policy_acts_as_prior_plus_actor_output_everywhere():
     state = rng.normal(size=(5, 10)).astype(np.float32)
     cfg = SACConfig(grid_size=8, hidden=32, prior_cruise=0.35, prior_gain=1.0)
     prior = GoToGoalController(cruise=0.35).act({"state": state})
-    np.testing.assert_array_equal(apply_prior(np.zeros((5, 2)), state, cfg), prior)
-    np.testing.assert_array_equal(apply_prior(np.ones((5, 2)), state, cfg), np.clip(prior + 1, -1, 1))
+    np.testing.assert_array_equal(apply_prior(np.zeros((5, 2)), state, cfg, flow_scale=0.8), prior)
+    np.testing.assert_array_equal(apply_prior(np.ones((5, 2)), state, cfg, flow_scale=0.8), np.clip(prior + 1, -1, 1))
     plain = SACConfig(grid_size=8, hidden=32)
-    np.testing.assert_array_equal(apply_prior(np.full((5, 2), 0.5), state, plain), np.full((5, 2), 0.5))
+    np.testing.assert_array_equal(apply_prior(np.full((5, 2), 0.5), state, plain, flow_scale=0.8), np.full((5, 2), 0.5))
     torch.manual_seed(0)
     agent = SAC(cfg)
     pol = Policy(agent, cfg, EnvConfig())
@@ -191,7 +191,7 @@ def test_residual_floor_bounds_how_far_below_the_prior_each_thruster_goes():
     residual = rng.uniform(-1, 1, (64, 2)).astype(np.float32)
     prior = GoToGoalController(cruise=0.35).act({"state": state})
     floored = SACConfig(grid_size=8, hidden=32, prior_cruise=0.35, residual_floor=-0.15)
-    got = apply_prior(residual, state, floored)
+    got = apply_prior(residual, state, floored, flow_scale=0.8)
     # never more than 0.15 below the prior (or -1), and above the floor the actor's output acts unchanged
     assert np.all(got >= np.maximum(np.clip(prior - 0.15, -1, 1), -1) - 1e-6)
     above = residual >= -0.15
@@ -199,10 +199,11 @@ def test_residual_floor_bounds_how_far_below_the_prior_each_thruster_goes():
     plain = np.clip(prior + residual, -1, 1)[~above]
     assert np.all(got[~above] >= plain) and np.mean(got[~above] > plain) > 0.5   # equal only where both clip at -1
     default = SACConfig(grid_size=8, hidden=32, prior_cruise=0.35)
-    np.testing.assert_array_equal(apply_prior(residual, state, default), np.clip(prior + residual, -1, 1))
+    unfloored = apply_prior(residual, state, default, flow_scale=0.8)
+    np.testing.assert_array_equal(unfloored, np.clip(prior + residual, -1, 1))
     assert SACConfig.from_dict(floored.as_dict()).residual_floor == -0.15
     with pytest.raises(ValueError, match="residual_floor"):
-        SACConfig(residual_floor=0.5)
+        SACConfig(residual_floor=1.5)
 
 
 def test_residual_policy_trains_and_saves_its_prior(tmp_path):
@@ -220,3 +221,69 @@ def test_residual_policy_trains_and_saves_its_prior(tmp_path):
     train_mod.main(["--config", str(path), "--out", str(tmp_path / "run")])
     pol = load_policy(tmp_path / "run" / "last.pt")
     assert pol.sac_config.prior_cruise == 0.35 and pol.env_config.reward["thrust_on"] == "electrical"
+
+
+def test_made_good_is_the_ground_velocity_along_the_goal_bearing():
+    from khalasi_policy.policy import made_good
+
+    state = np.zeros((4, 10), np.float32)
+    state[:, 0] = [1.0, 1.0, 0.0, -1.0]       # goal ahead, ahead, to the left, behind (body frame)
+    state[:, 1] = [0.0, 0.0, 0.5, 0.0]
+    state[:, 2] = [0.5, 0.0, 0.5, 0.5]        # surge / flow_scale
+    state[:, 4] = [0.0, -0.25, 0.0, 0.0]      # measured flow, body x / flow_scale
+    state[:, 5] = [0.0, 0.0, 0.25, 0.0]       # body y
+    np.testing.assert_allclose(made_good(state, 0.8), [0.4, -0.2, 0.2, -0.4], atol=1e-7)
+
+
+class _Idler:
+    """A residual policy that cancels its prior everywhere (the failure stage 3 measured)."""
+
+    def __init__(self, cfg):
+        self.cfg = cfg
+
+    def act(self, obs, deterministic=True):
+        from khalasi_policy.policy import apply_prior
+        cancel = np.full((len(obs["state"]), 2), -self.cfg.prior_cruise)    # takes the prior's cruise off
+        return apply_prior(cancel, obs["state"], self.cfg, flow_scale=0.8)
+
+
+def test_progress_shield_makes_an_idling_residual_policy_arrive_and_leaves_a_carried_one_free():
+    from flows_for_tests import UniformFlow
+    from khalasi_policy.env import EnvConfig
+    from khalasi_policy.evaluation import evaluate_controller
+    from khalasi_policy.sac import SACConfig
+
+    plain = SACConfig(prior_cruise=0.35)
+    shielded = SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_speed=0.3)
+    still = UniformFlow(u=0.0, v=0.0)
+    idle = evaluate_controller(_Idler(plain), still, "vertical", 2, seed=3, config=EnvConfig(max_steps=300))
+    assert all(r["path_length"] < 1.0 for r in idle)
+    # against a policy that brakes whenever it is free to, the shield chatters at its speed: ~0.22 m/s
+    # made good over the ~240 m (2153 steps), where the prior alone makes ~0.4 m/s
+    crawl = evaluate_controller(_Idler(shielded), still, "vertical", 2, seed=3, config=EnvConfig(max_steps=2400))
+    assert all(r["success"] for r in crawl)
+    # carried toward the goal faster than the shield speed, the residual stays free: the idler's action
+    state = np.zeros((2, 10), np.float32)
+    state[:, 0] = 1.0
+    state[:, 4] = [0.5, 0.1]                  # 0.4 m/s and 0.08 m/s made good
+    act = _Idler(shielded).act({"state": state})
+    np.testing.assert_allclose(act[0], [0.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(act[1], [0.35, 0.35], atol=1e-6)
+    with pytest.raises(ValueError, match="shield_speed"):
+        SACConfig(prior_cruise=0.35, shield_speed=0.3)      # a shield needs a floor
+
+
+def test_with_shield_writes_a_loadable_shielded_policy(tmp_path):
+    from khalasi_policy.policy import load_policy, save_policy, with_shield
+
+    shipped = load_policy("khalasi")
+    save_policy(with_shield(shipped, 0.3, 0.0), tmp_path / "s.pt")
+    back = load_policy(tmp_path / "s.pt")
+    assert back.sac_config.shield_speed == 0.3 and back.sac_config.residual_floor == 0.0
+    assert back.meta["shield"]["of"] == shipped.name
+    from dataclasses import replace
+
+    from khalasi_policy.policy import Policy
+    plain = Policy(shipped.agent, replace(shipped.sac_config, prior_cruise=0.0), shipped.env_config)
+    with pytest.raises(ValueError, match="residual policy"):
+        with_shield(plain, 0.3)

@@ -48,18 +48,39 @@ def env_config_from_dict(d: dict) -> EnvConfig:
 ACT_BLOCK = 16   # rows per network call in Policy.act (batch-invariant actions)
 
 
-def apply_prior(residual, state, sac_cfg: SACConfig) -> np.ndarray:
+def made_good(state, flow_scale: float) -> np.ndarray:
+    """Velocity made good toward the goal (m/s, (B,)) from the observation's state alone.
+
+    Over ground the boat moves at surge along its heading plus the current
+    (the vessel has no sway), so in the body frame v = (surge + flow_x, flow_y);
+    its component along the goal offset (state 0-1) is what brings the goal
+    closer.  State entries 2, 4, 5 are scaled by ``flow_scale``.
+    """
+    s = np.asarray(state, dtype=np.float64)
+    gx, gy = s[:, 0], s[:, 1]
+    norm = np.hypot(gx, gy)
+    norm = np.where(norm > 0, norm, 1.0)
+    return flow_scale * ((s[:, 2] + s[:, 4]) * gx + s[:, 5] * gy) / norm
+
+
+def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float) -> np.ndarray:
     """The executed action of a residual policy: clip(go-to-goal prior + max(residual, floor), -1, 1).
 
     Without a prior (``sac_cfg.prior_cruise == 0``) the actor's output is the
     action (floored likewise).  ``sac_cfg.residual_floor`` -1 (the default)
-    leaves the actor's tanh output as it is.  Training (the env's action) and
-    :meth:`Policy.act` both go through here, so a residual policy acts the
-    same everywhere.
+    leaves the actor's tanh output as it is; with ``sac_cfg.shield_speed`` > 0
+    the floor applies only to rows whose velocity made good (:func:`made_good`,
+    ``flow_scale`` = the observation's) is below that speed.  Training (the
+    env's action) and :meth:`Policy.act` both go through here, so a residual
+    policy acts the same everywhere.
     """
     residual = np.asarray(residual, dtype=np.float32)
     if sac_cfg.residual_floor > -1.0:
-        residual = np.maximum(residual, np.float32(sac_cfg.residual_floor))
+        floored = np.maximum(residual, np.float32(sac_cfg.residual_floor))
+        if sac_cfg.shield_speed > 0:
+            stalled = made_good(state, flow_scale) < sac_cfg.shield_speed
+            floored = np.where(stalled[:, None], floored, residual)
+        residual = floored
     if not sac_cfg.prior_cruise:
         return residual
     prior = GoToGoalController(cruise=sac_cfg.prior_cruise, gain=sac_cfg.prior_gain).act({"state": state})
@@ -100,7 +121,22 @@ class Policy:
             state = np.concatenate([state, np.zeros((pad,) + state.shape[1:], np.float32)])
         out = [self.agent.act(torch.from_numpy(grid[i:i + ACT_BLOCK]), torch.from_numpy(state[i:i + ACT_BLOCK]),
                               deterministic=deterministic).numpy() for i in range(0, len(grid), ACT_BLOCK)]
-        return apply_prior(np.concatenate(out)[:n], state[:n], self.sac_config)
+        return apply_prior(np.concatenate(out)[:n], state[:n], self.sac_config,
+                           flow_scale=self.env_config.observation.flow_scale)
+
+
+def with_shield(policy: Policy, speed: float, floor: float = 0.0) -> Policy:
+    """The same networks behind a progress shield (``SACConfig.shield_speed``).
+
+    Where the velocity made good is below ``speed`` m/s, no thruster runs more
+    than ``-floor`` below the prior's duty (``floor`` 0: never below the
+    prior); elsewhere the policy acts as it was trained.  Needs a residual policy.
+    """
+    if not policy.sac_config.prior_cruise:
+        raise ValueError(f"{policy.name}: a progress shield needs a residual policy (sac.prior_cruise > 0)")
+    cfg = replace(policy.sac_config, residual_floor=float(floor), shield_speed=float(speed))
+    meta = dict(policy.meta, shield={"speed": float(speed), "floor": float(floor), "of": policy.name})
+    return Policy(policy.agent, cfg, policy.env_config, meta)
 
 
 def save_policy(policy: Policy, path, extra: dict | None = None) -> None:

@@ -54,10 +54,20 @@ class SACConfig:
     # It steers by adding thrust on one side.  The buffer keeps the actor's own output;
     # the critic learns that outputs below the floor act as the floor.
     residual_floor: float = -1.0
+    # Progress shield (0 = off; needs a floor): the floor applies only where the velocity made
+    # good toward the goal, as the observation shows it (surge plus measured flow, onto the
+    # goal's bearing), is below this speed in m/s.  Where the current carries the boat at
+    # least this fast toward the goal the residual is free, so it can still ride the current
+    # at low thrust; where it stalls it cannot idle.  A test-time safety layer as much as a
+    # training choice: it needs no retraining of a residual policy (policy.apply_prior).
+    shield_speed: float = 0.0
 
     def __post_init__(self):
-        if not -1.0 <= self.residual_floor <= 0.0:
-            raise ValueError(f"SACConfig.residual_floor must be in [-1, 0], got {self.residual_floor!r}")
+        if not -1.0 <= self.residual_floor <= 1.0:
+            raise ValueError(f"SACConfig.residual_floor must be in [-1, 1], got {self.residual_floor!r}")
+        if self.shield_speed < 0 or (self.shield_speed > 0 and self.residual_floor <= -1.0):
+            raise ValueError("SACConfig.shield_speed must be >= 0 and needs a residual_floor above -1, "
+                             f"got shield_speed={self.shield_speed!r}, residual_floor={self.residual_floor!r}")
 
     def as_dict(self):
         d = asdict(self)

@@ -1,0 +1,36 @@
+"""Write a policy file that flies a residual policy behind a progress shield.
+
+    python scripts/shield_policy.py khalasi runs/khalasi_shielded.pt --speed 0.3 --floor 0
+
+Where the boat's velocity made good toward the goal (surge plus measured flow, from its own observation)
+is below ``--speed`` m/s, neither thruster may run more than ``-floor`` below the go-to-goal prior's duty;
+elsewhere the policy acts as trained (``SACConfig.shield_speed``, ``policy.with_shield``).  The networks
+are the input file's; the output loads with ``load_policy(path)`` wherever a policy does.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from khalasi_policy.policy import PolicyLoadError, load_policy, save_policy, with_shield
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("policy", help="shipped name or policy file")
+    ap.add_argument("out", help="the shielded policy file to write")
+    ap.add_argument("--speed", type=float, default=0.3, help="made-good speed (m/s) below which the floor applies")
+    ap.add_argument("--floor", type=float, default=0.0, help="how far below the prior's duty a thruster may go")
+    args = ap.parse_args(argv)
+    try:
+        shielded = with_shield(load_policy(args.policy), args.speed, args.floor)
+    except (PolicyLoadError, ValueError) as e:
+        print(f"shield_policy: {e}", file=sys.stderr)
+        return 2
+    save_policy(shielded, args.out)
+    print(f"wrote {args.out}: {args.policy} behind a shield at {args.speed} m/s, floor {args.floor}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
