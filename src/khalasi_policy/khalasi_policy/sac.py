@@ -48,11 +48,11 @@ class SACConfig:
     prior_cruise: float = 0.0
     prior_gain: float = 1.0
     # Floor on each thruster's residual (-1 = none): the executed action is
-    # clip(prior + max(residual, floor)), so a residual policy can take at most |floor|
-    # off the prior's duty on either thruster and cannot idle where the prior moves
-    # (docs/generalisation.md, stage 4: every learned policy idled in weak water).
-    # It steers by adding thrust on one side.  The buffer keeps the actor's own output;
-    # the critic learns that outputs below the floor act as the floor.
+    # clip(prior + max(residual, floor)), so neither thruster runs more than -floor below
+    # the prior's duty (a positive floor: at least floor above it), and a residual policy
+    # cannot idle where the prior moves (every learned policy idled in weak water without
+    # one: docs/generalisation.md).  It steers by adding thrust on one side.  The buffer
+    # keeps the actor's own output; the critic learns that outputs below the floor act as it.
     residual_floor: float = -1.0
     # Progress shield (0 = off; needs a floor): the floor applies only where the velocity made
     # good toward the goal, as the observation shows it (surge plus measured flow, onto the
