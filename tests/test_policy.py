@@ -224,7 +224,7 @@ def test_residual_policy_trains_and_saves_its_prior(tmp_path):
 
 
 def test_made_good_is_the_ground_velocity_along_the_goal_bearing():
-    from khalasi_policy.policy import made_good
+    from khalasi_policy.observation import made_good
 
     state = np.zeros((4, 10), np.float32)
     state[:, 0] = [1.0, 1.0, 0.0, -1.0]       # goal ahead, ahead, to the left, behind (body frame)

@@ -126,3 +126,18 @@ def build_observation(cfg: ObservationConfig, *, mean, std, prior_std, gradients
     ] + ([np.clip(np.broadcast_to(np.asarray(1.0 if time_left is None else time_left, dtype=np.float64), (B,)), 0, 1)]
          if cfg.time_left else []), axis=-1).astype(np.float32)
     return {"grid": grid, "state": np.nan_to_num(state, nan=0.0, posinf=3.0, neginf=-3.0)}
+
+
+def made_good(state, flow_scale: float) -> np.ndarray:
+    """Velocity made good toward the goal (m/s, (B,)) from the observation's state alone.
+
+    Over ground the boat moves at surge along its heading plus the current
+    (the vessel has no sway), so in the body frame v = (surge + flow_x, flow_y);
+    its component along the goal offset (state 0-1) is what brings the goal
+    closer.  State entries 2, 4, 5 are scaled by ``flow_scale``.
+    """
+    s = np.asarray(state, dtype=np.float64)
+    gx, gy = s[:, 0], s[:, 1]
+    norm = np.hypot(gx, gy)
+    norm = np.where(norm > 0, norm, 1.0)
+    return flow_scale * ((s[:, 2] + s[:, 4]) * gx + s[:, 5] * gy) / norm

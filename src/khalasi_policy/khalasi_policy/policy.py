@@ -20,7 +20,7 @@ from khalasi_thrusters import VesselParams
 
 from .controllers import GoToGoalController
 from .env import EnvConfig
-from .observation import ObservationConfig
+from .observation import ObservationConfig, made_good
 from .sac import SAC, SACConfig
 
 FORMAT = "khalasi-policy-1"
@@ -46,21 +46,6 @@ def env_config_from_dict(d: dict) -> EnvConfig:
 
 
 ACT_BLOCK = 16   # rows per network call in Policy.act (batch-invariant actions)
-
-
-def made_good(state, flow_scale: float) -> np.ndarray:
-    """Velocity made good toward the goal (m/s, (B,)) from the observation's state alone.
-
-    Over ground the boat moves at surge along its heading plus the current
-    (the vessel has no sway), so in the body frame v = (surge + flow_x, flow_y);
-    its component along the goal offset (state 0-1) is what brings the goal
-    closer.  State entries 2, 4, 5 are scaled by ``flow_scale``.
-    """
-    s = np.asarray(state, dtype=np.float64)
-    gx, gy = s[:, 0], s[:, 1]
-    norm = np.hypot(gx, gy)
-    norm = np.where(norm > 0, norm, 1.0)
-    return flow_scale * ((s[:, 2] + s[:, 4]) * gx + s[:, 5] * gy) / norm
 
 
 def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float) -> np.ndarray:
