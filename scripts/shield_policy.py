@@ -4,7 +4,8 @@
 
 Where the boat's velocity made good toward the goal (surge plus measured flow, from its own observation)
 is below ``--speed`` m/s, neither thruster may run more than ``-floor`` below the go-to-goal prior's duty;
-elsewhere the policy acts as trained (``SACConfig.shield_speed``, ``policy.with_shield``).  The networks
+elsewhere the policy acts as trained (``SACConfig.shield_speed``, ``policy.with_shield``).  With
+``--clearance`` (m) the shield also lets go within that distance of a dry cell of the policy's chart.  The networks
 are the input file's; the output loads with ``load_policy(path)`` wherever a policy does.
 """
 from __future__ import annotations
@@ -21,14 +22,17 @@ def main(argv=None) -> int:
     ap.add_argument("out", help="the shielded policy file to write")
     ap.add_argument("--speed", type=float, default=0.3, help="made-good speed (m/s) below which the floor applies")
     ap.add_argument("--floor", type=float, default=0.0, help="how far below the prior's duty a thruster may go")
+    ap.add_argument("--clearance", type=float, default=0.0,
+                    help="m: no push within this distance of a dry chart cell (0: chart-blind; needs a chart policy)")
     args = ap.parse_args(argv)
     try:
-        shielded = with_shield(load_policy(args.policy), args.speed, args.floor)
+        shielded = with_shield(load_policy(args.policy), args.speed, args.floor, args.clearance)
     except (PolicyLoadError, ValueError) as e:
         print(f"shield_policy: {e}", file=sys.stderr)
         return 2
     save_policy(shielded, args.out)
-    print(f"wrote {args.out}: {args.policy} behind a shield at {args.speed} m/s, floor {args.floor}")
+    print(f"wrote {args.out}: {args.policy} behind a shield at {args.speed} m/s, floor {args.floor}"
+          + (f", clearance {args.clearance} m" if args.clearance else ""))
     return 0
 
 

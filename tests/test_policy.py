@@ -287,3 +287,69 @@ def test_with_shield_writes_a_loadable_shielded_policy(tmp_path):
     plain = Policy(shipped.agent, replace(shipped.sac_config, prior_cruise=0.0), shipped.env_config)
     with pytest.raises(ValueError, match="residual policy"):
         with_shield(plain, 0.3)
+
+
+def test_shore_within_finds_dry_cells_by_their_distance_from_the_boat():
+    from khalasi_policy.observation import shore_within
+
+    chart = np.ones((3, 8, 8), np.float32)       # 8 x 8 cells of 4 m: centres at +-2, +-6, +-10, +-14 m
+    chart[1, 4, 6] = 0.0                          # a dry cell centred (10, 2) m from the boat: 10.2 m
+    chart[2, 0, 0] = 0.0                          # (-14, -14) m: 19.8 m
+    np.testing.assert_array_equal(shore_within(chart, 4.0, 12.0), [False, True, False])
+    np.testing.assert_array_equal(shore_within(chart, 4.0, 20.0), [False, True, True])
+    np.testing.assert_array_equal(shore_within(chart, 4.0, 10.0), [False, False, False])
+
+
+def test_chart_aware_shield_lets_go_beside_a_dry_cell_only():
+    """sac.shield_clearance: a stalled row near a dry cell of the chart acts as trained (no push), a
+    stalled row in open water is floored as before; a policy without a chart cannot have one."""
+    from dataclasses import replace
+
+    from khalasi_policy.policy import apply_prior, load_policy, with_shield
+    from khalasi_policy.sac import SACConfig
+
+    state = np.zeros((2, 10), np.float32)
+    state[:, 0] = 1.0                              # goal ahead, boat stalled in still water
+    chart = np.ones((2, 16, 16), np.float32)
+    chart[1, 8, 10] = 0.0                          # row 1: a dry cell ~10 m off
+    cancel = np.full((2, 2), -0.35, np.float32)
+    cfg = SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_speed=0.4, shield_clearance=12.0)
+    act = apply_prior(cancel, state, cfg, flow_scale=0.8, chart=chart, cell_size=4.0)
+    np.testing.assert_allclose(act[0], [0.35, 0.35], atol=1e-6)     # open water: pushed on at the prior
+    np.testing.assert_allclose(act[1], [0.0, 0.0], atol=1e-6)       # beside land: the policy's own action
+    blind = replace(cfg, shield_clearance=0.0)
+    np.testing.assert_allclose(apply_prior(cancel, state, blind, flow_scale=0.8), [[0.35, 0.35]] * 2, atol=1e-6)
+    with pytest.raises(ValueError, match="chart channel"):
+        apply_prior(cancel, state, cfg, flow_scale=0.8)
+    with pytest.raises(ValueError, match="shield_clearance"):
+        SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_clearance=12.0)
+    with pytest.raises(ValueError, match="observes the chart"):
+        with_shield(load_policy("khalasi"), 0.4, 0.0, clearance=12.0)
+
+
+def test_policy_act_flies_the_chart_aware_shield_from_its_own_grid():
+    """Policy.act hands the grid's chart channel to the shield: the same networks act differently beside
+    a dry cell only where the shield would have pushed."""
+    from khalasi_policy.env import EnvConfig
+    from khalasi_policy.observation import ObservationConfig
+    from khalasi_policy.policy import Policy, with_shield
+    from khalasi_policy.sac import SAC, SACConfig
+
+    env_cfg = EnvConfig(observation=ObservationConfig(chart=True, time_left=True))
+    cfg = SACConfig(grid_size=env_cfg.gpr.grid_size, grid_channels=5, state_dim=11, hidden=32, prior_cruise=0.35)
+    torch.manual_seed(0)
+    pol = Policy(SAC(cfg), cfg, env_cfg)
+    rng = np.random.default_rng(2)
+    n = env_cfg.gpr.grid_size
+    grid = rng.normal(size=(2, 5, n, n)).astype(np.float32)
+    grid[:, 4] = 1.0
+    grid[1, 4, n // 2, n // 2] = 0.0               # row 1: the boat's own cell is dry
+    state = np.zeros((2, 11), np.float32)
+    state[:, 0], state[:, 10] = 1.0, 1.0
+    obs = {"grid": grid, "state": state}
+    free = pol.act(obs)
+    aware = with_shield(pol, 0.4, 1.0, clearance=env_cfg.gpr.resolution).act(obs)
+    blind = with_shield(pol, 0.4, 1.0).act(obs)    # floor +1: the shield drives both thrusters flat out
+    np.testing.assert_allclose(blind, np.ones((2, 2)), atol=1e-6)
+    np.testing.assert_allclose(aware[0], [1.0, 1.0], atol=1e-6)
+    np.testing.assert_allclose(aware[1], free[1], atol=1e-6)

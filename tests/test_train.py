@@ -52,6 +52,11 @@ def test_bad_configs_are_one_line_errors_with_exit_code_2(tmp_path, capsys):
     bad = dict(TINY, sac={**TINY["sac"], "hiden": 32})
     assert train_mod.main(["--config", str(_write(tmp_path, bad)), "--out", str(tmp_path / "run")]) == 2
     assert "hiden" in capsys.readouterr().err
+    bad = dict(TINY, sac={**TINY["sac"], "prior_cruise": 0.35, "residual_floor": 0.0, "shield_speed": 0.4,
+                          "shield_clearance": 12.0})       # a chart-aware shield on a chart-blind observation
+    assert train_mod.main(["--config", str(_write(tmp_path, bad)), "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert "needs the chart channel" in err and err.count("\n") == 1
     bad = dict(TINY, train={**TINY["train"], "num_envs": "four"})
     with pytest.raises(ConfigError, match="num_envs must be a number"):
         load_config(_write(tmp_path, bad))

@@ -141,3 +141,18 @@ def made_good(state, flow_scale: float) -> np.ndarray:
     norm = np.hypot(gx, gy)
     norm = np.where(norm > 0, norm, 1.0)
     return flow_scale * ((s[:, 2] + s[:, 4]) * gx + s[:, 5] * gy) / norm
+
+
+def shore_within(chart, cell_size: float, radius: float) -> np.ndarray:
+    """Whether any dry cell of the chart channel lies within ``radius`` m of the boat ((B,) bool).
+
+    ``chart`` (B, N, N) is grid channel 4 (1 = navigable water); the grid is
+    agent-centred, so cell (i, j) has its centre ((j + 0.5) * cell_size - N * cell_size / 2,
+    (i + 0.5) * cell_size - N * cell_size / 2) from the boat, in metres.
+    """
+    chart = np.asarray(chart)
+    n = chart.shape[-1]
+    c = (np.arange(n) + 0.5) * cell_size - 0.5 * n * cell_size
+    near = np.hypot(c[None, :], c[:, None]) <= radius
+    return np.any((chart < 0.5) & near[None], axis=(1, 2))
+

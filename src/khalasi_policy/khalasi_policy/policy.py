@@ -20,7 +20,7 @@ from khalasi_thrusters import VesselParams
 
 from .controllers import GoToGoalController
 from .env import EnvConfig
-from .observation import ObservationConfig, made_good
+from .observation import GRID_CHANNELS, ObservationConfig, made_good, shore_within
 from .sac import SAC, SACConfig
 
 FORMAT = "khalasi-policy-1"
@@ -48,28 +48,43 @@ def env_config_from_dict(d: dict) -> EnvConfig:
 ACT_BLOCK = 16   # rows per network call in Policy.act (batch-invariant actions)
 
 
-def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float) -> np.ndarray:
+def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart=None,
+                cell_size: float | None = None) -> np.ndarray:
     """The executed action of a residual policy: clip(go-to-goal prior + max(residual, floor), -1, 1).
 
     Without a prior (``sac_cfg.prior_cruise == 0``) the actor's output is the
     action (floored likewise).  ``sac_cfg.residual_floor`` -1 (the default)
     leaves the actor's tanh output as it is; with ``sac_cfg.shield_speed`` > 0
     the floor applies only to rows whose velocity made good (:func:`made_good`,
-    ``flow_scale`` = the observation's) is below that speed.  Training (the
-    env's action) and :meth:`Policy.act` both go through here, so a residual
-    policy acts the same everywhere.
+    ``flow_scale`` = the observation's) is below that speed, and with
+    ``sac_cfg.shield_clearance`` > 0 only to those of them with no dry cell of
+    ``chart`` ((B, N, N), the observation's chart channel, cells of
+    ``cell_size`` m) within the clearance.  Training (the env's action) and
+    :meth:`Policy.act` both go through here, so a residual policy acts the same
+    everywhere.
     """
     residual = np.asarray(residual, dtype=np.float32)
     if sac_cfg.residual_floor > -1.0:
         floored = np.maximum(residual, np.float32(sac_cfg.residual_floor))
         if sac_cfg.shield_speed > 0:
             stalled = made_good(state, flow_scale) < sac_cfg.shield_speed
+            if sac_cfg.shield_clearance > 0:
+                if chart is None or cell_size is None:
+                    raise ValueError("a chart-aware shield (sac.shield_clearance > 0) needs the observation's "
+                                     "chart channel and its cell size")
+                stalled &= ~shore_within(chart, cell_size, sac_cfg.shield_clearance)
             floored = np.where(stalled[:, None], floored, residual)
         residual = floored
     if not sac_cfg.prior_cruise:
         return residual
     prior = GoToGoalController(cruise=sac_cfg.prior_cruise, gain=sac_cfg.prior_gain).act({"state": state})
     return np.clip(prior + residual, -1.0, 1.0).astype(np.float32)
+
+
+def chart_channel(grid):
+    """The chart channel (B, N, N) of an observation grid, or None where the grid has none."""
+    grid = np.asarray(grid)
+    return grid[:, GRID_CHANNELS] if grid.shape[1] > GRID_CHANNELS else None
 
 
 class Policy:
@@ -107,20 +122,28 @@ class Policy:
         out = [self.agent.act(torch.from_numpy(grid[i:i + ACT_BLOCK]), torch.from_numpy(state[i:i + ACT_BLOCK]),
                               deterministic=deterministic).numpy() for i in range(0, len(grid), ACT_BLOCK)]
         return apply_prior(np.concatenate(out)[:n], state[:n], self.sac_config,
-                           flow_scale=self.env_config.observation.flow_scale)
+                           flow_scale=self.env_config.observation.flow_scale, chart=chart_channel(grid[:n]),
+                           cell_size=self.env_config.gpr.resolution)
 
 
-def with_shield(policy: Policy, speed: float, floor: float = 0.0) -> Policy:
+def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: float = 0.0) -> Policy:
     """The same networks behind a progress shield (``SACConfig.shield_speed``).
 
     Where the velocity made good is below ``speed`` m/s, no thruster runs more
     than ``-floor`` below the prior's duty (``floor`` 0: never below the
-    prior); elsewhere the policy acts as it was trained.  Needs a residual policy.
+    prior); elsewhere the policy acts as it was trained.  ``clearance`` > 0 (m)
+    makes it chart-aware (``SACConfig.shield_clearance``): no push within that
+    distance of a dry cell; it needs a policy that observes the chart.  Needs a
+    residual policy.
     """
     if not policy.sac_config.prior_cruise:
         raise ValueError(f"{policy.name}: a progress shield needs a residual policy (sac.prior_cruise > 0)")
-    cfg = replace(policy.sac_config, residual_floor=float(floor), shield_speed=float(speed))
-    meta = dict(policy.meta, shield={"speed": float(speed), "floor": float(floor), "of": policy.name})
+    if clearance > 0 and not policy.env_config.observation.chart:
+        raise ValueError(f"{policy.name}: a chart-aware shield (clearance > 0) needs a policy that observes the chart")
+    cfg = replace(policy.sac_config, residual_floor=float(floor), shield_speed=float(speed),
+                  shield_clearance=float(clearance))
+    meta = dict(policy.meta, shield={"speed": float(speed), "floor": float(floor), "clearance": float(clearance),
+                                     "of": policy.name})
     return Policy(policy.agent, cfg, policy.env_config, meta)
 
 

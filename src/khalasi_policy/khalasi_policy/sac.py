@@ -61,6 +61,12 @@ class SACConfig:
     # at low thrust; where it stalls it cannot idle.  A test-time safety layer as much as a
     # training choice: it needs no retraining of a residual policy (policy.apply_prior).
     shield_speed: float = 0.0
+    # Chart-aware shield (0 = off; needs a shield and the chart channel): the shield also lets
+    # go wherever a dry cell of the observation's chart lies within this many metres of the
+    # boat, so it never pushes the boat on along the prior beside a cylinder or a shore; there
+    # the policy acts as trained (the chart-blind shield's pushes hit cylinders:
+    # docs/generalisation.md, stage 4).
+    shield_clearance: float = 0.0
 
     def __post_init__(self):
         if not -1.0 <= self.residual_floor <= 1.0:
@@ -68,6 +74,9 @@ class SACConfig:
         if self.shield_speed < 0 or (self.shield_speed > 0 and self.residual_floor <= -1.0):
             raise ValueError("SACConfig.shield_speed must be >= 0 and needs a residual_floor above -1, "
                              f"got shield_speed={self.shield_speed!r}, residual_floor={self.residual_floor!r}")
+        if self.shield_clearance < 0 or (self.shield_clearance > 0 and self.shield_speed <= 0):
+            raise ValueError("SACConfig.shield_clearance must be >= 0 and needs a shield_speed above 0, "
+                             f"got shield_clearance={self.shield_clearance!r}, shield_speed={self.shield_speed!r}")
 
     def as_dict(self):
         d = asdict(self)

@@ -70,7 +70,7 @@ from khalasi_gpr import GPRConfig
 from .controllers import GoToGoalController
 from .env import EnvConfig, VectorNavigationEnv
 from .evaluation import evaluate_controller, summarize
-from .policy import Policy, apply_prior, save_policy
+from .policy import Policy, apply_prior, chart_channel, save_policy
 from .reward import TERMS
 from .observation import ObservationConfig
 from .sac import SAC, ReplayBuffer, SACConfig, widen_state_dict
@@ -92,8 +92,11 @@ def sac_config_from(cfg: dict, env_cfg: EnvConfig) -> SACConfig:
     s = dict(cfg["sac"])
     if "channels" in s:
         s["channels"] = tuple(s["channels"])
-    return SACConfig(grid_size=env_cfg.gpr.grid_size, grid_channels=env_cfg.observation.grid_channels,
-                     state_dim=env_cfg.observation.state_dim, **s)
+    sac = SACConfig(grid_size=env_cfg.gpr.grid_size, grid_channels=env_cfg.observation.grid_channels,
+                    state_dim=env_cfg.observation.state_dim, **s)
+    if sac.shield_clearance > 0 and not env_cfg.observation.chart:
+        raise ConfigError("sac.shield_clearance needs the chart channel (env.observation.chart: true)")
+    return sac
 
 
 FAMILY_KEYS = {"train_seeds", "slots", "layout", "eval_worlds", "calm_slots", "eval_calm", "wake_slots",
@@ -250,7 +253,8 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
             with torch.no_grad():
                 action = agent.act(torch.from_numpy(obs["grid"]), torch.from_numpy(obs["state"])).numpy()
         # the buffer keeps the actor's own output (the residual); the env gets the action
-        executed = apply_prior(action, obs["state"], sac_cfg, flow_scale=env_cfg.observation.flow_scale)
+        executed = apply_prior(action, obs["state"], sac_cfg, flow_scale=env_cfg.observation.flow_scale,
+                               chart=chart_channel(obs["grid"]), cell_size=env_cfg.gpr.resolution)
         next_obs, reward, terminated, truncated, infos = venv.step(executed)
         real_next = {k: v.copy() for k, v in next_obs.items()}
         if "done_idx" in infos:
