@@ -9,6 +9,7 @@ Prints every snapshot's key and the candidate's ``snapshots/policy_XXXXXXXX.pt``
 """
 from __future__ import annotations
 
+import argparse
 import csv
 import sys
 from collections import defaultdict
@@ -85,16 +86,19 @@ def plot(runs: list[Path], path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
-def main(argv=None) -> None:
-    args = list(argv if argv is not None else sys.argv[1:])
-    out = None
-    if "--plot" in args:
-        i = args.index("--plot")
-        out = Path(args[i + 1])
-        del args[i:i + 2]
-    runs = [Path(a) for a in args]
-    if out is not None:
-        plot(runs, out)
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("runs", nargs="+", type=Path, help="training run folders (eval.csv and config.yaml or "
+                                                        "config_as_run.yaml)")
+    ap.add_argument("--plot", type=Path, help="write the evaluations against env steps to this image")
+    args = ap.parse_args(argv)
+    for run in args.runs:
+        if not (run / "eval.csv").is_file() or not any((run / f).is_file()
+                                                        for f in ("config.yaml", "config_as_run.yaml")):
+            ap.error(f"{run}: not a training run folder (needs eval.csv and config.yaml or config_as_run.yaml)")
+    runs = args.runs
+    if args.plot is not None:
+        plot(runs, args.plot)
     allk = []
     for run in runs:
         for succ, nimp, steps, _ in keys(run):
@@ -102,11 +106,15 @@ def main(argv=None) -> None:
             note = "" if snap.exists() else "(no snapshot)"
             print(f"{run.name:28s} {steps:8d}  success {succ:.3f}  impulse {-nimp:7.1f}  {note}")
             allk.append((succ, nimp, steps, run, snap.exists()))
+    if not allk:
+        ap.error("no evaluations in " + ", ".join(str(r) for r in runs))
     # pick among the snapshots kept (a run folder copied without its snapshots: among all evaluations)
     kept = [k for k in allk if k[4]] or allk
     best = max(kept, key=lambda k: (k[0], k[1]))
     print(f"candidate: {best[3].name} at {best[2]} env steps (success {best[0]:.3f}, impulse {-best[1]:.1f}): "
           f"{best[3] / 'snapshots' / f'policy_{best[2]:08d}.pt'}")
+    return 0
+
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -44,3 +44,13 @@ def test_held_out_groups_weigh_by_their_world_counts_and_the_best_key_wins(tmp_p
     # would pick 40k: the held-out wakes' own count decides
     sel.plot([run], tmp_path / "p.png")
     assert (tmp_path / "p.png").stat().st_size > 0
+
+
+def test_a_folder_that_is_not_a_run_is_a_one_line_error(tmp_path, capsys):
+    import pytest
+    sel = _load()
+    with pytest.raises(SystemExit) as e:
+        sel.main([str(tmp_path / "nowhere")])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert "not a training run folder" in err and "Traceback" not in err
