@@ -122,10 +122,19 @@ def _env_episode(seed, max_steps=STEPS):
     return env
 
 
-def _same_as_env(res, env, od):
+def _warnings(logs: Path | None) -> str:
+    """The nodes' warnings (a missed command, a dropped grid): what a divergence from the env needs to be read."""
+    if logs is None:
+        return ""
+    return "\n".join(f"{p.name}: {line}" for p in sorted(logs.glob("*.log"))
+                     for line in p.read_text(errors="replace").splitlines() if "WARN" in line or "ERROR" in line)
+
+
+def _same_as_env(res, env, od, logs: Path | None = None):
     traj = np.array(env["trajectory"])
-    assert (res.state, res.steps) == (env["status"], env["steps"])
-    assert np.array_equal(od[:, 1:3], traj[:, :2])
+    assert (res.state, res.steps) == (env["status"], env["steps"]), _warnings(logs)
+    diverged = np.flatnonzero(np.any(od[:, 1:3] != traj[:len(od), :2], axis=1)) if len(od) == len(traj) else []
+    assert np.array_equal(od[:, 1:3], traj[:, :2]), (f"first pose off the env's: {diverged[:1]}", _warnings(logs))
     assert (res.thrust_impulse, res.electrical) == (env["thrust_impulse"], env["electrical"])
 
 
@@ -143,7 +152,7 @@ def test_two_goals_in_a_row_to_one_graph(tmp_path):
     series = load_series(r0.bag)
     od = series.odom
     n0 = r0.steps + 1
-    _same_as_env(r0, _env_episode(5), od[:n0])                           # the first is the env's own
+    _same_as_env(r0, _env_episode(5), od[:n0], logs)                     # the first is the env's own
     # the second flies the env's seed-6 goal from where the first ended, stamps going on
     assert (od[n0, 1], od[n0, 2], od[n0, 3]) == (od[n0 - 1, 1], od[n0 - 1, 2], od[n0 - 1, 3])
     assert od[n0, 0] == od[n0 - 1, 0] + DT * 1e9
