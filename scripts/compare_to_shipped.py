@@ -1,11 +1,11 @@
 """A policy's records against the shipped policy's and A*'s in ``results/paper_records.json``, paired by episode.
 
-    python scripts/compare_to_shipped.py RUN_DIR [RUN_DIR ...] [--label NAME]
+    python scripts/compare_to_shipped.py RUN_DIR [RUN_DIR ...] [--paper results/paper_records.json]
 
 Each RUN_DIR holds an ``evaluate`` CLI ``records.json`` run with the paper's seed (0), so its episodes are the
-first episodes of the paper's cases.  Per (flow, layout): the episodes both have, success of each, and on episodes
-both reached the mean ratio of thrust impulse (policy / shipped, and policy / A* where A* flew them: the vertical
-energy episodes 0-49).
+first episodes of the paper's cases.  Per candidate (several in one run folder stay apart), flow and layout: the
+episodes both have, success of each, and on episodes both reached the mean ratio of thrust impulse (policy /
+shipped, and policy / A* where A* flew them: the vertical energy episodes 0-49).
 """
 from __future__ import annotations
 
@@ -29,14 +29,14 @@ def main(argv=None) -> None:
     paper = defaultdict(dict)
     for r in load(args.paper):
         paper[(r["controller"], r["flow"], r["layout"])][r["seed"]] = r
-    ours = defaultdict(dict)
+    ours = defaultdict(dict)             # (candidate, flow, layout) -> seed -> record
     for run in args.runs:
         for r in load(run / "records.json"):
-            ours[(r["flow"], r["layout"])][r["seed"]] = r
-    print("| flow | layout | episodes | shipped success | candidate success | impulse / shipped (both reached) "
-          "| impulse / A* (both reached) |")
-    print("|---|---|---:|---:|---:|---:|---:|")
-    for (flow, layout), recs in sorted(ours.items()):
+            ours[(r["controller"], r["flow"], r["layout"])][r["seed"]] = r
+    print("| candidate | flow | layout | episodes | shipped success | candidate success "
+          "| impulse / shipped (both reached) | impulse / A* (both reached) |")
+    print("|---|---|---|---:|---:|---:|---:|---:|")
+    for (name, flow, layout), recs in sorted(ours.items()):
         ship = paper[("khalasi", flow, layout)]
         astar = paper[("astar", flow, layout)]
         seeds = sorted(set(recs) & set(ship))
@@ -51,9 +51,8 @@ def main(argv=None) -> None:
         sa = [s for s in ba if ship[s]["success"]]
         rsa = np.mean([ship[s]["thrust_impulse"] / astar[s]["thrust_impulse"] for s in sa]) if sa else np.nan
         extra = f" (shipped {rsa:.2f}x on {len(sa)})" if sa else ""
-        print(f"| {flow} | {layout} | {len(seeds)} | {100 * s_ok:.0f} % | {100 * c_ok:.0f} % | "
+        print(f"| {Path(name).name} | {flow} | {layout} | {len(seeds)} | {100 * s_ok:.0f} % | {100 * c_ok:.0f} % | "
               f"{rs:.2f}x on {len(both)} | {ra:.2f}x on {len(ba)}{extra} |")
-
 
 if __name__ == "__main__":
     main()
