@@ -27,3 +27,14 @@ def untrained_policy_file(path: Path, seed: int = 0, observation=None, max_steps
                         state_dim=cfg.observation.state_dim)
     save_policy(Policy(SAC(sac_cfg), sac_cfg, cfg, {"name": f"untrained-{seed}"}), path)
     return path
+
+
+def load_script(name: str):
+    """A ``scripts/NAME.py`` as a module (scripts are not a package), to test its functions and main()."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod

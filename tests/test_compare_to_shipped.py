@@ -1,16 +1,11 @@
 """scripts/compare_to_shipped.py: candidates paired with the shipped policy's and A*'s episodes, each apart."""
-import importlib.util
 import json
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from khalasi_fixtures import load_script
 
 
 def _load():
-    spec = importlib.util.spec_from_file_location("compare_to_shipped", ROOT / "scripts" / "compare_to_shipped.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("compare_to_shipped")
 
 
 def _rec(controller, seed, success, impulse):

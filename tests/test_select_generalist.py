@@ -1,17 +1,10 @@
 """The generalist's selection rule (scripts/select_generalist.py): every evaluation episode weighs the same."""
-import importlib.util
-from pathlib import Path
-
 import yaml
-
-ROOT = Path(__file__).resolve().parents[1]
+from khalasi_fixtures import load_script
 
 
 def _load():
-    spec = importlib.util.spec_from_file_location("select_generalist", ROOT / "scripts" / "select_generalist.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("select_generalist")
 
 
 def _run(tmp_path, name, rows, fam):
