@@ -156,3 +156,8 @@ def shore_within(chart, cell_size: float, radius: float) -> np.ndarray:
     near = np.hypot(c[None, :], c[:, None]) <= radius
     return np.any((chart < 0.5) & near[None], axis=(1, 2))
 
+
+def chart_channel(grid):
+    """The chart channel (B, N, N) of an observation grid, or None where the grid has none."""
+    grid = np.asarray(grid)
+    return grid[:, GRID_CHANNELS] if grid.shape[1] > GRID_CHANNELS else None

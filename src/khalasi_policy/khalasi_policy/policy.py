@@ -20,7 +20,7 @@ from khalasi_thrusters import VesselParams
 
 from .controllers import GoToGoalController
 from .env import EnvConfig
-from .observation import GRID_CHANNELS, ObservationConfig, made_good, shore_within
+from .observation import ObservationConfig, chart_channel, made_good, shore_within
 from .sac import SAC, SACConfig
 
 FORMAT = "khalasi-policy-1"
@@ -79,12 +79,6 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
         return residual
     prior = GoToGoalController(cruise=sac_cfg.prior_cruise, gain=sac_cfg.prior_gain).act({"state": state})
     return np.clip(prior + residual, -1.0, 1.0).astype(np.float32)
-
-
-def chart_channel(grid):
-    """The chart channel (B, N, N) of an observation grid, or None where the grid has none."""
-    grid = np.asarray(grid)
-    return grid[:, GRID_CHANNELS] if grid.shape[1] > GRID_CHANNELS else None
 
 
 class Policy:

@@ -70,9 +70,9 @@ from khalasi_gpr import GPRConfig
 from .controllers import GoToGoalController
 from .env import EnvConfig, VectorNavigationEnv
 from .evaluation import evaluate_controller, summarize
-from .policy import Policy, apply_prior, chart_channel, save_policy
+from .policy import Policy, apply_prior, save_policy
 from .reward import TERMS
-from .observation import ObservationConfig
+from .observation import ObservationConfig, chart_channel
 from .sac import SAC, ReplayBuffer, SACConfig, widen_state_dict
 from .train_config import ConfigError, TrainConfig, load_config, require_init_from
 

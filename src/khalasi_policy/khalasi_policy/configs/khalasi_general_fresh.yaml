@@ -38,7 +38,7 @@ sac:
   prior_gain: 1.0
   residual_floor: 0.0      # behind the shield: never below the prior's duty ...
   shield_speed: 0.4        # ... where the velocity made good is below 0.4 m/s (sac.py) ...
-  shield_clearance: 16.0       # ... and no dry chart cell lies within this many metres
+  shield_clearance: 16.0   # ... and no dry chart cell lies within this many metres
   lr: 0.0003
 train:
   total_env_steps: 1000000
