@@ -54,5 +54,6 @@ def main(argv=None) -> None:
         print(f"| {Path(name).name} | {flow} | {layout} | {len(seeds)} | {100 * s_ok:.0f} % | {100 * c_ok:.0f} % | "
               f"{rs:.2f}x on {len(both)} | {ra:.2f}x on {len(ba)}{extra} |")
 
+
 if __name__ == "__main__":
     main()

@@ -313,7 +313,8 @@ def test_chart_aware_shield_lets_go_beside_a_dry_cell_only():
     chart = np.ones((2, 16, 16), np.float32)
     chart[1, 8, 10] = 0.0                          # row 1: a dry cell ~10 m off
     cancel = np.full((2, 2), -0.35, np.float32)
-    cfg = SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_speed=0.4, shield_clearance=12.0)
+    cfg = SACConfig(grid_channels=5, prior_cruise=0.35, residual_floor=0.0, shield_speed=0.4,
+                    shield_clearance=12.0)
     act = apply_prior(cancel, state, cfg, flow_scale=0.8, chart=chart, cell_size=4.0)
     np.testing.assert_allclose(act[0], [0.35, 0.35], atol=1e-6)     # open water: pushed on at the prior
     np.testing.assert_allclose(act[1], [0.0, 0.0], atol=1e-6)       # beside land: the policy's own action

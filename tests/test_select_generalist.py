@@ -1,4 +1,5 @@
 """The generalist's selection rule (scripts/select_generalist.py): every evaluation episode weighs the same."""
+import pytest
 import yaml
 from khalasi_fixtures import load_script
 
@@ -40,7 +41,6 @@ def test_held_out_groups_weigh_by_their_world_counts_and_the_best_key_wins(tmp_p
 
 
 def test_a_folder_that_is_not_a_run_is_a_one_line_error(tmp_path, capsys):
-    import pytest
     sel = _load()
     with pytest.raises(SystemExit) as e:
         sel.main([str(tmp_path / "nowhere")])

@@ -132,8 +132,6 @@ def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: flo
     """
     if not policy.sac_config.prior_cruise:
         raise ValueError(f"{policy.name}: a progress shield needs a residual policy (sac.prior_cruise > 0)")
-    if clearance > 0 and not policy.env_config.observation.chart:
-        raise ValueError(f"{policy.name}: a chart-aware shield (clearance > 0) needs a policy that observes the chart")
     cfg = replace(policy.sac_config, residual_floor=float(floor), shield_speed=float(speed),
                   shield_clearance=float(clearance))
     meta = dict(policy.meta, shield={"speed": float(speed), "floor": float(floor), "clearance": float(clearance),

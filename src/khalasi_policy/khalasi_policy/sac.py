@@ -23,6 +23,8 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from .observation import GRID_CHANNELS
+
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 
 
@@ -77,6 +79,9 @@ class SACConfig:
         if self.shield_clearance < 0 or (self.shield_clearance > 0 and self.shield_speed <= 0):
             raise ValueError("SACConfig.shield_clearance must be >= 0 and needs a shield_speed above 0, "
                              f"got shield_clearance={self.shield_clearance!r}, shield_speed={self.shield_speed!r}")
+        if self.shield_clearance > 0 and self.grid_channels <= GRID_CHANNELS:
+            raise ValueError("SACConfig.shield_clearance needs the chart channel: a policy that observes the chart "
+                             f"(env.observation.chart: true), got grid_channels={self.grid_channels}")
 
     def as_dict(self):
         d = asdict(self)

@@ -92,11 +92,8 @@ def sac_config_from(cfg: dict, env_cfg: EnvConfig) -> SACConfig:
     s = dict(cfg["sac"])
     if "channels" in s:
         s["channels"] = tuple(s["channels"])
-    sac = SACConfig(grid_size=env_cfg.gpr.grid_size, grid_channels=env_cfg.observation.grid_channels,
-                    state_dim=env_cfg.observation.state_dim, **s)
-    if sac.shield_clearance > 0 and not env_cfg.observation.chart:
-        raise ConfigError("sac.shield_clearance needs the chart channel (env.observation.chart: true)")
-    return sac
+    return SACConfig(grid_size=env_cfg.gpr.grid_size, grid_channels=env_cfg.observation.grid_channels,
+                     state_dim=env_cfg.observation.state_dim, **s)
 
 
 FAMILY_KEYS = {"train_seeds", "slots", "layout", "eval_worlds", "calm_slots", "eval_calm", "wake_slots",
