@@ -6,6 +6,8 @@ Where the boat's velocity made good toward the goal (surge plus measured flow, f
 is below ``--speed`` m/s, neither thruster may run more than ``-floor`` below the go-to-goal prior's duty;
 elsewhere the policy acts as trained (``SACConfig.shield_speed``, ``policy.with_shield``).  With
 ``--clearance`` (m) the shield also lets go within that distance of a dry cell of the policy's chart.  The networks
+With ``--avoid`` (m) the go-to-goal prior
+also steers around charted land within that distance (``SACConfig.prior_avoid``).  The networks
 are the input file's; the output loads with ``load_policy(path)`` wherever a policy does.
 """
 from __future__ import annotations
@@ -13,7 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from khalasi_policy.policy import PolicyLoadError, load_policy, save_policy, with_shield
+from khalasi_policy.policy import PolicyLoadError, load_policy, save_policy, with_prior_avoid, with_shield
 
 
 def main(argv=None) -> int:
@@ -24,15 +26,20 @@ def main(argv=None) -> int:
     ap.add_argument("--floor", type=float, default=0.0, help="how far below the prior's duty a thruster may go")
     ap.add_argument("--clearance", type=float, default=0.0,
                     help="m: no push within this distance of a dry chart cell (0: chart-blind; needs a chart policy)")
+    ap.add_argument("--avoid", type=float, default=0.0,
+                    help="m: the prior steers around a dry chart cell within this distance (needs a chart policy)")
     args = ap.parse_args(argv)
     try:
         shielded = with_shield(load_policy(args.policy), args.speed, args.floor, args.clearance)
+        if args.avoid:
+            shielded = with_prior_avoid(shielded, args.avoid)
     except (PolicyLoadError, ValueError) as e:
         print(f"shield_policy: {e}", file=sys.stderr)
         return 2
     save_policy(shielded, args.out)
     print(f"wrote {args.out}: {args.policy} behind a shield at {args.speed} m/s, floor {args.floor}"
-          + (f", clearance {args.clearance} m" if args.clearance else ""))
+          + (f", clearance {args.clearance} m" if args.clearance else "")
+          + (f", prior steering around land within {args.avoid} m" if args.avoid else ""))
     return 0
 
 

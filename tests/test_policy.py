@@ -354,3 +354,95 @@ def test_policy_act_flies_the_chart_aware_shield_from_its_own_grid():
     np.testing.assert_allclose(blind, np.ones((2, 2)), atol=1e-6)
     np.testing.assert_allclose(aware[0], [1.0, 1.0], atol=1e-6)
     np.testing.assert_allclose(aware[1], free[1], atol=1e-6)
+
+
+def test_steer_around_land_turns_the_goal_bearing_away_from_a_dry_cell_only_where_it_is_in_the_way():
+    from khalasi_policy.controllers import GoToGoalController, steer_around_land
+    from khalasi_policy.observation import nearest_dry
+
+    state = np.zeros((5, 10), np.float32)
+    state[:, 0], state[:, 8] = 1.0, 1.0            # goal 100 m dead ahead, heading east
+    chart = np.ones((5, 16, 16), np.float32)       # 4 m cells: centres at +-2, +-6, ... m
+    chart[1, 8, 9] = 0.0                           # (6, 2) m: ahead, a little to port
+    chart[2, 8, 9] = 0.0
+    state[2, 0] = 0.05                             # ... but the goal is 5 m off, before the land
+    chart[3, 8, 5] = 0.0                           # (-10, 2) m: behind the boat
+    chart[4, 8, 13] = 0.0                          # (22, 2) m: beyond the radius
+    dist, nx, ny = nearest_dry(chart, 4.0)
+    np.testing.assert_allclose(dist[1], np.hypot(6, 2))
+    np.testing.assert_allclose([nx[1], ny[1]], np.array([6, 2]) / np.hypot(6, 2))
+    assert np.isinf(dist[0]) and nx[0] == 0 and ny[0] == 0
+    out = steer_around_land(state, chart, 4.0, 12.0, 100.0)
+    bearing = np.degrees(np.arctan2(out[:, 1], out[:, 0]))
+    assert -90 < bearing[1] < -30                  # turned to starboard, away from the land
+    np.testing.assert_allclose(np.hypot(out[1, 0], out[1, 1]), 1.0, rtol=1e-6)   # the offset keeps its length
+    np.testing.assert_array_equal(out[[0, 2, 3, 4]], state[[0, 2, 3, 4]])
+    act = GoToGoalController(0.35).act({"state": out})
+    assert act[1, 0] > act[1, 1]                   # more port thrust: a turn to starboard
+    # a boat heading north with the goal east: the same cell frame, rotated into the body
+    north = state[[1]].copy()
+    north[0, :2] = [0.0, -1.0]                     # goal to starboard
+    north[0, 8:10] = [0.0, 1.0]
+    turned = steer_around_land(north, chart[[1]], 4.0, 12.0, 100.0)
+    world = np.array([-turned[0, 1], turned[0, 0]])          # body (x fwd, y port) -> world for yaw 90 deg
+    assert np.arctan2(world[1], world[0]) < np.radians(-30)
+
+
+class _PriorOnly:
+    """The prior alone (a zero residual) through apply_prior, reading the chart from the observation."""
+
+    def __init__(self, cfg, env_cfg):
+        self.cfg, self.env_cfg = cfg, env_cfg
+
+    def act(self, obs, deterministic=True):
+        from khalasi_policy.observation import chart_channel
+        from khalasi_policy.policy import apply_prior
+        zero = np.zeros((len(obs["state"]), 2), np.float32)
+        return apply_prior(zero, obs["state"], self.cfg, flow_scale=0.8, chart=chart_channel(obs["grid"]),
+                           cell_size=self.env_cfg.gpr.resolution,
+                           distance_scale=self.env_cfg.observation.distance_scale)
+
+
+class _Pond:
+    """Still water with a dry disc of 8 m radius at (150, 50): a rock between start and goal."""
+
+    bounds = (0.0, 300.0, 0.0, 100.0)
+
+    def velocity(self, x, y, t):
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        dry = (x - 150.0) ** 2 + (y - 50.0) ** 2 < 64.0
+        u = np.where(dry, np.nan, 0.0)
+        return u, u.copy()
+
+    def water(self, x, y):
+        return (np.asarray(x) - 150.0) ** 2 + (np.asarray(y) - 50.0) ** 2 >= 64.0
+
+
+def test_chart_aware_prior_steers_around_a_rock_the_plain_prior_hits():
+    """sac.prior_avoid: the go-to-goal prior alone runs into a charted rock on the straight line to the goal;
+    steering around the chart within 16 m it arrives.  A chart-blind policy or a config without a prior
+    cannot have it, and apply_prior refuses it without the chart."""
+    from khalasi_policy.env import EnvConfig
+    from khalasi_policy.evaluation import evaluate_controller
+    from khalasi_policy.layouts import Box, Region
+    from khalasi_policy.observation import ObservationConfig
+    from khalasi_policy.policy import apply_prior, load_policy, with_prior_avoid
+    from khalasi_policy.sac import SACConfig
+
+    env_cfg = EnvConfig(max_steps=1500, observation=ObservationConfig(chart=True))
+    line = Region(start=(Box(60 / 300, 61 / 300, 0.49, 0.51),), goal=(Box(240 / 300, 241 / 300, 0.49, 0.51),))
+    plain = SACConfig(grid_channels=5, prior_cruise=0.35)
+    aware = SACConfig(grid_channels=5, prior_cruise=0.35, prior_avoid=16.0)
+    hit = evaluate_controller(_PriorOnly(plain, env_cfg), _Pond(), line, 2, seed=1, config=env_cfg)
+    assert [r["status"] for r in hit] == ["collided"] * 2
+    around = evaluate_controller(_PriorOnly(aware, env_cfg), _Pond(), line, 2, seed=1, config=env_cfg)
+    assert all(r["success"] for r in around)
+    assert all(r["path_length"] < 1.2 * 180 for r in around)        # a detour, not a wander
+    state = np.zeros((1, 10), np.float32)
+    state[:, 0], state[:, 8] = 1.0, 1.0
+    with pytest.raises(ValueError, match="chart channel"):
+        apply_prior(np.zeros((1, 2), np.float32), state, aware, flow_scale=0.8)
+    with pytest.raises(ValueError, match="prior_avoid"):
+        SACConfig(grid_channels=5, prior_avoid=16.0)
+    with pytest.raises(ValueError, match="observes the chart"):
+        with_prior_avoid(load_policy("khalasi"), 16.0)

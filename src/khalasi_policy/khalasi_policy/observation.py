@@ -157,6 +157,27 @@ def shore_within(chart, cell_size: float, radius: float) -> np.ndarray:
     return np.any((chart < 0.5) & near[None], axis=(1, 2))
 
 
+def nearest_dry(chart, cell_size: float):
+    """The nearest dry cell of the chart channel: its distance (m) and unit direction (world frame) from the boat.
+
+    ``chart`` (B, N, N) as :func:`shore_within` reads it (rows y, columns x,
+    agent-centred).  Returns (distance, nx, ny), each (B,); a row with no dry
+    cell has distance inf and direction (0, 0).
+    """
+    chart = np.asarray(chart)
+    b, n = chart.shape[0], chart.shape[-1]
+    c = (np.arange(n) + 0.5) * cell_size - 0.5 * n * cell_size
+    cx, cy = np.meshgrid(c, c)                   # cx[i, j] = c[j] (x, columns), cy[i, j] = c[i] (y, rows)
+    d = np.hypot(cx, cy).ravel()
+    dd = np.where(chart.reshape(b, -1) < 0.5, d[None], np.inf)
+    k = dd.argmin(axis=1)
+    dist = dd[np.arange(b), k]
+    dry = np.isfinite(dist)
+    nx = np.where(dry, cx.ravel()[k] / d[k], 0.0)
+    ny = np.where(dry, cy.ravel()[k] / d[k], 0.0)
+    return dist, nx, ny
+
+
 def chart_channel(grid):
     """The chart channel (B, N, N) of an observation grid, or None where the grid has none."""
     grid = np.asarray(grid)

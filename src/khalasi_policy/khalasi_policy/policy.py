@@ -18,7 +18,7 @@ import torch
 from khalasi_gpr import GPRConfig
 from khalasi_thrusters import VesselParams
 
-from .controllers import GoToGoalController
+from .controllers import GoToGoalController, steer_around_land
 from .env import EnvConfig
 from .observation import ObservationConfig, chart_channel, made_good, shore_within
 from .sac import SAC, SACConfig
@@ -49,7 +49,7 @@ ACT_BLOCK = 16   # rows per network call in Policy.act (batch-invariant actions)
 
 
 def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart=None,
-                cell_size: float | None = None) -> np.ndarray:
+                cell_size: float | None = None, distance_scale: float | None = None) -> np.ndarray:
     """The executed action of a residual policy: clip(go-to-goal prior + max(residual, floor), -1, 1).
 
     Without a prior (``sac_cfg.prior_cruise == 0``) the actor's output is the
@@ -59,7 +59,10 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
     ``flow_scale`` = the observation's) is below that speed, and with
     ``sac_cfg.shield_clearance`` > 0 only to those of them with no dry cell of
     ``chart`` ((B, N, N), the observation's chart channel, cells of
-    ``cell_size`` m) within the clearance.  Training (the env's action) and
+    ``cell_size`` m) within the clearance.  With ``sac_cfg.prior_avoid`` > 0
+    the prior steers around the chart's land (:func:`steer_around_land`, goal
+    offsets scaled by ``distance_scale`` m), and floor and residual are taken
+    from that steered prior.  Training (the env's action) and
     :meth:`Policy.act` both go through here, so a residual policy acts the same
     everywhere.
     """
@@ -77,6 +80,11 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
         residual = floored
     if not sac_cfg.prior_cruise:
         return residual
+    if sac_cfg.prior_avoid > 0:
+        if chart is None or cell_size is None or distance_scale is None:
+            raise ValueError("a chart-aware prior (sac.prior_avoid > 0) needs the observation's chart channel, "
+                             "its cell size and the distance scale")
+        state = steer_around_land(state, chart, cell_size, sac_cfg.prior_avoid, distance_scale)
     prior = GoToGoalController(cruise=sac_cfg.prior_cruise, gain=sac_cfg.prior_gain).act({"state": state})
     return np.clip(prior + residual, -1.0, 1.0).astype(np.float32)
 
@@ -117,7 +125,8 @@ class Policy:
                               deterministic=deterministic).numpy() for i in range(0, len(grid), ACT_BLOCK)]
         return apply_prior(np.concatenate(out)[:n], state[:n], self.sac_config,
                            flow_scale=self.env_config.observation.flow_scale, chart=chart_channel(grid[:n]),
-                           cell_size=self.env_config.gpr.resolution)
+                           cell_size=self.env_config.gpr.resolution,
+                           distance_scale=self.env_config.observation.distance_scale)
 
 
 def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: float = 0.0) -> Policy:
@@ -137,6 +146,17 @@ def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: flo
     meta = dict(policy.meta, shield={"speed": float(speed), "floor": float(floor), "clearance": float(clearance),
                                      "of": policy.name})
     return Policy(policy.agent, cfg, policy.env_config, meta)
+
+
+def with_prior_avoid(policy: Policy, radius: float) -> Policy:
+    """The same networks with a chart-aware prior (``SACConfig.prior_avoid``): within ``radius`` m of
+    charted land that lies toward the goal, the prior steers around it.  Needs a residual policy
+    that observes the chart; ``radius`` 0 turns it off."""
+    if not policy.sac_config.prior_cruise:
+        raise ValueError(f"{policy.name}: a chart-aware prior needs a residual policy (sac.prior_cruise > 0)")
+    cfg = replace(policy.sac_config, prior_avoid=float(radius))
+    return Policy(policy.agent, cfg, policy.env_config, dict(policy.meta, prior_avoid={"radius": float(radius),
+                                                                                         "of": policy.name}))
 
 
 def save_policy(policy: Policy, path, extra: dict | None = None) -> None:

@@ -69,6 +69,14 @@ class SACConfig:
     # the policy acts as trained (the chart-blind shield's pushes hit cylinders:
     # docs/generalisation.md, stage 4).
     shield_clearance: float = 0.0
+    # Chart-aware prior (0 = off; needs a prior and the chart channel): within this many metres
+    # of a dry cell of the observation's chart that lies toward the goal, the go-to-goal prior
+    # steers along the land and away from it instead of straight at the goal
+    # (controllers.steer_around_land).  The residual and the shield's floor are then taken
+    # from the steered prior, so a pushed or a free boat skirts cylinders and shores alike
+    # (the generalists' Table I losses were collisions at full way on, not idling beside land:
+    # docs/generalisation.md, stage 4d).
+    prior_avoid: float = 0.0
 
     def __post_init__(self):
         if not -1.0 <= self.residual_floor <= 1.0:
@@ -81,6 +89,12 @@ class SACConfig:
                              f"got shield_clearance={self.shield_clearance!r}, shield_speed={self.shield_speed!r}")
         if self.shield_clearance > 0 and self.grid_channels <= GRID_CHANNELS:
             raise ValueError("SACConfig.shield_clearance needs the chart channel: a policy that observes the chart "
+                             f"(env.observation.chart: true), got grid_channels={self.grid_channels}")
+        if self.prior_avoid < 0 or (self.prior_avoid > 0 and not self.prior_cruise):
+            raise ValueError("SACConfig.prior_avoid must be >= 0 and needs a prior (prior_cruise > 0), "
+                             f"got prior_avoid={self.prior_avoid!r}, prior_cruise={self.prior_cruise!r}")
+        if self.prior_avoid > 0 and self.grid_channels <= GRID_CHANNELS:
+            raise ValueError("SACConfig.prior_avoid needs the chart channel: a policy that observes the chart "
                              f"(env.observation.chart: true), got grid_channels={self.grid_channels}")
 
     def as_dict(self):
