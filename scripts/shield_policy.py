@@ -7,7 +7,8 @@ is below ``--speed`` m/s, neither thruster may run more than ``-floor`` below th
 elsewhere the policy acts as trained (``SACConfig.shield_speed``, ``policy.with_shield``).  With
 ``--clearance`` (m) the shield also lets go within that distance of a dry cell of the policy's chart.  The networks
 With ``--avoid`` (m) the go-to-goal prior
-also steers around charted land within that distance (``SACConfig.prior_avoid``).  The networks
+also steers around charted land within that distance (``SACConfig.prior_avoid``), and with ``--near-land``
+(m) the floor holds within that distance of land whatever the speed (``SACConfig.shield_near_land``).  The networks
 are the input file's; the output loads with ``load_policy(path)`` wherever a policy does.
 """
 from __future__ import annotations
@@ -28,18 +29,21 @@ def main(argv=None) -> int:
                     help="m: no push within this distance of a dry chart cell (0: chart-blind; needs a chart policy)")
     ap.add_argument("--avoid", type=float, default=0.0,
                     help="m: the prior steers around a dry chart cell within this distance (needs a chart policy)")
+    ap.add_argument("--near-land", type=float, default=0.0,
+                    help="m: the floor also holds within this distance of a dry chart cell (needs a chart policy)")
     args = ap.parse_args(argv)
     try:
         shielded = with_shield(load_policy(args.policy), args.speed, args.floor, args.clearance)
-        if args.avoid:
-            shielded = with_prior_avoid(shielded, args.avoid)
+        if args.avoid or args.near_land:
+            shielded = with_prior_avoid(shielded, args.avoid, args.near_land)
     except (PolicyLoadError, ValueError) as e:
         print(f"shield_policy: {e}", file=sys.stderr)
         return 2
     save_policy(shielded, args.out)
     print(f"wrote {args.out}: {args.policy} behind a shield at {args.speed} m/s, floor {args.floor}"
           + (f", clearance {args.clearance} m" if args.clearance else "")
-          + (f", prior steering around land within {args.avoid} m" if args.avoid else ""))
+          + (f", prior steering around land within {args.avoid} m" if args.avoid else "")
+          + (f", floor held within {args.near_land} m of land" if args.near_land else ""))
     return 0
 
 

@@ -446,3 +446,27 @@ def test_chart_aware_prior_steers_around_a_rock_the_plain_prior_hits():
         SACConfig(grid_channels=5, prior_avoid=16.0)
     with pytest.raises(ValueError, match="observes the chart"):
         with_prior_avoid(load_policy("khalasi"), 16.0)
+
+
+def test_near_land_shield_keeps_the_floor_on_beside_land_even_when_the_current_carries_the_boat():
+    """sac.shield_near_land: a boat carried toward the goal faster than the shield speed is free in open water
+    but floored within the distance of a dry cell (the edge exits of stage 4d idled there at speed)."""
+    from khalasi_policy.policy import apply_prior
+    from khalasi_policy.sac import SACConfig
+
+    state = np.zeros((2, 10), np.float32)
+    state[:, 0], state[:, 8] = 1.0, 1.0
+    state[:, 4] = 0.75                              # carried at 0.6 m/s toward the goal: above the shield speed
+    chart = np.ones((2, 16, 16), np.float32)
+    chart[1, 7, 8] = 0.0                            # row 1: a dry cell (2, -2) m off, to starboard
+    cancel = np.full((2, 2), -0.35, np.float32)
+    cfg = SACConfig(grid_channels=5, prior_cruise=0.35, residual_floor=0.0, shield_speed=0.4, shield_near_land=6.0)
+    act = apply_prior(cancel, state, cfg, flow_scale=0.8, chart=chart, cell_size=4.0)
+    np.testing.assert_allclose(act[0], [0.0, 0.0], atol=1e-6)          # open water: the policy's own idling
+    np.testing.assert_allclose(act[1], [0.35, 0.35], atol=1e-6)        # beside land: held at the prior
+    with pytest.raises(ValueError, match="chart channel"):
+        apply_prior(cancel, state, cfg, flow_scale=0.8)
+    with pytest.raises(ValueError, match="shield_near_land"):
+        SACConfig(grid_channels=5, prior_cruise=0.35, shield_near_land=6.0)
+    with pytest.raises(ValueError, match="observes the chart"):
+        SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_speed=0.4, shield_near_land=6.0)

@@ -59,7 +59,9 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
     ``flow_scale`` = the observation's) is below that speed, and with
     ``sac_cfg.shield_clearance`` > 0 only to those of them with no dry cell of
     ``chart`` ((B, N, N), the observation's chart channel, cells of
-    ``cell_size`` m) within the clearance.  With ``sac_cfg.prior_avoid`` > 0
+    ``cell_size`` m) within the clearance; ``sac_cfg.shield_near_land`` > 0
+    adds the rows with a dry cell within that distance, whatever their speed.
+    With ``sac_cfg.prior_avoid`` > 0
     the prior steers around the chart's land (:func:`steer_around_land`, goal
     offsets scaled by ``distance_scale`` m), and floor and residual are taken
     from that steered prior.  Training (the env's action) and
@@ -71,11 +73,14 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
         floored = np.maximum(residual, np.float32(sac_cfg.residual_floor))
         if sac_cfg.shield_speed > 0:
             stalled = made_good(state, flow_scale) < sac_cfg.shield_speed
-            if sac_cfg.shield_clearance > 0:
+            if sac_cfg.shield_clearance > 0 or sac_cfg.shield_near_land > 0:
                 if chart is None or cell_size is None:
-                    raise ValueError("a chart-aware shield (sac.shield_clearance > 0) needs the observation's "
-                                     "chart channel and its cell size")
+                    raise ValueError("a chart-aware shield (sac.shield_clearance or shield_near_land > 0) needs "
+                                     "the observation's chart channel and its cell size")
+            if sac_cfg.shield_clearance > 0:
                 stalled &= ~shore_within(chart, cell_size, sac_cfg.shield_clearance)
+            if sac_cfg.shield_near_land > 0:
+                stalled |= shore_within(chart, cell_size, sac_cfg.shield_near_land)
             floored = np.where(stalled[:, None], floored, residual)
         residual = floored
     if not sac_cfg.prior_cruise:
@@ -148,15 +153,17 @@ def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: flo
     return Policy(policy.agent, cfg, policy.env_config, meta)
 
 
-def with_prior_avoid(policy: Policy, radius: float) -> Policy:
+def with_prior_avoid(policy: Policy, radius: float, near_land: float = 0.0) -> Policy:
     """The same networks with a chart-aware prior (``SACConfig.prior_avoid``): within ``radius`` m of
-    charted land that lies toward the goal, the prior steers around it.  Needs a residual policy
-    that observes the chart; ``radius`` 0 turns it off."""
+    charted land that lies toward the goal, the prior steers around it; ``near_land`` > 0 (m, needs a
+    shield) also keeps the shield's floor on within that distance of land
+    (``SACConfig.shield_near_land``).  Needs a residual policy that observes the chart; 0 turns either off."""
     if not policy.sac_config.prior_cruise:
         raise ValueError(f"{policy.name}: a chart-aware prior needs a residual policy (sac.prior_cruise > 0)")
-    cfg = replace(policy.sac_config, prior_avoid=float(radius))
-    return Policy(policy.agent, cfg, policy.env_config, dict(policy.meta, prior_avoid={"radius": float(radius),
-                                                                                         "of": policy.name}))
+    cfg = replace(policy.sac_config, prior_avoid=float(radius), shield_near_land=float(near_land))
+    return Policy(policy.agent, cfg, policy.env_config,
+                  dict(policy.meta, prior_avoid={"radius": float(radius), "near_land": float(near_land),
+                                                 "of": policy.name}))
 
 
 def save_policy(policy: Policy, path, extra: dict | None = None) -> None:

@@ -77,6 +77,12 @@ class SACConfig:
     # (the generalists' Table I losses were collisions at full way on, not idling beside land:
     # docs/generalisation.md, stage 4d).
     prior_avoid: float = 0.0
+    # Keep way on near land (0 = off; needs a shield and the chart channel): the shield's floor
+    # also applies wherever a dry cell of the chart lies within this many metres, whatever the
+    # speed made good, so a boat beside a shore or the domain edge cannot idle and be carried
+    # along it and out (stage 4d's exits: made good above the shield speed, thrust near zero,
+    # 0-1 m from the edge).  With prior_avoid the floor is the steered prior's, away from land.
+    shield_near_land: float = 0.0
 
     def __post_init__(self):
         if not -1.0 <= self.residual_floor <= 1.0:
@@ -89,6 +95,12 @@ class SACConfig:
                              f"got shield_clearance={self.shield_clearance!r}, shield_speed={self.shield_speed!r}")
         if self.shield_clearance > 0 and self.grid_channels <= GRID_CHANNELS:
             raise ValueError("SACConfig.shield_clearance needs the chart channel: a policy that observes the chart "
+                             f"(env.observation.chart: true), got grid_channels={self.grid_channels}")
+        if self.shield_near_land < 0 or (self.shield_near_land > 0 and self.shield_speed <= 0):
+            raise ValueError("SACConfig.shield_near_land must be >= 0 and needs a shield_speed above 0, "
+                             f"got shield_near_land={self.shield_near_land!r}, shield_speed={self.shield_speed!r}")
+        if self.shield_near_land > 0 and self.grid_channels <= GRID_CHANNELS:
+            raise ValueError("SACConfig.shield_near_land needs the chart channel: a policy that observes the chart "
                              f"(env.observation.chart: true), got grid_channels={self.grid_channels}")
         if self.prior_avoid < 0 or (self.prior_avoid > 0 and not self.prior_cruise):
             raise ValueError("SACConfig.prior_avoid must be >= 0 and needs a prior (prior_cruise > 0), "
