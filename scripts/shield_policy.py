@@ -3,12 +3,12 @@
     python scripts/shield_policy.py khalasi runs/khalasi_shielded.pt --speed 0.3 --floor 0
 
 Where the boat's velocity made good toward the goal (surge plus measured flow, from its own observation)
-is below ``--speed`` m/s, neither thruster may run more than ``-floor`` below the go-to-goal prior's duty;
-elsewhere the policy acts as trained (``SACConfig.shield_speed``, ``policy.with_shield``).  With
-``--clearance`` (m) the shield also lets go within that distance of a dry cell of the policy's chart.  The networks
-With ``--avoid`` (m) the go-to-goal prior
-also steers around charted land within that distance (``SACConfig.prior_avoid``), and with ``--near-land``
-(m) the floor holds within that distance of land whatever the speed (``SACConfig.shield_near_land``).  The networks
+is below ``--speed`` m/s, neither thruster may run more than ``-floor`` below the go-to-goal prior's duty
+(``--gain`` k: k duty units higher per m/s short of the speed); elsewhere the policy acts as trained
+(``SACConfig.shield_speed``, ``policy.with_shield``).  For a policy that observes the chart:
+``--clearance`` (m) lets the shield go within that distance of a dry cell, ``--avoid`` (m) makes the prior
+steer around charted land within that distance (``SACConfig.prior_avoid``) and ``--near-land`` (m) holds
+the floor within that distance of land whatever the speed (``SACConfig.shield_near_land``).  The networks
 are the input file's; the output loads with ``load_policy(path)`` wherever a policy does.
 """
 from __future__ import annotations
@@ -29,11 +29,13 @@ def main(argv=None) -> int:
                     help="m: no push within this distance of a dry chart cell (0: chart-blind; needs a chart policy)")
     ap.add_argument("--avoid", type=float, default=0.0,
                     help="m: the prior steers around a dry chart cell within this distance (needs a chart policy)")
+    ap.add_argument("--gain", type=float, default=0.0,
+                    help="per m/s: the floor rises by this much for each m/s made good short of --speed")
     ap.add_argument("--near-land", type=float, default=0.0,
                     help="m: the floor also holds within this distance of a dry chart cell (needs a chart policy)")
     args = ap.parse_args(argv)
     try:
-        shielded = with_shield(load_policy(args.policy), args.speed, args.floor, args.clearance)
+        shielded = with_shield(load_policy(args.policy), args.speed, args.floor, args.clearance, args.gain)
         if args.avoid or args.near_land:
             shielded = with_prior_avoid(shielded, args.avoid, args.near_land)
     except (PolicyLoadError, ValueError) as e:
@@ -42,6 +44,7 @@ def main(argv=None) -> int:
     save_policy(shielded, args.out)
     print(f"wrote {args.out}: {args.policy} behind a shield at {args.speed} m/s, floor {args.floor}"
           + (f", clearance {args.clearance} m" if args.clearance else "")
+          + (f", rising {args.gain} per m/s short" if args.gain else "")
           + (f", prior steering around land within {args.avoid} m" if args.avoid else "")
           + (f", floor held within {args.near_land} m of land" if args.near_land else ""))
     return 0

@@ -470,3 +470,24 @@ def test_near_land_shield_keeps_the_floor_on_beside_land_even_when_the_current_c
         SACConfig(grid_channels=5, prior_cruise=0.35, shield_near_land=6.0)
     with pytest.raises(ValueError, match="observes the chart"):
         SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_speed=0.4, shield_near_land=6.0)
+
+
+def test_proportional_shield_raises_the_floor_with_the_shortfall_of_the_speed_made_good():
+    """sac.shield_gain: a boat held back by a current (made good below the shield speed) gets a floor
+    gain x shortfall above the prior; one that makes the shield speed is as before."""
+    from khalasi_policy.policy import apply_prior
+    from khalasi_policy.sac import SACConfig
+
+    state = np.zeros((3, 10), np.float32)
+    state[:, 0], state[:, 8] = 1.0, 1.0
+    state[:, 4] = np.array([-0.2, 0.3, 0.6]) / 0.8      # made good -0.2, 0.3 and 0.6 m/s
+    cancel = np.full((3, 2), -0.35, np.float32)
+    cfg = SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_speed=0.4, shield_gain=1.0)
+    act = apply_prior(cancel, state, cfg, flow_scale=0.8)
+    np.testing.assert_allclose(act[0], [0.35 + 0.6] * 2, atol=1e-5)     # 0.6 m/s short: +0.6 duty
+    np.testing.assert_allclose(act[1], [0.35 + 0.1] * 2, atol=1e-5)     # 0.1 m/s short: +0.1
+    np.testing.assert_allclose(act[2], [0.0, 0.0], atol=1e-6)           # above the shield speed: free
+    flat = SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_speed=0.4)
+    np.testing.assert_allclose(apply_prior(cancel, state, flat, flow_scale=0.8)[0], [0.35, 0.35], atol=1e-6)
+    with pytest.raises(ValueError, match="shield_gain"):
+        SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_gain=1.0)

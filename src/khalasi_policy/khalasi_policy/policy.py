@@ -60,7 +60,9 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
     ``sac_cfg.shield_clearance`` > 0 only to those of them with no dry cell of
     ``chart`` ((B, N, N), the observation's chart channel, cells of
     ``cell_size`` m) within the clearance; ``sac_cfg.shield_near_land`` > 0
-    adds the rows with a dry cell within that distance, whatever their speed.
+    adds the rows with a dry cell within that distance, whatever their speed;
+    ``sac_cfg.shield_gain`` k > 0 raises a shielded row's floor by k times its
+    shortfall (shield speed minus made good, m/s).
     With ``sac_cfg.prior_avoid`` > 0
     the prior steers around the chart's land (:func:`steer_around_land`, goal
     offsets scaled by ``distance_scale`` m), and floor and residual are taken
@@ -72,7 +74,11 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
     if sac_cfg.residual_floor > -1.0:
         floored = np.maximum(residual, np.float32(sac_cfg.residual_floor))
         if sac_cfg.shield_speed > 0:
-            stalled = made_good(state, flow_scale) < sac_cfg.shield_speed
+            shortfall = sac_cfg.shield_speed - made_good(state, flow_scale)
+            stalled = shortfall > 0
+            if sac_cfg.shield_gain > 0:
+                raised = sac_cfg.residual_floor + sac_cfg.shield_gain * np.maximum(shortfall, 0.0)
+                floored = np.maximum(residual, raised[:, None].astype(np.float32))
             if sac_cfg.shield_clearance > 0 or sac_cfg.shield_near_land > 0:
                 if chart is None or cell_size is None:
                     raise ValueError("a chart-aware shield (sac.shield_clearance or shield_near_land > 0) needs "
@@ -134,22 +140,23 @@ class Policy:
                            distance_scale=self.env_config.observation.distance_scale)
 
 
-def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: float = 0.0) -> Policy:
+def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: float = 0.0,
+                gain: float = 0.0) -> Policy:
     """The same networks behind a progress shield (``SACConfig.shield_speed``).
 
     Where the velocity made good is below ``speed`` m/s, no thruster runs more
     than ``-floor`` below the prior's duty (``floor`` 0: never below the
     prior); elsewhere the policy acts as it was trained.  ``clearance`` > 0 (m)
     makes it chart-aware (``SACConfig.shield_clearance``): no push within that
-    distance of a dry cell; it needs a policy that observes the chart.  Needs a
-    residual policy.
+    distance of a dry cell; it needs a policy that observes the chart.  ``gain``
+    > 0 makes it proportional (``SACConfig.shield_gain``).  Needs a residual policy.
     """
     if not policy.sac_config.prior_cruise:
         raise ValueError(f"{policy.name}: a progress shield needs a residual policy (sac.prior_cruise > 0)")
     cfg = replace(policy.sac_config, residual_floor=float(floor), shield_speed=float(speed),
-                  shield_clearance=float(clearance))
+                  shield_clearance=float(clearance), shield_gain=float(gain))
     meta = dict(policy.meta, shield={"speed": float(speed), "floor": float(floor), "clearance": float(clearance),
-                                     "of": policy.name})
+                                     "gain": float(gain), "of": policy.name})
     return Policy(policy.agent, cfg, policy.env_config, meta)
 
 

@@ -83,6 +83,12 @@ class SACConfig:
     # along it and out (stage 4d's exits: made good above the shield speed, thrust near zero,
     # 0-1 m from the edge).  With prior_avoid the floor is the steered prior's, away from land.
     shield_near_land: float = 0.0
+    # Proportional shield (0 = off; needs a shield): where the shield applies, its floor rises
+    # by this many duty units per m/s that the speed made good falls short of shield_speed, so
+    # a boat held back by a current gets the thrust to stem it (the prior's cruise alone makes
+    # ~0.4 m/s through the water, and the generalists timed out on upstream legs of the 0.5 m/s
+    # wakes: docs/generalisation.md, stage 4d).
+    shield_gain: float = 0.0
 
     def __post_init__(self):
         if not -1.0 <= self.residual_floor <= 1.0:
@@ -102,6 +108,9 @@ class SACConfig:
         if self.shield_near_land > 0 and self.grid_channels <= GRID_CHANNELS:
             raise ValueError("SACConfig.shield_near_land needs the chart channel: a policy that observes the chart "
                              f"(env.observation.chart: true), got grid_channels={self.grid_channels}")
+        if self.shield_gain < 0 or (self.shield_gain > 0 and self.shield_speed <= 0):
+            raise ValueError("SACConfig.shield_gain must be >= 0 and needs a shield_speed above 0, "
+                             f"got shield_gain={self.shield_gain!r}, shield_speed={self.shield_speed!r}")
         if self.prior_avoid < 0 or (self.prior_avoid > 0 and not self.prior_cruise):
             raise ValueError("SACConfig.prior_avoid must be >= 0 and needs a prior (prior_cruise > 0), "
                              f"got prior_avoid={self.prior_avoid!r}, prior_cruise={self.prior_cruise!r}")
