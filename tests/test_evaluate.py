@@ -198,3 +198,24 @@ def test_converged_bound_table_takes_the_finest_converged_level_and_flags_a_cont
     assert "**190.0** (monotone split, 0.625 m" in md                  # finer than the bicubic table's 2.5 m
     assert "| astar | - | 480.0 (2.0 x) | 150.0 (0.8 x) **below the bound** |" in md   # episode 0 only
     assert "| oracle policy rolled out | n/a | 300.0 (1.2 x) | n/a |" in md
+
+
+def test_cli_evaluates_on_the_training_family_by_spec(tmp_path, monkeypatch):
+    """family:SEED and wake:SEED are flows like any other on the command line (held-out worlds are how a
+    setting is tuned away from the benchmark); neither takes the NetCDF loader's parameters."""
+    import khalasi_flow_sim.wake_family as wake_family
+    from khalasi_policy.evaluate import load_flow
+
+    built = {}
+
+    def fake_wake(name, progress=True):               # a wake takes ~30 s to build: check only the call
+        built[name] = progress
+        return load_flow("quad_gyre")
+
+    monkeypatch.setattr(wake_family, "make_wake_flow", fake_wake)
+    load_flow("wake:1000003")
+    assert built == {"wake:1000003": False}
+    out = tmp_path / "fam"
+    assert evaluate_main(["--controllers", "go_to_goal", "--flows", "family:1000001", "--layouts", "random",
+                          "--episodes", "1", "--max-steps", "30", "--out", str(out)]) == 0
+    assert read(out)[0]["records"][0]["flow"] == "family:1000001"

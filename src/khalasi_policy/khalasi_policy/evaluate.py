@@ -94,13 +94,16 @@ def flow_label(spec: str) -> str:
 
 
 def load_flow(spec: str, ocean_native: bool = False):
-    """A shipped flow by name, or a NetCDF file loaded the paper's way (see module docstring)."""
+    """A shipped flow by name, a family world or wake (``family:SEED``, ``wake:SEED``), or a NetCDF file loaded
+    the paper's way (see module docstring)."""
     from khalasi_flow_sim import make_flow
 
     if spec in ("single_cylinder", "double_cylinder", "oscillating_cylinder"):
         return make_flow(spec, progress=False)
-    if spec in ("double_gyre", "quad_gyre"):
+    if spec in ("double_gyre", "quad_gyre") or spec.startswith("family:"):
         return make_flow(spec)
+    if spec.startswith("wake:"):                # a training-family wake: its seed draws everything
+        return make_flow(spec, progress=False)
     kw = {"refine": 2, "time_refine": 2}
     if not ocean_native:
         kw["rescale_to"] = OCEAN_SCALE
