@@ -14,8 +14,11 @@ $(STAMP): pyproject.toml
 	$(VPY) -m pip install --quiet --disable-pip-version-check -e '.[test,ray]'
 	touch $(STAMP)
 
+# The test files run side by side on TEST_WORKERS processes (pytest-xdist; one file per worker keeps each
+# module's fixtures to one process; ROS tests take their own ROS_DOMAIN_ID). TEST_WORKERS=0: one process.
+TEST_WORKERS ?= auto
 test: $(STAMP)
-	ROS_LOG_DIR=$${ROS_LOG_DIR:-$$(mktemp -d)} $(VPY) -m pytest -q tests
+	ROS_LOG_DIR=$${ROS_LOG_DIR:-$$(mktemp -d)} $(VPY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile tests
 
 # One whole mission through the ROS node graph (default flow, shipped policy, seed 0):
 # bag, trajectory picture and summary in $(DEMO_OUT). DEMO_ARGS e.g. --seed 3 --flow double_gyre.
