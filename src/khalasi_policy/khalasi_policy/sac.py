@@ -96,27 +96,18 @@ class SACConfig:
         if self.shield_speed < 0 or (self.shield_speed > 0 and self.residual_floor <= -1.0):
             raise ValueError("SACConfig.shield_speed must be >= 0 and needs a residual_floor above -1, "
                              f"got shield_speed={self.shield_speed!r}, residual_floor={self.residual_floor!r}")
-        if self.shield_clearance < 0 or (self.shield_clearance > 0 and self.shield_speed <= 0):
-            raise ValueError("SACConfig.shield_clearance must be >= 0 and needs a shield_speed above 0, "
-                             f"got shield_clearance={self.shield_clearance!r}, shield_speed={self.shield_speed!r}")
-        if self.shield_clearance > 0 and self.grid_channels <= GRID_CHANNELS:
-            raise ValueError("SACConfig.shield_clearance needs the chart channel: a policy that observes the chart "
-                             f"(env.observation.chart: true), got grid_channels={self.grid_channels}")
-        if self.shield_near_land < 0 or (self.shield_near_land > 0 and self.shield_speed <= 0):
-            raise ValueError("SACConfig.shield_near_land must be >= 0 and needs a shield_speed above 0, "
-                             f"got shield_near_land={self.shield_near_land!r}, shield_speed={self.shield_speed!r}")
-        if self.shield_near_land > 0 and self.grid_channels <= GRID_CHANNELS:
-            raise ValueError("SACConfig.shield_near_land needs the chart channel: a policy that observes the chart "
-                             f"(env.observation.chart: true), got grid_channels={self.grid_channels}")
-        if self.shield_gain < 0 or (self.shield_gain > 0 and self.shield_speed <= 0):
-            raise ValueError("SACConfig.shield_gain must be >= 0 and needs a shield_speed above 0, "
-                             f"got shield_gain={self.shield_gain!r}, shield_speed={self.shield_speed!r}")
-        if self.prior_avoid < 0 or (self.prior_avoid > 0 and not self.prior_cruise):
-            raise ValueError("SACConfig.prior_avoid must be >= 0 and needs a prior (prior_cruise > 0), "
-                             f"got prior_avoid={self.prior_avoid!r}, prior_cruise={self.prior_cruise!r}")
-        if self.prior_avoid > 0 and self.grid_channels <= GRID_CHANNELS:
-            raise ValueError("SACConfig.prior_avoid needs the chart channel: a policy that observes the chart "
-                             f"(env.observation.chart: true), got grid_channels={self.grid_channels}")
+        # the shield's refinements need a shield; the chart-aware ones need a policy that observes the chart
+        needs = {"shield_clearance": "shield_speed", "shield_near_land": "shield_speed", "shield_gain": "shield_speed",
+                 "prior_avoid": "prior_cruise"}
+        for name, base in needs.items():
+            value = getattr(self, name)
+            if value < 0 or (value > 0 and not getattr(self, base) > 0):
+                raise ValueError(f"SACConfig.{name} must be >= 0 and needs a {base} above 0, "
+                                 f"got {name}={value!r}, {base}={getattr(self, base)!r}")
+        for name in ("shield_clearance", "shield_near_land", "prior_avoid"):
+            if getattr(self, name) > 0 and self.grid_channels <= GRID_CHANNELS:
+                raise ValueError(f"SACConfig.{name} needs the chart channel: a policy that observes the chart "
+                                 f"(env.observation.chart: true), got grid_channels={self.grid_channels}")
 
     def as_dict(self):
         d = asdict(self)
