@@ -143,26 +143,14 @@ def made_good(state, flow_scale: float) -> np.ndarray:
     return flow_scale * ((s[:, 2] + s[:, 4]) * gx + s[:, 5] * gy) / norm
 
 
-def shore_within(chart, cell_size: float, radius: float) -> np.ndarray:
-    """Whether any dry cell of the chart channel lies within ``radius`` m of the boat ((B,) bool).
-
-    ``chart`` (B, N, N) is grid channel 4 (1 = navigable water); the grid is
-    agent-centred, so cell (i, j) has its centre ((j + 0.5) * cell_size - N * cell_size / 2,
-    (i + 0.5) * cell_size - N * cell_size / 2) from the boat, in metres.
-    """
-    chart = np.asarray(chart)
-    n = chart.shape[-1]
-    c = (np.arange(n) + 0.5) * cell_size - 0.5 * n * cell_size
-    near = np.hypot(c[None, :], c[:, None]) <= radius
-    return np.any((chart < 0.5) & near[None], axis=(1, 2))
-
-
 def nearest_dry(chart, cell_size: float):
     """The nearest dry cell of the chart channel: its distance (m) and unit direction (world frame) from the boat.
 
-    ``chart`` (B, N, N) as :func:`shore_within` reads it (rows y, columns x,
-    agent-centred).  Returns (distance, nx, ny), each (B,); a row with no dry
-    cell has distance inf and direction (0, 0).
+    ``chart`` (B, N, N) is grid channel 4 (1 = navigable water); the grid is
+    agent-centred and world-aligned, so cell (i, j) has its centre
+    ((j + 0.5) * cell_size - N * cell_size / 2, (i + 0.5) * cell_size - N * cell_size / 2)
+    from the boat, in metres.  Returns (distance, nx, ny), each (B,); a row with
+    no dry cell has distance inf and direction (0, 0).
     """
     chart = np.asarray(chart)
     b, n = chart.shape[0], chart.shape[-1]
@@ -176,6 +164,12 @@ def nearest_dry(chart, cell_size: float):
     nx = np.where(dry, cx.ravel()[k] / d[k], 0.0)
     ny = np.where(dry, cy.ravel()[k] / d[k], 0.0)
     return dist, nx, ny
+
+
+def shore_within(chart, cell_size: float, radius: float) -> np.ndarray:
+    """Whether any dry cell of the chart channel lies within ``radius`` m of the boat ((B,) bool), by
+    :func:`nearest_dry`'s distance."""
+    return nearest_dry(chart, cell_size)[0] <= radius
 
 
 def chart_channel(grid):
