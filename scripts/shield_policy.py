@@ -35,9 +35,10 @@ def main(argv=None) -> int:
                     help="m: the floor also holds within this distance of a dry chart cell (needs a chart policy)")
     args = ap.parse_args(argv)
     try:
-        shielded = with_shield(load_policy(args.policy), args.speed, args.floor, args.clearance, args.gain)
-        if args.avoid or args.near_land:
-            shielded = with_prior_avoid(shielded, args.avoid, args.near_land)
+        shielded = with_shield(load_policy(args.policy), args.speed, args.floor, args.clearance, args.gain,
+                               args.near_land)
+        if args.avoid:
+            shielded = with_prior_avoid(shielded, args.avoid)
     except (PolicyLoadError, ValueError) as e:
         print(f"shield_policy: {e}", file=sys.stderr)
         return 2

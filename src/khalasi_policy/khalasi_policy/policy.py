@@ -141,36 +141,36 @@ class Policy:
 
 
 def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: float = 0.0,
-                gain: float = 0.0) -> Policy:
+                gain: float = 0.0, near_land: float = 0.0) -> Policy:
     """The same networks behind a progress shield (``SACConfig.shield_speed``).
 
     Where the velocity made good is below ``speed`` m/s, no thruster runs more
     than ``-floor`` below the prior's duty (``floor`` 0: never below the
     prior); elsewhere the policy acts as it was trained.  ``clearance`` > 0 (m)
     makes it chart-aware (``SACConfig.shield_clearance``): no push within that
-    distance of a dry cell; it needs a policy that observes the chart.  ``gain``
-    > 0 makes it proportional (``SACConfig.shield_gain``).  Needs a residual policy.
+    distance of a dry cell, ``near_land`` > 0 (m) holds the floor within that
+    distance of one whatever the speed (``SACConfig.shield_near_land``); both
+    need a policy that observes the chart.  ``gain`` > 0 makes it proportional
+    (``SACConfig.shield_gain``).  Needs a residual policy.
     """
     if not policy.sac_config.prior_cruise:
         raise ValueError(f"{policy.name}: a progress shield needs a residual policy (sac.prior_cruise > 0)")
     cfg = replace(policy.sac_config, residual_floor=float(floor), shield_speed=float(speed),
-                  shield_clearance=float(clearance), shield_gain=float(gain))
+                  shield_clearance=float(clearance), shield_gain=float(gain), shield_near_land=float(near_land))
     meta = dict(policy.meta, shield={"speed": float(speed), "floor": float(floor), "clearance": float(clearance),
-                                     "gain": float(gain), "of": policy.name})
+                                     "gain": float(gain), "near_land": float(near_land), "of": policy.name})
     return Policy(policy.agent, cfg, policy.env_config, meta)
 
 
-def with_prior_avoid(policy: Policy, radius: float, near_land: float = 0.0) -> Policy:
+def with_prior_avoid(policy: Policy, radius: float) -> Policy:
     """The same networks with a chart-aware prior (``SACConfig.prior_avoid``): within ``radius`` m of
-    charted land that lies toward the goal, the prior steers around it; ``near_land`` > 0 (m, needs a
-    shield) also keeps the shield's floor on within that distance of land
-    (``SACConfig.shield_near_land``).  Needs a residual policy that observes the chart; 0 turns either off."""
+    charted land that lies toward the goal, the prior steers around it.  Needs a residual policy that
+    observes the chart; ``radius`` 0 turns it off."""
     if not policy.sac_config.prior_cruise:
         raise ValueError(f"{policy.name}: a chart-aware prior needs a residual policy (sac.prior_cruise > 0)")
-    cfg = replace(policy.sac_config, prior_avoid=float(radius), shield_near_land=float(near_land))
+    cfg = replace(policy.sac_config, prior_avoid=float(radius))
     return Policy(policy.agent, cfg, policy.env_config,
-                  dict(policy.meta, prior_avoid={"radius": float(radius), "near_land": float(near_land),
-                                                 "of": policy.name}))
+                  dict(policy.meta, prior_avoid={"radius": float(radius), "of": policy.name}))
 
 
 def save_policy(policy: Policy, path, extra: dict | None = None) -> None:

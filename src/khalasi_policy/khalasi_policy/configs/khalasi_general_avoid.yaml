@@ -5,8 +5,8 @@
 # Stage 4b's Table I losses were collisions with upstream cylinders at full way on, with the shield rarely
 # active.  From the brisk checkpoint (as stages 3-4c), at most 55 min of one core (lineage within 4 h).
 # Snapshot rule (fixed before any result of this run; stage 3's): the highest success over all 82 evaluation
-# episodes, ties to the lower mean impulse.  Shipped only if it beats the shipped policy on the generalisation benchmark (20 episodes per case)
-# without losing Table I (the first 50 vertical episodes per wake, not below 95 / 98 / 97 %) or Table II
+# episodes, ties to the lower mean impulse.  Shipped only if it beats the shipped policy on the generalisation
+# benchmark (20 episodes per case) without losing Table I (the first 50 vertical episodes per wake, not below 95 / 98 / 97 %) or Table II
 # (impulse not more than 5 % above the shipped policy's on the episodes both reached).
 #   python -m khalasi_policy.train --config NAME --out runs/NAME
 name: khalasi_general_avoid
@@ -40,7 +40,7 @@ sac:
   prior_gain: 1.0
   residual_floor: 0.0      # behind the shield: never below the prior's duty ...
   shield_speed: 0.4        # ... where the velocity made good is below 0.4 m/s (sac.py)
-  prior_avoid: 8.0      # m: the prior steers around charted land this near (stage 4d's tuning)
+  prior_avoid: 8.0         # m: the prior steers around charted land this near (stage 4d's tuning)
   lr: 0.0003
 train:
   init_from: docs/training/khalasi_general_brisk/checkpoint.pt
