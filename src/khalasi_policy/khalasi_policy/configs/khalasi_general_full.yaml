@@ -1,0 +1,57 @@
+# Stage 4e of the generalist (docs/generalisation.md): the fresh lineage (scratch with the shield, 148k steps,
+# 55 min of its 4 h) trained on under the full action map that stage 4d tuned at test time on networks trained
+# without it: the progress shield at 0.4 m/s with floor 0 rising 1 per m/s of shortfall (sac.shield_gain), the
+# chart-aware prior (8 m), and no clearance (stage 4c: letting go near land idles).  40k steps of retraining
+# under a new action map lost Table I (stage 4d), so this run is long: at most 100 min of one core (lineage
+# 155 of 240 min).
+# Snapshot rule (fixed before any result of this run; stage 3's): the highest success over all 82 evaluation
+# episodes, ties to the lower mean impulse.  The stage's candidate is then chosen on stage 4d's 150 tuning
+# episodes (docs/generalisation.md, stage 4e); shipped only under the same condition as every stage.
+#   python -m khalasi_policy.train --config NAME --out runs/NAME
+name: khalasi_general_full
+seed: 19
+flows: [single_cylinder, double_cylinder, oscillating_cylinder]
+family:
+  train_seeds: [0, 5000]
+  slots: 8
+  calm_slots: 2
+  wake_slots: 4
+  wake_seeds: [0, 24]
+  layout: random
+  eval_worlds: 30
+  eval_calm: 10
+  eval_wakes: 12
+env:
+  layout: vertical
+  reward: khalasi_general     # thrust weight 1.4 (the shipped reward) and the time-out penalty
+  grid_size: 16
+  extent: 64.0
+  t_limit: 55
+  observation: {chart: true, time_left: true}
+sac:
+  channels: [16, 32]
+  feature_dim: 64
+  hidden: 256
+  gamma: 0.995
+  batch_size: 256
+  buffer_size: 300000
+  prior_cruise: 0.35
+  prior_gain: 1.0
+  residual_floor: 0.0      # behind the shield: never below the prior's duty ...
+  shield_speed: 0.4        # ... where the velocity made good is below 0.4 m/s (sac.py) ...
+  shield_gain: 1.0         # ... and 1 more per m/s of shortfall (stage 4d's tuning)
+  prior_avoid: 8.0         # m: the prior steers around charted land this near (stage 4d's tuning)
+  lr: 0.0003
+train:
+  init_from: docs/training/khalasi_general_fresh/checkpoint.pt
+  total_env_steps: 1000000
+  num_envs: 12
+  warmup_steps: 12000
+  updates_per_vector_step: 2
+  eval_every: 40000
+  eval_episodes_per_flow: 10
+  checkpoint_every: 20000
+  max_wall_minutes: 100
+  threads: 1
+  log_every: 2000
+  keep_eval_snapshots: true
