@@ -8,7 +8,8 @@ is below ``--speed`` m/s, neither thruster may run more than ``-floor`` below th
 (``SACConfig.shield_speed``, ``policy.with_shield``).  For a policy that observes the chart:
 ``--clearance`` (m) lets the shield go within that distance of a dry cell, ``--avoid`` (m) makes the prior
 steer around charted land within that distance (``SACConfig.prior_avoid``) and ``--near-land`` (m) holds
-the floor within that distance of land whatever the speed (``SACConfig.shield_near_land``).  The networks
+the floor within that distance of land whatever the speed (``SACConfig.shield_near_land``), ``--onshore``
+(m) within that distance of land the boat is being set onto (``SACConfig.shield_onshore``).  The networks
 are the input file's; the output loads with ``load_policy(path)`` wherever a policy does.
 """
 from __future__ import annotations
@@ -33,10 +34,12 @@ def main(argv=None) -> int:
                     help="per m/s: the floor rises by this much for each m/s made good short of --speed")
     ap.add_argument("--near-land", type=float, default=0.0,
                     help="m: the floor also holds within this distance of a dry chart cell (needs a chart policy)")
+    ap.add_argument("--onshore", type=float, default=0.0,
+                    help="m: the floor also holds within this distance of dry chart cells the boat moves toward")
     args = ap.parse_args(argv)
     try:
         shielded = with_shield(load_policy(args.policy), args.speed, args.floor, args.clearance, args.gain,
-                               args.near_land)
+                               args.near_land, args.onshore)
         if args.avoid:
             shielded = with_prior_avoid(shielded, args.avoid)
     except (PolicyLoadError, ValueError) as e:
@@ -47,7 +50,8 @@ def main(argv=None) -> int:
           + (f", clearance {args.clearance} m" if args.clearance else "")
           + (f", rising {args.gain} per m/s short" if args.gain else "")
           + (f", prior steering around land within {args.avoid} m" if args.avoid else "")
-          + (f", floor held within {args.near_land} m of land" if args.near_land else ""))
+          + (f", floor held within {args.near_land} m of land" if args.near_land else "")
+          + (f", floor held within {args.onshore} m of land the boat is set onto" if args.onshore else ""))
     return 0
 
 

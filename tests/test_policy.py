@@ -472,6 +472,36 @@ def test_near_land_shield_keeps_the_floor_on_beside_land_even_when_the_current_c
         SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_speed=0.4, shield_near_land=6.0)
 
 
+def test_onshore_shield_floors_a_boat_set_onto_land_and_frees_one_sliding_along_it():
+    """sac.shield_onshore: beside a straight edge (a row of dry cells to the south), a boat carried east
+    along it above the shield speed is free, the same boat also drifting south is floored, and one drifting
+    north is free (observation.set_onshore: the mean bearing of the dry cells, not the diagonal nearest)."""
+    from khalasi_policy.observation import set_onshore
+    from khalasi_policy.policy import apply_prior
+    from khalasi_policy.sac import SACConfig
+
+    state = np.zeros((3, 10), np.float32)
+    state[:, 0], state[:, 8] = 1.0, 1.0             # goal ahead, due east; heading east
+    state[:, 4] = 0.75                              # carried east at 0.6 m/s: above the shield speed
+    state[1, 5], state[2, 5] = -0.05, 0.05          # row 1 drifts south (onto the edge), row 2 north
+    chart = np.ones((3, 16, 16), np.float32)
+    chart[:, :7] = 0.0                              # dry below y = -4 m: the edge 4 m to the south
+    np.testing.assert_array_equal(set_onshore(state, chart, 4.0, 8.0, 0.8), [False, True, False])
+    np.testing.assert_array_equal(set_onshore(state, chart, 4.0, 4.0, 0.8), [False] * 3)   # edge beyond 4 m
+    np.testing.assert_array_equal(set_onshore(state, np.ones_like(chart), 4.0, 8.0, 0.8), [False] * 3)
+    cancel = np.full((3, 2), -0.35, np.float32)
+    cfg = SACConfig(grid_channels=5, prior_cruise=0.35, residual_floor=0.0, shield_speed=0.4, shield_onshore=8.0)
+    act = apply_prior(cancel, state, cfg, flow_scale=0.8, chart=chart, cell_size=4.0)
+    np.testing.assert_allclose(act[[0, 2]], 0.0, atol=1e-6)            # sliding along or off: its own idling
+    np.testing.assert_allclose(act[1], [0.35, 0.35], atol=1e-6)        # set onto the edge: held at the prior
+    with pytest.raises(ValueError, match="chart channel"):
+        apply_prior(cancel, state, cfg, flow_scale=0.8)
+    with pytest.raises(ValueError, match="shield_onshore"):
+        SACConfig(grid_channels=5, prior_cruise=0.35, shield_onshore=6.0)
+    with pytest.raises(ValueError, match="observes the chart"):
+        SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_speed=0.4, shield_onshore=6.0)
+
+
 def test_proportional_shield_raises_the_floor_with_the_shortfall_of_the_speed_made_good():
     """sac.shield_gain: a boat held back by a current (made good below the shield speed) gets a floor
     gain x shortfall above the prior; one that makes the shield speed is as before."""

@@ -172,6 +172,32 @@ def shore_within(chart, cell_size: float, radius: float) -> np.ndarray:
     return nearest_dry(chart, cell_size)[0] <= radius
 
 
+def set_onshore(state, chart, cell_size: float, radius: float, flow_scale: float) -> np.ndarray:
+    """Whether the boat is being set onto land ((B,) bool): a dry cell of the chart channel lies within
+    ``radius`` m and the velocity over ground points toward the dry cells there.
+
+    The velocity over ground is :func:`made_good`'s (body frame (surge + flow_x, flow_y), state entries 2,
+    4, 5 scaled by ``flow_scale``), turned to the world frame by the yaw (state 8-9); "toward" is a
+    positive component onto the mean bearing of every dry cell within ``radius`` (a straight shore or
+    the domain edge seen through 4 m cells has its nearest cells at a diagonal, so the nearest one alone
+    would call a boat sliding along the edge onshore or offshore by the tie-break).
+    """
+    s = np.asarray(state, dtype=np.float64)
+    chart = np.asarray(chart)
+    b, n = chart.shape[0], chart.shape[-1]
+    c = (np.arange(n) + 0.5) * cell_size - 0.5 * n * cell_size
+    cx, cy = np.meshgrid(c, c)
+    d = np.hypot(cx, cy)
+    near = (chart < 0.5) & (d[None] <= radius)                          # (B, N, N)
+    safe = np.where(d > 0, d, 1.0)                                      # an odd grid has a cell at the boat
+    mx = (near * (cx / safe)[None]).sum(axis=(1, 2))
+    my = (near * (cy / safe)[None]).sum(axis=(1, 2))
+    vbx, vby = flow_scale * (s[:, 2] + s[:, 4]), flow_scale * s[:, 5]
+    cos, sin = s[:, 8], s[:, 9]
+    vx, vy = cos * vbx - sin * vby, sin * vbx + cos * vby
+    return near.any(axis=(1, 2)) & (vx * mx + vy * my > 0)
+
+
 def chart_channel(grid):
     """The chart channel (B, N, N) of an observation grid, or None where the grid has none."""
     grid = np.asarray(grid)

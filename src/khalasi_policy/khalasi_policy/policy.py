@@ -20,7 +20,7 @@ from khalasi_thrusters import VesselParams
 
 from .controllers import GoToGoalController, steer_around_land
 from .env import EnvConfig
-from .observation import ObservationConfig, chart_channel, made_good, shore_within
+from .observation import ObservationConfig, chart_channel, made_good, set_onshore, shore_within
 from .sac import SAC, SACConfig
 
 FORMAT = "khalasi-policy-1"
@@ -60,7 +60,9 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
     ``sac_cfg.shield_clearance`` > 0 only to those of them with no dry cell of
     ``chart`` ((B, N, N), the observation's chart channel, cells of
     ``cell_size`` m) within the clearance; ``sac_cfg.shield_near_land`` > 0
-    adds the rows with a dry cell within that distance, whatever their speed;
+    adds the rows with a dry cell within that distance, whatever their speed,
+    and ``sac_cfg.shield_onshore`` > 0 those within that distance of dry cells
+    whose velocity over ground points toward them (:func:`set_onshore`);
     ``sac_cfg.shield_gain`` k > 0 raises a shielded row's floor by k times its
     shortfall (shield speed minus made good, m/s).
     With ``sac_cfg.prior_avoid`` > 0
@@ -79,14 +81,16 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
             if sac_cfg.shield_gain > 0:
                 raised = sac_cfg.residual_floor + sac_cfg.shield_gain * np.maximum(shortfall, 0.0)
                 floored = np.maximum(residual, raised[:, None].astype(np.float32))
-            if sac_cfg.shield_clearance > 0 or sac_cfg.shield_near_land > 0:
+            if max(sac_cfg.shield_clearance, sac_cfg.shield_near_land, sac_cfg.shield_onshore) > 0:
                 if chart is None or cell_size is None:
-                    raise ValueError("a chart-aware shield (sac.shield_clearance or shield_near_land > 0) needs "
-                                     "the observation's chart channel and its cell size")
+                    raise ValueError("a chart-aware shield (sac.shield_clearance, shield_near_land or "
+                                     "shield_onshore > 0) needs the observation's chart channel and its cell size")
             if sac_cfg.shield_clearance > 0:
                 stalled &= ~shore_within(chart, cell_size, sac_cfg.shield_clearance)
             if sac_cfg.shield_near_land > 0:
                 stalled |= shore_within(chart, cell_size, sac_cfg.shield_near_land)
+            if sac_cfg.shield_onshore > 0:
+                stalled |= set_onshore(state, chart, cell_size, sac_cfg.shield_onshore, flow_scale)
             floored = np.where(stalled[:, None], floored, residual)
         residual = floored
     if not sac_cfg.prior_cruise:
@@ -141,7 +145,7 @@ class Policy:
 
 
 def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: float = 0.0,
-                gain: float = 0.0, near_land: float = 0.0) -> Policy:
+                gain: float = 0.0, near_land: float = 0.0, onshore: float = 0.0) -> Policy:
     """The same networks behind a progress shield (``SACConfig.shield_speed``).
 
     Where the velocity made good is below ``speed`` m/s, no thruster runs more
@@ -149,16 +153,19 @@ def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: flo
     prior); elsewhere the policy acts as it was trained.  ``clearance`` > 0 (m)
     makes it chart-aware (``SACConfig.shield_clearance``): no push within that
     distance of a dry cell, ``near_land`` > 0 (m) holds the floor within that
-    distance of one whatever the speed (``SACConfig.shield_near_land``); both
-    need a policy that observes the chart.  ``gain`` > 0 makes it proportional
+    distance of one whatever the speed (``SACConfig.shield_near_land``),
+    ``onshore`` > 0 (m) within that distance of land the boat is being set
+    onto (``SACConfig.shield_onshore``); these need a policy that observes the chart.  ``gain`` > 0 makes it proportional
     (``SACConfig.shield_gain``).  Needs a residual policy.
     """
     if not policy.sac_config.prior_cruise:
         raise ValueError(f"{policy.name}: a progress shield needs a residual policy (sac.prior_cruise > 0)")
     cfg = replace(policy.sac_config, residual_floor=float(floor), shield_speed=float(speed),
-                  shield_clearance=float(clearance), shield_gain=float(gain), shield_near_land=float(near_land))
+                  shield_clearance=float(clearance), shield_gain=float(gain), shield_near_land=float(near_land),
+                  shield_onshore=float(onshore))
     meta = dict(policy.meta, shield={"speed": float(speed), "floor": float(floor), "clearance": float(clearance),
-                                     "gain": float(gain), "near_land": float(near_land), "of": policy.name})
+                                     "gain": float(gain), "near_land": float(near_land), "onshore": float(onshore),
+                                     "of": policy.name})
     return Policy(policy.agent, cfg, policy.env_config, meta)
 
 

@@ -89,6 +89,13 @@ class SACConfig:
     # ~0.4 m/s through the water, and the generalists timed out on upstream legs of the 0.5 m/s
     # wakes: docs/generalisation.md, stage 4d).
     shield_gain: float = 0.0
+    # The floor where the boat is set onto land (0 = off; needs a shield and the chart channel):
+    # within this many metres of dry cells of the chart the floor also applies, whatever the
+    # speed made good, while the velocity over ground points toward them
+    # (observation.set_onshore).  Unlike shield_near_land a boat sliding along or away from land
+    # stays free (stage 4e's reading of the double wake's exits: astern thrust at 0.4-0.6 m/s
+    # made good, 0-1 m inside the edge, sliding out).
+    shield_onshore: float = 0.0
 
     def __post_init__(self):
         if not -1.0 <= self.residual_floor <= 1.0:
@@ -98,13 +105,13 @@ class SACConfig:
                              f"got shield_speed={self.shield_speed!r}, residual_floor={self.residual_floor!r}")
         # the shield's refinements need a shield; the chart-aware ones need a policy that observes the chart
         needs = {"shield_clearance": "shield_speed", "shield_near_land": "shield_speed", "shield_gain": "shield_speed",
-                 "prior_avoid": "prior_cruise"}
+                 "shield_onshore": "shield_speed", "prior_avoid": "prior_cruise"}
         for name, base in needs.items():
             value = getattr(self, name)
             if value < 0 or (value > 0 and not getattr(self, base) > 0):
                 raise ValueError(f"SACConfig.{name} must be >= 0 and needs a {base} above 0, "
                                  f"got {name}={value!r}, {base}={getattr(self, base)!r}")
-        for name in ("shield_clearance", "shield_near_land", "prior_avoid"):
+        for name in ("shield_clearance", "shield_near_land", "shield_onshore", "prior_avoid"):
             if getattr(self, name) > 0 and self.grid_channels <= GRID_CHANNELS:
                 raise ValueError(f"SACConfig.{name} needs the chart channel: a policy that observes the chart "
                                  f"(env.observation.chart: true), got grid_channels={self.grid_channels}")
