@@ -184,7 +184,7 @@ def set_onshore(state, chart, cell_size: float, radius: float, flow_scale: float
     """
     s = np.asarray(state, dtype=np.float64)
     chart = np.asarray(chart)
-    b, n = chart.shape[0], chart.shape[-1]
+    n = chart.shape[-1]
     c = (np.arange(n) + 0.5) * cell_size - 0.5 * n * cell_size
     cx, cy = np.meshgrid(c, c)
     d = np.hypot(cx, cy)

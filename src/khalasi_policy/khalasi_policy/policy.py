@@ -155,8 +155,9 @@ def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: flo
     distance of a dry cell, ``near_land`` > 0 (m) holds the floor within that
     distance of one whatever the speed (``SACConfig.shield_near_land``),
     ``onshore`` > 0 (m) within that distance of land the boat is being set
-    onto (``SACConfig.shield_onshore``); these need a policy that observes the chart.  ``gain`` > 0 makes it proportional
-    (``SACConfig.shield_gain``).  Needs a residual policy.
+    onto (``SACConfig.shield_onshore``); these need a policy that observes the
+    chart.  ``gain`` > 0 makes it proportional (``SACConfig.shield_gain``).
+    Needs a residual policy.
     """
     if not policy.sac_config.prior_cruise:
         raise ValueError(f"{policy.name}: a progress shield needs a residual policy (sac.prior_cruise > 0)")
