@@ -108,6 +108,40 @@ def test_fault_counters_round_trip_and_an_older_status_still_decodes():
     assert c.msg_to_status(st).rejected_flow == 0           # a bag from before the fault counters
 
 
+def test_links_ride_beside_the_fault_counters_and_parse_back():
+    """A node's matched-subscription counts are a second status, khalasi/<node>/links (level OK: a
+    count is not a fault), which msg_to_faults leaves out and msg_to_links reads."""
+    from khalasi_msgs_py import contract as c
+
+    msg = c.faults_to_msg(1.5, "gpr", {"pose_jumps": 0}, links={c.FLOW_RECONSTRUCTION: 2})
+    assert [st.name for st in msg.status] == ["khalasi/gpr", "khalasi/gpr/links"]
+    assert msg.status[0].level == msg.status[0].OK and msg.status[1].level == msg.status[1].OK
+    assert c.msg_to_faults(msg) == {"gpr": {"pose_jumps": 0}}
+    assert c.msg_to_links(msg) == {"gpr": {"flow/reconstruction": 2}}
+    assert c.msg_to_links(c.faults_to_msg(1.5, "gpr", {})) == {}
+    with pytest.raises(c.ContractError, match="matched counts"):
+        c.faults_to_msg(1.5, "gpr", {}, links={"flow/measured": -1})
+    assert c.parse_link_waits(" policy:thrust/command>=2, gpr:flow/reconstruction/info>=0,") == {
+        ("policy", "thrust/command"): 2, ("gpr", "flow/reconstruction/info"): 0}
+    assert c.parse_link_waits("") == {}
+    for bad in ("policy:thrust/command", "thrust/command>=2", "policy:thrust/command>=two",
+                "policy:thrust/command>=-1", ":x>=1"):
+        with pytest.raises(ValueError, match="node:topic>=count"):
+            c.parse_link_waits(bad)
+
+
+def test_mission_writer_links_name_topics_of_the_contract_and_its_per_pose_table():
+    from khalasi_bringup import mission
+    from khalasi_msgs_py import contract as c
+
+    waits = c.parse_link_waits(mission.writer_link_waits())
+    for (node, topic), n in waits.items():
+        assert c.topic_spec(topic).name == topic and mission.PER_POSE_TOPICS["/" + topic] == node
+        assert n >= 2                                   # a node of the graph and the recorder
+    assert {t for (_, t) in waits} == {t[1:] for t, who in mission.PER_POSE_TOPICS.items() if who != "thrusters"}
+    assert all(node != "flow_sim" for node, _ in c.parse_link_waits(mission.writer_link_waits(own_flow_sim=False)))
+
+
 STRICT_NODE = textwrap.dedent("""
     import sys
     from collections import Counter

@@ -241,3 +241,21 @@ def test_node_refuses_an_invalid_configuration(ros_env):
         code = proc.wait(timeout=30)
         log = proc.log_text()
     assert code != 0 and "length_scale must be [value] or [vx, vy]" in log, log
+
+
+def test_node_reports_its_writers_matched_subscriptions_in_its_diagnostics(ros_session):
+    """The links status (khalasi/gpr/links) is the writer's own count, which no reader can see: it rises
+    when a subscriber of flow/reconstruction appears, within the link poll, without any fault counted."""
+    ros = ros_session
+    links: list[dict] = []
+    sub_diag = c.make_subscription(ros.node, c.DIAGNOSTICS,
+                                   lambda m: links.append(c.msg_to_links(m).get("gpr")))
+    with spawn_node("khalasi_gpr.node", NODE_PARAMS) as proc:
+        assert ros.spin_until(lambda: any(links), 20), proc.log_text()
+        assert links[-1] == {c.FLOW_RECONSTRUCTION: 0, c.FLOW_RECONSTRUCTION_INFO: 0}
+        sub_img = c.make_subscription(ros.node, c.FLOW_RECONSTRUCTION, lambda m: None)
+        assert ros.spin_until(lambda: links[-1] and links[-1][c.FLOW_RECONSTRUCTION] == 1, 20), (links,
+                                                                                              proc.log_text())
+        assert links[-1][c.FLOW_RECONSTRUCTION_INFO] == 0
+    ros.node.destroy_subscription(sub_img)
+    ros.node.destroy_subscription(sub_diag)

@@ -363,6 +363,56 @@ def test_step_zero_waits_for_the_energy_subscriber(ros_session):
         ros_session.node.destroy_subscription(s)
 
 
+def test_step_zero_waits_for_the_writers_links_in_their_diagnostics(ros_session):
+    """wait_links: the thrusters node cannot see whether another node's writer has matched its readers
+    (a reliable, volatile writer drops a sample for a reader it has not matched), so it waits for the
+    named node's diagnostics links status: nothing steps while the policy reports 1 of 2 matched
+    thrust/command subscriptions, the episode starts once it reports 2."""
+    g = Graph(ros_session, swirl, script_thrust)
+    diag = c.make_publisher(ros_session.node, c.DIAGNOSTICS)
+    diag.publish(c.faults_to_msg(0.0, "policy", {}, links={c.THRUST_COMMAND: 1}))
+    params = {**BASE, "max_steps": 3, "wait_links": "policy:thrust/command>=2"}
+    with spawn_node("khalasi_thrusters.node", {"mode": "lockstep", "wait_odom_subscribers": 1,
+                                               "markers_every": 0, **params}) as proc:
+        assert wait_for_subscribers(diag, 1, 30.0) and wait_for_subscribers(g.pub_flow, 1, 30.0), proc.log_text()
+        ros_session.spin_for(1.0)
+        assert g.odom == [], "stepped before the policy's writer had matched both readers"
+        diag.publish(c.faults_to_msg(0.0, "policy", {}, links={c.THRUST_COMMAND: 2}))
+        assert ros_session.spin_until(lambda: len(g.finals()) == 1, 20.0), proc.log_text()
+    assert [o.t for o in g.odom] == [0.0, 0.5, 1.0, 1.5]
+    for sub in g.subs:
+        ros_session.node.destroy_subscription(sub)
+    ros_session.node.destroy_publisher(diag)
+
+
+def test_latched_links_of_many_writers_all_reach_a_late_thrusters_node(ros_session):
+    """Five writers' diagnostics are latched before the thrusters node starts: on matching, their
+    historical samples arrive at once, and a depth-1 reader queue of a keyless topic keeps only the
+    newest (a loaded CI machine's thrusters never saw the GPR's); its deeper queue hears all five."""
+    g = Graph(ros_session, swirl, script_thrust)
+    names = [f"writer{i}" for i in range(5)]
+    pubs = [c.make_publisher(ros_session.node, c.DIAGNOSTICS) for _ in names]
+    for pub, name in zip(pubs, names):
+        pub.publish(c.faults_to_msg(0.0, name, {}, links={c.THRUST_COMMAND: 1}))
+    waits = ", ".join(f"{n}:thrust/command>=1" for n in names)
+    params = {**BASE, "max_steps": 2, "wait_links": waits, "startup_timeout_s": 60.0}
+    with spawn_node("khalasi_thrusters.node", {"mode": "lockstep", "wait_odom_subscribers": 1,
+                                               "markers_every": 0, **params}) as proc:
+        assert ros_session.spin_until(lambda: len(g.finals()) == 1, 30.0), proc.log_text()
+    assert "starting without" not in proc.log_text()
+    for sub in g.subs:
+        ros_session.node.destroy_subscription(sub)
+    for pub in pubs:
+        ros_session.node.destroy_publisher(pub)
+
+
+def test_a_bad_wait_links_value_is_one_line_and_exit_2():
+    with spawn_node("khalasi_thrusters.node", {**BASE, "wait_links": "policy thrust/command 2"}) as proc:
+        assert proc.wait(30) == 2, proc.log_text()
+    assert "wait_links entry 'policy thrust/command 2' is not 'node:topic>=count'" in proc.log_text()
+    assert "Traceback" not in proc.log_text()
+
+
 def test_a_late_status_subscriber_still_gets_the_final_status(ros_session):
     """mission/status is latched: a subscriber that matches only after a short lockstep episode has
     ended (the mission runner's race, seen once in CI) still receives the episode's final status."""

@@ -34,7 +34,9 @@ starts the thrusters node (the clock owner) last, once the recorder has a
 publisher on every topic the other nodes publish and every ``odom`` /
 ``flow/*`` subscriber is in the graph; the thrusters node itself then waits for
 its own matches (``wait_odom_subscribers`` = the four odom listeners,
-``wait_energy_subscribers`` = the recorder, as energy is not latched).  It
+``wait_energy_subscribers`` = the recorder, as energy is not latched) and for
+the other nodes' writers' (``wait_links`` from :data:`WRITER_LINKS`: each of
+our nodes reports its publishers' matched subscriptions in its diagnostics).  It
 runs the episode in lockstep, stops every process (SIGINT, then SIGTERM,
 SIGKILL of its process group: no orphans, also on Ctrl-C), and prints the
 summary: reached or why not, steps, both energy measures, wall time, steps/s,
@@ -102,6 +104,21 @@ PER_POSE_TOPICS = {"/clock": "thrusters", "/odom": "thrusters", "/energy": "thru
 SUBSCRIBERS_BEFORE_START = {"/odom": ("flow_sim", "gpr", "policy", "khalasi_recorder"),
                             "/flow/measured": ("gpr", "policy"),
                             "/flow/reconstruction": ("policy",), "/flow/reconstruction/info": ("policy",)}
+#: the writers' side of the same links, which only the writers see (their diagnostics ``links``
+#: status): node -> per-pose topic it publishes -> the graph's readers (the recorder reads every one).
+#: The thrusters node starts step 0 only once each writer reports them all (``wait_links``).
+#: (Names as PER_POSE_TOPICS's, relative: this module does not import the contract at load time.)
+WRITER_LINKS = {"flow_sim": {"flow/true": ("thrusters", "khalasi_recorder"),
+                             "flow/measured": ("gpr", "policy", "khalasi_recorder")},
+                "gpr": {"flow/reconstruction": ("policy", "khalasi_recorder"),
+                        "flow/reconstruction/info": ("policy", "khalasi_recorder")},
+                "policy": {"thrust/command": ("thrusters", "khalasi_recorder")}}
+
+
+def writer_link_waits(own_flow_sim: bool = True) -> str:
+    """The thrusters node's ``wait_links`` for the runner's graph (a user's flow driver reports no links)."""
+    return ", ".join(f"{node}:{topic}>={len(readers)}" for node, topics in WRITER_LINKS.items()
+                     if own_flow_sim or node != "flow_sim" for topic, readers in topics.items())
 
 
 def run_graph(*, flow_name: str, flow, controller_spec: str, env_cfg, boats: list[list[EpisodeSetup]],
@@ -135,6 +152,7 @@ def run_graph(*, flow_name: str, flow, controller_spec: str, env_cfg, boats: lis
     params_files, params_of = {}, {}
     for b, (ns, episodes) in enumerate(zip(spaces, boats)):
         derived = derived_params(flow_name, flow, env_cfg, episodes[0], sensor=sensor)
+        derived["thrusters"]["wait_links"] = writer_link_waits(own_flow_sim=flow_driver is None)
         if b > 0:
             derived["thrusters"]["publish_clock"] = False     # one /clock per graph: boat 1's
         params = merge_params(base_params, derived, overrides)

@@ -114,10 +114,11 @@ class FlowSimNode(Node):
         self.last_stamp = c.time_from_ns(0)
         self.last_stamp_ns = -1
         self.strict = bool(p["strict"])
-        self.diagnostics = FaultCounters(self, FAULT_KEYS, p["diagnostics_period"])
-        self.faults = self.diagnostics.counts
         self.pub_true = c.make_publisher(self, c.FLOW_TRUE)
         self.pub_measured = c.make_publisher(self, c.FLOW_MEASURED)
+        self.diagnostics = FaultCounters(self, FAULT_KEYS, p["diagnostics_period"],
+                                         links={c.FLOW_TRUE: self.pub_true, c.FLOW_MEASURED: self.pub_measured})
+        self.faults = self.diagnostics.counts
         self.pub_markers = c.make_publisher(self, c.MARKERS)
         self.sub_odom = c.make_subscription(self, c.ODOM, self._on_odom)
         if p["map_resolution"] > 0:

@@ -103,11 +103,13 @@ class GPRNode(Node):
                                            p["measurement_wait"], p["pairing_timeout"],
                                            max_pose_speed=p["max_pose_speed"])
         self.strict = bool(p["strict"])
-        self.diagnostics = FaultCounters(self, (), p["diagnostics_period"], counts=self.stream.counts)
-        self.faults = self.stream.counts
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.pub_info = c.make_publisher(self, c.FLOW_RECONSTRUCTION_INFO)
         self.pub_image = c.make_publisher(self, c.FLOW_RECONSTRUCTION)
+        self.diagnostics = FaultCounters(self, (), p["diagnostics_period"], counts=self.stream.counts,
+                                         links={c.FLOW_RECONSTRUCTION: self.pub_image,
+                                                c.FLOW_RECONSTRUCTION_INFO: self.pub_info})
+        self.faults = self.stream.counts
         self.pub_speed = c.make_publisher(self, c.FLOW_SPEED_IMAGE) if p["speed_image"] else None
         self.speed_max = float(p["speed_image_max"])
         self.sub_odom = c.make_subscription(self, c.ODOM, self._on_odom)

@@ -90,6 +90,10 @@ Message mappings
     policy), ``values`` = that node's fault counters (integers, sorted by
     key), ``level`` WARN once any is non-zero; sent when a counter changes, at
     most every ``diagnostics_period`` wall s, and once at shutdown.  Latched.
+    A second status ``khalasi/<node>/links`` (level OK) has, per topic the
+    node publishes per pose, how many subscriptions its publisher has matched
+    (sent within 0.1 s of a change): the writer's side of a link, which the
+    mission runner waits on before it starts the clock owner.
 
 Plausibility bounds: a decoder refuses a finite value no real source sends:
 ``|(u, v)|`` > :data:`MAX_FLOW_SPEED` (15 m/s) on either flow topic, ``|x|``
@@ -135,7 +139,8 @@ from __future__ import annotations
 
 from .conversions import (DIAGNOSTICS_PREFIX, MAX_COORDINATE, MAX_FLOW_SPEED, MAX_POSE_SPEED, MAX_SURGE,
                           MAX_YAW_RATE,
-                          STATUS_FAULT_KEYS, faults_to_msg, msg_to_faults)
+                          STATUS_FAULT_KEYS, faults_to_msg, msg_to_faults, msg_to_links,
+                          parse_link_waits)
 from .conversions import (ENERGY_NAMES, GRID_CHANNELS, GRID_ENCODING, MISSION_STATES, MISSION_STATUS_NAME,
                           EnergyReport, FlowGrid, GridPairer, MissionStatus, VesselOdometry, clock_to_msg,
                           energy_to_msg, flow_grid_to_msg, flow_to_msg, goal_to_msg, grid_to_msg, msg_to_clock,
@@ -180,7 +185,7 @@ __all__ = [
     # plausibility bounds, node fault counters
     "MAX_FLOW_SPEED", "MAX_COORDINATE", "MAX_SURGE", "MAX_YAW_RATE", "MAX_POSE_SPEED", "DIAGNOSTICS",
     "DIAGNOSTICS_PREFIX",
-    "STATUS_FAULT_KEYS", "faults_to_msg", "msg_to_faults",
+    "STATUS_FAULT_KEYS", "faults_to_msg", "msg_to_faults", "msg_to_links", "parse_link_waits",
     # the chart
     "MAP", "MAX_CHART_CELLS", "chart_to_msg", "msg_to_chart",
     # run-time goals

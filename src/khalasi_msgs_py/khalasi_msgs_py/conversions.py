@@ -407,11 +407,18 @@ def msg_to_status(msg: DiagnosticArray) -> MissionStatus:
 DIAGNOSTICS_PREFIX = "khalasi/"
 
 
-def faults_to_msg(stamp: Stamp, node: str, counts) -> DiagnosticArray:
+#: suffix of the status that carries a node's publishers' matched-subscription counts
+LINKS_SUFFIX = "/links"
+
+
+def faults_to_msg(stamp: Stamp, node: str, counts, links=None) -> DiagnosticArray:
     """A node's fault counters (name -> integer >= 0) -> DiagnosticArray with one status.
 
     ``name = "khalasi/<node>"``, ``message`` = the total, ``level`` OK when it
-    is 0 else WARN, ``values`` the counters sorted by name.
+    is 0 else WARN, ``values`` the counters sorted by name.  With ``links``
+    (topic -> subscriptions its publisher has matched) a second status
+    ``khalasi/<node>/links`` carries them (level OK): the writer's own view of
+    who will receive what it publishes, which no other node can see.
     """
     items = sorted((str(k), int(v)) for k, v in dict(counts).items())
     if any(v < 0 for _, v in items):
@@ -425,14 +432,57 @@ def faults_to_msg(stamp: Stamp, node: str, counts) -> DiagnosticArray:
     st.message = f"{total} faults"
     st.values = [KeyValue(key=k, value=str(v)) for k, v in items]
     msg.status = [st]
+    if links is not None:
+        matched = sorted((str(k), int(v)) for k, v in dict(links).items())
+        if any(v < 0 for _, v in matched):
+            raise ContractError(f"diagnostics: matched counts must be >= 0, got {dict(matched)}")
+        lk = DiagnosticStatus()
+        lk.name = st.name + LINKS_SUFFIX
+        lk.level = DiagnosticStatus.OK
+        lk.message = "matched subscriptions per published topic"
+        lk.values = [KeyValue(key=k, value=str(v)) for k, v in matched]
+        msg.status.append(lk)
     return msg
 
 
 def msg_to_faults(msg: DiagnosticArray) -> dict[str, dict[str, int]]:
-    """DiagnosticArray -> {node: {counter: value}} for every ``khalasi/<node>`` status in it."""
+    """DiagnosticArray -> {node: {counter: value}} for every ``khalasi/<node>`` status in it (links excepted)."""
+    return _integer_statuses(msg, links=False)
+
+
+def msg_to_links(msg: DiagnosticArray) -> dict[str, dict[str, int]]:
+    """DiagnosticArray -> {node: {topic: matched subscriptions}} for every ``khalasi/<node>/links`` status."""
+    return _integer_statuses(msg, links=True)
+
+
+def parse_link_waits(text: str) -> dict[tuple[str, str], int]:
+    """``"node:topic>=n, ..."`` -> {(node, topic): n}: the writers' links a clock owner waits for.
+
+    Each entry names a node (as its diagnostics call it), one of its published
+    topics (relative, as in ``khalasi/<node>/links``) and the matched
+    subscriptions it must report; ``""`` is none.  ValueError names a bad entry.
+    """
+    out: dict[tuple[str, str], int] = {}
+    for entry in (e.strip() for e in str(text).split(",")):
+        if not entry:
+            continue
+        head, sep, count = entry.partition(">=")
+        node, colon, topic = head.strip().partition(":")
+        try:
+            n = int(count)
+        except ValueError:
+            n = -1
+        if not (sep and colon and node.strip() and topic.strip()) or n < 0:
+            raise ValueError(f"wait_links entry {entry!r} is not 'node:topic>=count' (count an integer >= 0)")
+        out[(node.strip(), topic.strip())] = n
+    return out
+
+
+def _integer_statuses(msg: DiagnosticArray, links: bool) -> dict[str, dict[str, int]]:
     out: dict[str, dict[str, int]] = {}
     for st in msg.status:
-        if not st.name.startswith(DIAGNOSTICS_PREFIX) or st.name == MISSION_STATUS_NAME:
+        if (not st.name.startswith(DIAGNOSTICS_PREFIX) or st.name == MISSION_STATUS_NAME
+                or st.name.endswith(LINKS_SUFFIX) != links):
             continue
         vals = {}
         for kv in st.values:
@@ -442,7 +492,8 @@ def msg_to_faults(msg: DiagnosticArray) -> dict[str, dict[str, int]]:
                 raise ContractError(f"diagnostics {st.name}: {kv.key} = {kv.value!r} is not an integer") from None
             if vals[kv.key] < 0:
                 raise ContractError(f"diagnostics {st.name}: {kv.key} must be >= 0, got {vals[kv.key]}")
-        out[st.name[len(DIAGNOSTICS_PREFIX):]] = vals
+        name = st.name[len(DIAGNOSTICS_PREFIX):]
+        out[name[:-len(LINKS_SUFFIX)] if links else name] = vals
     return out
 
 

@@ -191,6 +191,10 @@ class KindThrottle:
         return True
 
 
+#: wall s between two looks at a node's publishers' matched subscriptions (FaultCounters ``links``)
+LINK_POLL_S = 0.1
+
+
 class FaultCounters:
     """A node's fault counters, published on ``diagnostics`` when one changes.
 
@@ -198,10 +202,15 @@ class FaultCounters:
     for :func:`guarded`); a wall-clock timer publishes them at most every
     ``period`` s when something changed, and :meth:`publish` sends them at once
     (at start-up and shutdown).  Stamped with the node's clock (sim time under
-    ``use_sim_time``).
+    ``use_sim_time``).  ``links`` (topic -> publisher) adds each publisher's
+    matched-subscription count as the ``khalasi/<node>/links`` status, checked
+    every :data:`LINK_POLL_S` and sent when one changes: a reliable, volatile
+    writer drops a sample for a reader it has not matched yet, so whoever
+    starts the clock must know the writers' side (the readers' counts say
+    nothing about it).
     """
 
-    def __init__(self, node, keys, period: float = 1.0, counts=None):
+    def __init__(self, node, keys, period: float = 1.0, counts=None, links=None):
         from collections import Counter
 
         from rclpy.clock import Clock, ClockType
@@ -214,20 +223,35 @@ class FaultCounters:
         for k in (*keys, "callback_errors"):
             self.counts.setdefault(k, 0)
         self.pub = c.make_publisher(node, c.DIAGNOSTICS)
+        self.links = dict(links or {})
         self._sent = None
-        node.create_timer(float(period), self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._sent_links = None
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        node.create_timer(float(period), self._tick, clock=steady)
+        if self.links:
+            node.create_timer(LINK_POLL_S, self._watch_links, clock=steady)
         self.publish()
+
+    def matched(self) -> dict[str, int]:
+        """topic -> subscriptions its publisher has matched now."""
+        return {t: int(p.get_subscription_count()) for t, p in self.links.items()}
 
     def _tick(self) -> None:
         if dict(self.counts) != self._sent:
+            self.publish()
+
+    def _watch_links(self) -> None:
+        if self.matched() != self._sent_links:
             self.publish()
 
     def publish(self) -> None:
         if not self.node.context.ok():      # shutting down after Ctrl-C / SIGTERM: nothing can go out
             return
         ns = max(0, self.node.get_clock().now().nanoseconds)
-        self.pub.publish(self._c.faults_to_msg(self._c.time_from_ns(ns), self.node.get_name(), self.counts))
+        links = self.matched() if self.links else None
+        self.pub.publish(self._c.faults_to_msg(self._c.time_from_ns(ns), self.node.get_name(), self.counts, links))
         self._sent = dict(self.counts)
+        self._sent_links = links
 
 
 def run_node(factory, logger_name: str, fatal: tuple = (ValueError,), fatal_code: int = 2, args=None,

@@ -150,7 +150,8 @@ TOPICS: tuple[TopicSpec, ...] = (
     # Latched (depth 1 per publisher): a monitor joining late gets each node's latest counters.
     TopicSpec(DIAGNOSTICS, DiagnosticArray, "latched", "-",
               "status khalasi/<node>: fault counters (inputs rejected, callback errors), sent when one "
-              "changes (at most every diagnostics_period s)", "khalasi_flow_sim, khalasi_gpr, khalasi_policy"),
+              "changes (at most every diagnostics_period s); khalasi/<node>/links: matched subscriptions per "
+              "published topic", "khalasi_flow_sim, khalasi_gpr, khalasi_policy"),
     TopicSpec(FLOW_SPEED_IMAGE, Image, "stream", MAP_FRAME,
               "the reconstruction's mean speed for image viewers: rgb8, viridis over 0 .. speed_image_max m/s, "
               "north up; same stamp as flow/reconstruction (gpr speed_image:=true)", "khalasi_gpr"),
@@ -178,10 +179,22 @@ def make_publisher(node, name: str):
     return node.create_publisher(spec.msg_type, spec.name, spec.qos_profile)
 
 
-def make_subscription(node, name: str, callback: Callable, **kwargs):
-    """``node.create_subscription`` with the contract's type and QoS for ``name``."""
+def make_subscription(node, name: str, callback: Callable, depth: int | None = None, **kwargs):
+    """``node.create_subscription`` with the contract's type and QoS for ``name``.
+
+    ``depth`` deepens the reader's queue (still compatible: depth is not matched).  A latched
+    topic with several writers needs it: our topics are keyless, so a reader's KEEP_LAST queue
+    holds the newest ``depth`` samples over all writers together, and the historical samples
+    that arrive at once on matching overwrite each other before a busy executor takes them
+    (measured: a thrusters node never saw the GPR's diagnostics beside the flow sim's and the
+    policy's, on a loaded machine).
+    """
     spec = topic_spec(name)
-    return node.create_subscription(spec.msg_type, spec.name, callback, spec.qos_profile, **kwargs)
+    qos = spec.qos_profile
+    if depth is not None:
+        qos = QoSProfile(history=qos.history, depth=int(depth), reliability=qos.reliability,
+                         durability=qos.durability)
+    return node.create_subscription(spec.msg_type, spec.name, callback, qos, **kwargs)
 
 
 def topic_table_markdown() -> str:

@@ -113,10 +113,10 @@ class PolicyNode(Node):
                                 measurement_wait=float(p["measurement_wait"]), on_restart=self._on_restart,
                                 strict=bool(p["strict"]))
         self.strict = bool(p["strict"])
-        self.diagnostics = FaultCounters(self, FAULT_KEYS, p["diagnostics_period"], counts=self.sync.counts)
-        self.faults = self.sync.counts
-
         self.pub = c.make_publisher(self, c.THRUST_COMMAND)
+        self.diagnostics = FaultCounters(self, FAULT_KEYS, p["diagnostics_period"], counts=self.sync.counts,
+                                         links={c.THRUST_COMMAND: self.pub})
+        self.faults = self.sync.counts
         self.pub_vrx = ((c.make_publisher(self, c.THRUSTER_LEFT), c.make_publisher(self, c.THRUSTER_RIGHT))
                         if p["vrx_thrusters"] else None)
         self.subs = [

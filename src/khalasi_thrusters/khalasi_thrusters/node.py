@@ -35,7 +35,13 @@ ignored.  Before step 0 the node waits until ``odom`` has
 Each publisher matches each remote subscriber on its own: ``odom`` having
 the recorder does not mean ``energy`` has it yet, and ``energy`` is not
 latched, so a recorder that ``energy`` matches a moment after step 0 never
-gets step 0's report (the mission runner asks for 1: its recorder).
+gets step 0's report (the mission runner asks for 1: its recorder).  The same
+holds for the other nodes' writers, which this node cannot see from its
+readers: ``wait_links`` (``"node:topic>=n, ..."``) also waits until each named
+node's ``khalasi/<node>/links`` diagnostics status reports at least n matched
+subscriptions on that topic (the mission runner lists every per-pose topic
+of its graph: a step-0 command or sample lost to a writer that matched late
+changes the episode).
 
 Faults (counted in every ``mission/status``, each kind logged through its own
 rate limit so one never hides another): a ``flow/true`` the contract refuses
@@ -111,6 +117,8 @@ PARAMETERS = {
                                 "one matched late misses the first reports)", irange(0, 1000)),
     "wait_flow_publishers": (1, "publishers flow/true must have before step 0", irange(0, 1000)),
     "wait_thrust_publishers": (1, "publishers thrust/command must have before step 0", irange(0, 1000)),
+    "wait_links": ("", "other nodes' writers to wait for before step 0: 'node:topic>=n, ...' (their diagnostics "
+                   "links status); empty = none", None),
     "startup_timeout_s": (120.0, "wall s to wait for those before starting anyway (a cold cylinder cache "
                           "takes ~30 s to build)", frange(0.0, 3600.0)),
     "markers_every": (10, "publish goal + trajectory markers every N steps (0 = only at episode end)",
@@ -128,6 +136,10 @@ PARAMETERS = {
     "warn_period": (5.0, "wall s between two warnings of the same kind", frange(0.0, 3600.0)),
     STRICT_PARAMETER[0]: (strict_default(), STRICT_PARAMETER[1], None),
 }
+
+
+#: wall s after which a node still waiting for its peers says once what it waits for
+STARTUP_NOTE_S = 10.0
 
 
 class ThrustersNode(Node):
@@ -153,6 +165,8 @@ class ThrustersNode(Node):
             if not all(math.isfinite(v) for v in val):
                 raise ValueError(f"{what} must be finite, got {val}")
         self.lockstep = p["mode"] == "lockstep"
+        self.link_waits = c.parse_link_waits(p["wait_links"])
+        self.links: dict[str, dict[str, int]] = {}      # node -> topic -> matched, from their diagnostics
         self.dt_ns = round(self.cfg.dt * c.NS_PER_S)
         self.stepper = MissionStepper(self.cfg, 1)
 
@@ -165,6 +179,8 @@ class ThrustersNode(Node):
         self.sub_flow = c.make_subscription(self, c.FLOW_TRUE, self._on_flow)
         self.sub_thrust = c.make_subscription(self, c.THRUST_COMMAND, self._on_thrust)
         self.sub_goal_pose = c.make_subscription(self, c.GOAL_POSE, self._on_goal_pose)
+        self.sub_diag = (c.make_subscription(self, c.DIAGNOSTICS, self._on_diagnostics, depth=c.STREAM_DEPTH)
+                         if self.link_waits else None)
         self.started = False         # step 0 has gone out
         self.rejected_goals = 0      # malformed goal_pose messages (logged, ignored)
 
@@ -187,6 +203,7 @@ class ThrustersNode(Node):
 
         self.timer = None
         self._startup_deadline = time.monotonic() + p["startup_timeout_s"]
+        self._waiting_note = time.monotonic() + STARTUP_NOTE_S      # one "still waiting" line, then quiet
         self._startup_timer = self.create_timer(0.02, self._startup_check, clock=self.steady)
         self.get_logger().info(
             f"thrusters: {p['mode']}, dt {self.cfg.dt} s, max {self.cfg.max_steps} steps, start {self.start}, "
@@ -203,26 +220,50 @@ class ThrustersNode(Node):
     # ------------------------------------------------------------------ start-up
     @guarded("start-up timer")
     def _startup_check(self) -> None:
+        short_links = self._short_links()
         ready = (self.pub_odom.get_subscription_count() >= self.p["wait_odom_subscribers"]
                  and self.pub_energy.get_subscription_count() >= self.p["wait_energy_subscribers"]
                  and self.sub_flow.get_publisher_count() >= self.p["wait_flow_publishers"]
-                 and self.sub_thrust.get_publisher_count() >= self.p["wait_thrust_publishers"])
+                 and self.sub_thrust.get_publisher_count() >= self.p["wait_thrust_publishers"]
+                 and not short_links)
         late = time.monotonic() >= self._startup_deadline
         if not (ready or late):
+            if self._waiting_note is not None and time.monotonic() >= self._waiting_note:
+                self._waiting_note = None
+                self.get_logger().info(f"still waiting for the peers after {STARTUP_NOTE_S:g} s: {self._peers()}")
             return
         if not ready:
             self.get_logger().warn(
-                f"starting without the expected peers after {self.p['startup_timeout_s']} s: odom has "
-                f"{self.pub_odom.get_subscription_count()} subscribers, energy "
-                f"{self.pub_energy.get_subscription_count()}, flow/true "
-                f"{self.sub_flow.get_publisher_count()} and thrust/command "
-                f"{self.sub_thrust.get_publisher_count()} publishers")
+                f"starting without the expected peers after {self.p['startup_timeout_s']} s: {self._peers()}")
         self._startup_timer.cancel()
         self.destroy_timer(self._startup_timer)
         period = self.p["command_timeout_s"] if self.lockstep else self.cfg.dt
         self.timer = self.create_timer(period, self._on_timer, clock=self.steady)
         self.started = True
         self._start_episode()
+
+    def _peers(self) -> str:
+        short_links = self._short_links()
+        return (f"odom has {self.pub_odom.get_subscription_count()} subscribers, energy "
+                f"{self.pub_energy.get_subscription_count()}, flow/true {self.sub_flow.get_publisher_count()} and "
+                f"thrust/command {self.sub_thrust.get_publisher_count()} publishers"
+                + (f"; writers short of their links: {', '.join(short_links)}" if short_links else ""))
+
+    def _short_links(self) -> list[str]:
+        """``wait_links`` entries not yet reported, as 'node:topic m/n'."""
+        out = []
+        for (node, topic), need in self.link_waits.items():
+            have = self.links.get(node, {}).get(topic)
+            if have is None or have < need:
+                out.append(f"{node}:{topic} {'-' if have is None else have}/{need}")
+        return out
+
+    @guarded("diagnostics")
+    def _on_diagnostics(self, msg) -> None:
+        try:
+            self.links.update(c.msg_to_links(msg))
+        except c.ContractError as err:           # another node's malformed report: not ours to trust
+            self.log.warn("diagnostics", f"ignoring a diagnostics message: {err}")
 
     # ------------------------------------------------------------------ episode
     def _start_episode(self, from_here: bool = False) -> None:
