@@ -9,7 +9,8 @@ is below ``--speed`` m/s, neither thruster may run more than ``-floor`` below th
 ``--clearance`` (m) lets the shield go within that distance of a dry cell, ``--avoid`` (m) makes the prior
 steer around charted land within that distance (``SACConfig.prior_avoid``) and ``--near-land`` (m) holds
 the floor within that distance of land whatever the speed (``SACConfig.shield_near_land``), ``--onshore``
-(m) within that distance of land the boat is being set onto (``SACConfig.shield_onshore``).  The networks
+(m) within that distance of land the boat is being set onto (``SACConfig.shield_onshore``); ``--governor``
+(m/s) caps the thrust at the prior's above that speed made good (``SACConfig.governor_speed``).  The networks
 are the input file's; the output loads with ``load_policy(path)`` wherever a policy does.
 """
 from __future__ import annotations
@@ -17,7 +18,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from khalasi_policy.policy import PolicyLoadError, load_policy, save_policy, with_prior_avoid, with_shield
+from khalasi_policy.policy import (PolicyLoadError, load_policy, save_policy, with_governor, with_prior_avoid,
+                                   with_shield)
 
 
 def main(argv=None) -> int:
@@ -36,12 +38,16 @@ def main(argv=None) -> int:
                     help="m: the floor also holds within this distance of a dry chart cell (needs a chart policy)")
     ap.add_argument("--onshore", type=float, default=0.0,
                     help="m: the floor also holds within this distance of dry chart cells the boat moves toward")
+    ap.add_argument("--governor", type=float, default=0.0,
+                    help="m/s: above this speed made good no thruster runs above the prior's duty")
     args = ap.parse_args(argv)
     try:
         shielded = with_shield(load_policy(args.policy), args.speed, args.floor, args.clearance, args.gain,
                                args.near_land, args.onshore)
         if args.avoid:
             shielded = with_prior_avoid(shielded, args.avoid)
+        if args.governor:
+            shielded = with_governor(shielded, args.governor)
     except (PolicyLoadError, ValueError) as e:
         print(f"shield_policy: {e}", file=sys.stderr)
         return 2
@@ -51,7 +57,8 @@ def main(argv=None) -> int:
           + (f", rising {args.gain} per m/s short" if args.gain else "")
           + (f", prior steering around land within {args.avoid} m" if args.avoid else "")
           + (f", floor held within {args.near_land} m of land" if args.near_land else "")
-          + (f", floor held within {args.onshore} m of land the boat is set onto" if args.onshore else ""))
+          + (f", floor held within {args.onshore} m of land the boat is set onto" if args.onshore else "")
+          + (f", governed above {args.governor} m/s made good" if args.governor else ""))
     return 0
 
 

@@ -502,6 +502,30 @@ def test_onshore_shield_floors_a_boat_set_onto_land_and_frees_one_sliding_along_
         SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_speed=0.4, shield_onshore=6.0)
 
 
+def test_governor_caps_the_thrust_at_the_prior_above_its_speed_made_good():
+    """sac.governor_speed: a boat carried toward the goal above the governor speed cannot add thrust over
+    the prior (a residual of +0.5 is cut to 0) but may still take it off; below that speed it may sprint."""
+    from dataclasses import replace
+
+    from khalasi_policy.policy import Policy, apply_prior, load_policy, with_governor
+    from khalasi_policy.sac import SACConfig
+
+    state = np.zeros((3, 10), np.float32)
+    state[:, 0], state[:, 8] = 1.0, 1.0             # goal dead ahead, heading east
+    state[:, 4] = [0.5, 1.5, 1.5]                    # made good 0.4, 1.2, 1.2 m/s (flow scale 0.8)
+    residual = np.array([[0.5, 0.5], [0.5, 0.5], [-0.2, -0.2]], np.float32)
+    cfg = SACConfig(prior_cruise=0.35, governor_speed=1.0)
+    act = apply_prior(residual, state, cfg, flow_scale=0.8)
+    np.testing.assert_allclose(act, [[0.85, 0.85], [0.35, 0.35], [0.15, 0.15]], atol=1e-6)
+    with pytest.raises(ValueError, match="governor_speed"):
+        SACConfig(governor_speed=1.0)
+    shipped = load_policy("khalasi")
+    assert with_governor(shipped, 1.0).sac_config.governor_speed == 1.0
+    plain = Policy(shipped.agent, replace(shipped.sac_config, prior_cruise=0.0), shipped.env_config)
+    with pytest.raises(ValueError, match="residual policy"):
+        with_governor(plain, 1.0)
+
+
 def test_proportional_shield_raises_the_floor_with_the_shortfall_of_the_speed_made_good():
     """sac.shield_gain: a boat held back by a current (made good below the shield speed) gets a floor
     gain x shortfall above the prior; one that makes the shield speed is as before."""

@@ -64,7 +64,8 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
     and ``sac_cfg.shield_onshore`` > 0 those within that distance of dry cells
     whose velocity over ground points toward them (:func:`set_onshore`);
     ``sac_cfg.shield_gain`` k > 0 raises a shielded row's floor by k times its
-    shortfall (shield speed minus made good, m/s).
+    shortfall (shield speed minus made good, m/s).  ``sac_cfg.governor_speed``
+    > 0 caps the residual at 0 where the speed made good is above it.
     With ``sac_cfg.prior_avoid`` > 0
     the prior steers around the chart's land (:func:`steer_around_land`, goal
     offsets scaled by ``distance_scale`` m), and floor and residual are taken
@@ -93,6 +94,9 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
                 stalled |= set_onshore(state, chart, cell_size, sac_cfg.shield_onshore, flow_scale)
             floored = np.where(stalled[:, None], floored, residual)
         residual = floored
+    if sac_cfg.governor_speed > 0:
+        fast = made_good(state, flow_scale) > sac_cfg.governor_speed
+        residual = np.where(fast[:, None], np.minimum(residual, np.float32(0.0)), residual)
     if not sac_cfg.prior_cruise:
         return residual
     if sac_cfg.prior_avoid > 0:
@@ -168,6 +172,16 @@ def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: flo
                                      "gain": float(gain), "near_land": float(near_land), "onshore": float(onshore),
                                      "of": policy.name})
     return Policy(policy.agent, cfg, policy.env_config, meta)
+
+
+def with_governor(policy: Policy, speed: float) -> Policy:
+    """The same networks with a governor (``SACConfig.governor_speed``): above ``speed`` m/s made good no
+    thruster runs above the prior's duty.  Needs a residual policy; ``speed`` 0 turns it off."""
+    if not policy.sac_config.prior_cruise:
+        raise ValueError(f"{policy.name}: a governor needs a residual policy (sac.prior_cruise > 0)")
+    cfg = replace(policy.sac_config, governor_speed=float(speed))
+    return Policy(policy.agent, cfg, policy.env_config,
+                  dict(policy.meta, governor={"speed": float(speed), "of": policy.name}))
 
 
 def with_prior_avoid(policy: Policy, radius: float) -> Policy:

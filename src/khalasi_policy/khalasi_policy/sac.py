@@ -96,6 +96,12 @@ class SACConfig:
     # stays free (stage 4e's reading of the double wake's exits: astern thrust at 0.4-0.6 m/s
     # made good, 0-1 m inside the edge, sliding out).
     shield_onshore: float = 0.0
+    # Governor (0 = off; needs a prior): wherever the speed made good is above this many m/s the
+    # residual is capped at 0, so no thruster runs above the (steered) prior's duty.  With a
+    # following current a faster boat pays more impulse per metre over ground, and the shielded
+    # generalists' extra impulse over the shipped policy was a near-full-duty sprint over the
+    # last 120 m (docs/generalisation.md, stage 4e).
+    governor_speed: float = 0.0
 
     def __post_init__(self):
         if not -1.0 <= self.residual_floor <= 1.0:
@@ -105,7 +111,7 @@ class SACConfig:
                              f"got shield_speed={self.shield_speed!r}, residual_floor={self.residual_floor!r}")
         # the shield's refinements need a shield; the chart-aware ones need a policy that observes the chart
         needs = {"shield_clearance": "shield_speed", "shield_near_land": "shield_speed", "shield_gain": "shield_speed",
-                 "shield_onshore": "shield_speed", "prior_avoid": "prior_cruise"}
+                 "shield_onshore": "shield_speed", "prior_avoid": "prior_cruise", "governor_speed": "prior_cruise"}
         for name, base in needs.items():
             value = getattr(self, name)
             if value < 0 or (value > 0 and not getattr(self, base) > 0):
