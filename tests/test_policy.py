@@ -448,6 +448,19 @@ def test_chart_aware_prior_steers_around_a_rock_the_plain_prior_hits():
         with_prior_avoid(load_policy("khalasi"), 16.0)
 
 
+def _chart_shield_refused_without_its_prerequisites(name, residual, state, cfg):
+    """A chart-aware shield setting needs the chart at act time, a shield, and a policy that observes the chart."""
+    from khalasi_policy.policy import apply_prior
+    from khalasi_policy.sac import SACConfig
+
+    with pytest.raises(ValueError, match="chart channel"):
+        apply_prior(residual, state, cfg, flow_scale=0.8)
+    with pytest.raises(ValueError, match=name):
+        SACConfig(grid_channels=5, prior_cruise=0.35, **{name: 6.0})
+    with pytest.raises(ValueError, match="observes the chart"):
+        SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_speed=0.4, **{name: 6.0})
+
+
 def test_near_land_shield_keeps_the_floor_on_beside_land_even_when_the_current_carries_the_boat():
     """sac.shield_near_land: a boat carried toward the goal faster than the shield speed is free in open water
     but floored within the distance of a dry cell (the edge exits of stage 4d idled there at speed)."""
@@ -464,12 +477,7 @@ def test_near_land_shield_keeps_the_floor_on_beside_land_even_when_the_current_c
     act = apply_prior(cancel, state, cfg, flow_scale=0.8, chart=chart, cell_size=4.0)
     np.testing.assert_allclose(act[0], [0.0, 0.0], atol=1e-6)          # open water: the policy's own idling
     np.testing.assert_allclose(act[1], [0.35, 0.35], atol=1e-6)        # beside land: held at the prior
-    with pytest.raises(ValueError, match="chart channel"):
-        apply_prior(cancel, state, cfg, flow_scale=0.8)
-    with pytest.raises(ValueError, match="shield_near_land"):
-        SACConfig(grid_channels=5, prior_cruise=0.35, shield_near_land=6.0)
-    with pytest.raises(ValueError, match="observes the chart"):
-        SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_speed=0.4, shield_near_land=6.0)
+    _chart_shield_refused_without_its_prerequisites("shield_near_land", cancel, state, cfg)
 
 
 def test_onshore_shield_floors_a_boat_set_onto_land_and_frees_one_sliding_along_it():
@@ -494,12 +502,7 @@ def test_onshore_shield_floors_a_boat_set_onto_land_and_frees_one_sliding_along_
     act = apply_prior(cancel, state, cfg, flow_scale=0.8, chart=chart, cell_size=4.0)
     np.testing.assert_allclose(act[[0, 2]], 0.0, atol=1e-6)            # sliding along or off: its own idling
     np.testing.assert_allclose(act[1], [0.35, 0.35], atol=1e-6)        # set onto the edge: held at the prior
-    with pytest.raises(ValueError, match="chart channel"):
-        apply_prior(cancel, state, cfg, flow_scale=0.8)
-    with pytest.raises(ValueError, match="shield_onshore"):
-        SACConfig(grid_channels=5, prior_cruise=0.35, shield_onshore=6.0)
-    with pytest.raises(ValueError, match="observes the chart"):
-        SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_speed=0.4, shield_onshore=6.0)
+    _chart_shield_refused_without_its_prerequisites("shield_onshore", cancel, state, cfg)
 
 
 def test_governor_caps_the_thrust_at_the_prior_above_its_speed_made_good():
