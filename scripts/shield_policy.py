@@ -40,6 +40,8 @@ def main(argv=None) -> int:
                     help="m: the floor also holds within this distance of dry chart cells the boat moves toward")
     ap.add_argument("--governor", type=float, default=0.0,
                     help="m/s: above this speed made good no thruster runs above the prior's duty")
+    ap.add_argument("--governor-clearance", type=float, default=0.0,
+                    help="m: the governor acts only with no dry chart cell this near (needs a chart policy)")
     args = ap.parse_args(argv)
     try:
         shielded = with_shield(load_policy(args.policy), args.speed, args.floor, args.clearance, args.gain,
@@ -47,7 +49,7 @@ def main(argv=None) -> int:
         if args.avoid:
             shielded = with_prior_avoid(shielded, args.avoid)
         if args.governor:
-            shielded = with_governor(shielded, args.governor)
+            shielded = with_governor(shielded, args.governor, args.governor_clearance)
     except (PolicyLoadError, ValueError) as e:
         print(f"shield_policy: {e}", file=sys.stderr)
         return 2
@@ -58,7 +60,8 @@ def main(argv=None) -> int:
           + (f", prior steering around land within {args.avoid} m" if args.avoid else "")
           + (f", floor held within {args.near_land} m of land" if args.near_land else "")
           + (f", floor held within {args.onshore} m of land the boat is set onto" if args.onshore else "")
-          + (f", governed above {args.governor} m/s made good" if args.governor else ""))
+          + (f", governed above {args.governor} m/s made good" if args.governor else "")
+          + (f" beyond {args.governor_clearance} m of land" if args.governor and args.governor_clearance else ""))
     return 0
 
 

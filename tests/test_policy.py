@@ -522,6 +522,18 @@ def test_governor_caps_the_thrust_at_the_prior_above_its_speed_made_good():
     np.testing.assert_allclose(act, [[0.85, 0.85], [0.35, 0.35], [0.15, 0.15]], atol=1e-6)
     with pytest.raises(ValueError, match="governor_speed"):
         SACConfig(governor_speed=1.0)
+    # governor_clearance: only in open water; beside land (a dry cell 2.8 m off) the sprint stays allowed
+    chart = np.ones((4, 16, 16), np.float32)
+    chart[1, 7, 8] = 0.0
+    state4 = np.concatenate([state, state[1:2]])                   # row 3: row 1 in open water
+    residual4 = np.concatenate([residual, residual[1:2]])
+    open_only = SACConfig(grid_channels=5, prior_cruise=0.35, governor_speed=1.0, governor_clearance=8.0)
+    act = apply_prior(residual4, state4, open_only, flow_scale=0.8, chart=chart, cell_size=4.0)
+    np.testing.assert_allclose(act, [[0.85, 0.85], [0.85, 0.85], [0.15, 0.15], [0.35, 0.35]], atol=1e-6)
+    with pytest.raises(ValueError, match="chart channel"):
+        apply_prior(residual4, state4, open_only, flow_scale=0.8)
+    with pytest.raises(ValueError, match="governor_clearance"):
+        SACConfig(grid_channels=5, prior_cruise=0.35, governor_clearance=8.0)
     shipped = load_policy("khalasi")
     assert with_governor(shipped, 1.0).sac_config.governor_speed == 1.0
     plain = Policy(shipped.agent, replace(shipped.sac_config, prior_cruise=0.0), shipped.env_config)

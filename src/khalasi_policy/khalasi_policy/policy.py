@@ -65,7 +65,8 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
     whose velocity over ground points toward them (:func:`set_onshore`);
     ``sac_cfg.shield_gain`` k > 0 raises a shielded row's floor by k times its
     shortfall (shield speed minus made good, m/s).  ``sac_cfg.governor_speed``
-    > 0 caps the residual at 0 where the speed made good is above it.
+    > 0 caps the residual at 0 where the speed made good is above it
+    (with ``sac_cfg.governor_clearance`` > 0 only where no dry cell lies within that distance).
     With ``sac_cfg.prior_avoid`` > 0
     the prior steers around the chart's land (:func:`steer_around_land`, goal
     offsets scaled by ``distance_scale`` m), and floor and residual are taken
@@ -96,6 +97,11 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
         residual = floored
     if sac_cfg.governor_speed > 0:
         fast = made_good(state, flow_scale) > sac_cfg.governor_speed
+        if sac_cfg.governor_clearance > 0:
+            if chart is None or cell_size is None:
+                raise ValueError("a governor in open water only (sac.governor_clearance > 0) needs the "
+                                 "observation's chart channel and its cell size")
+            fast &= ~shore_within(chart, cell_size, sac_cfg.governor_clearance)
         residual = np.where(fast[:, None], np.minimum(residual, np.float32(0.0)), residual)
     if not sac_cfg.prior_cruise:
         return residual
@@ -174,14 +180,16 @@ def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: flo
     return Policy(policy.agent, cfg, policy.env_config, meta)
 
 
-def with_governor(policy: Policy, speed: float) -> Policy:
+def with_governor(policy: Policy, speed: float, clearance: float = 0.0) -> Policy:
     """The same networks with a governor (``SACConfig.governor_speed``): above ``speed`` m/s made good no
-    thruster runs above the prior's duty.  Needs a residual policy; ``speed`` 0 turns it off."""
+    thruster runs above the prior's duty (``clearance`` > 0 m: only with no dry cell that near, which needs a
+    policy that observes the chart).  Needs a residual policy; ``speed`` 0 turns it off."""
     if not policy.sac_config.prior_cruise:
         raise ValueError(f"{policy.name}: a governor needs a residual policy (sac.prior_cruise > 0)")
-    cfg = replace(policy.sac_config, governor_speed=float(speed))
+    cfg = replace(policy.sac_config, governor_speed=float(speed), governor_clearance=float(clearance))
     return Policy(policy.agent, cfg, policy.env_config,
-                  dict(policy.meta, governor={"speed": float(speed), "of": policy.name}))
+                  dict(policy.meta, governor={"speed": float(speed), "clearance": float(clearance),
+                                              "of": policy.name}))
 
 
 def with_prior_avoid(policy: Policy, radius: float) -> Policy:

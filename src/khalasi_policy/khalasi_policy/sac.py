@@ -102,6 +102,10 @@ class SACConfig:
     # generalists' extra impulse over the shipped policy was a near-full-duty sprint over the
     # last 120 m (docs/generalisation.md, stage 4e).
     governor_speed: float = 0.0
+    # Governor in open water only (0 = everywhere; needs a governor and the chart channel): the
+    # governor acts only where no dry cell of the chart lies within this many metres (a sprint
+    # past a cylinder can outrun a vortex; the governor's extra failures were collisions).
+    governor_clearance: float = 0.0
 
     def __post_init__(self):
         if not -1.0 <= self.residual_floor <= 1.0:
@@ -111,13 +115,14 @@ class SACConfig:
                              f"got shield_speed={self.shield_speed!r}, residual_floor={self.residual_floor!r}")
         # the shield's refinements need a shield; the chart-aware ones need a policy that observes the chart
         needs = {"shield_clearance": "shield_speed", "shield_near_land": "shield_speed", "shield_gain": "shield_speed",
-                 "shield_onshore": "shield_speed", "prior_avoid": "prior_cruise", "governor_speed": "prior_cruise"}
+                 "shield_onshore": "shield_speed", "prior_avoid": "prior_cruise", "governor_speed": "prior_cruise",
+                 "governor_clearance": "governor_speed"}
         for name, base in needs.items():
             value = getattr(self, name)
             if value < 0 or (value > 0 and not getattr(self, base) > 0):
                 raise ValueError(f"SACConfig.{name} must be >= 0 and needs a {base} above 0, "
                                  f"got {name}={value!r}, {base}={getattr(self, base)!r}")
-        for name in ("shield_clearance", "shield_near_land", "shield_onshore", "prior_avoid"):
+        for name in ("shield_clearance", "shield_near_land", "shield_onshore", "prior_avoid", "governor_clearance"):
             if getattr(self, name) > 0 and self.grid_channels <= GRID_CHANNELS:
                 raise ValueError(f"SACConfig.{name} needs the chart channel: a policy that observes the chart "
                                  f"(env.observation.chart: true), got grid_channels={self.grid_channels}")
