@@ -22,46 +22,48 @@ from khalasi_policy.policy import (PolicyLoadError, load_policy, save_policy, wi
                                    with_shield)
 
 
+#: the optional settings (m, m/s or per m/s; 0 = off): flag -> (help, what the summary line says when set)
+SETTINGS = {
+    "--clearance": ("m: no push within this distance of a dry chart cell (0: chart-blind; needs a chart policy)",
+                    ", clearance {} m"),
+    "--gain": ("per m/s: the floor rises by this much for each m/s made good short of --speed",
+               ", rising {} per m/s short"),
+    "--avoid": ("m: the prior steers around a dry chart cell within this distance (needs a chart policy)",
+                ", prior steering around land within {} m"),
+    "--near-land": ("m: the floor also holds within this distance of a dry chart cell (needs a chart policy)",
+                    ", floor held within {} m of land"),
+    "--onshore": ("m: the floor also holds within this distance of dry chart cells the boat moves toward",
+                  ", floor held within {} m of land the boat is set onto"),
+    "--governor": ("m/s: above this speed made good no thruster runs above the prior's duty",
+                   ", governed above {} m/s made good"),
+    "--governor-clearance": ("m: the governor acts only with no dry chart cell this near (needs a chart policy)",
+                             " beyond {} m of land"),
+}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("policy", help="shipped name or policy file")
     ap.add_argument("out", help="the shielded policy file to write")
     ap.add_argument("--speed", type=float, default=0.3, help="made-good speed (m/s) below which the floor applies")
     ap.add_argument("--floor", type=float, default=0.0, help="how far below the prior's duty a thruster may go")
-    ap.add_argument("--clearance", type=float, default=0.0,
-                    help="m: no push within this distance of a dry chart cell (0: chart-blind; needs a chart policy)")
-    ap.add_argument("--avoid", type=float, default=0.0,
-                    help="m: the prior steers around a dry chart cell within this distance (needs a chart policy)")
-    ap.add_argument("--gain", type=float, default=0.0,
-                    help="per m/s: the floor rises by this much for each m/s made good short of --speed")
-    ap.add_argument("--near-land", type=float, default=0.0,
-                    help="m: the floor also holds within this distance of a dry chart cell (needs a chart policy)")
-    ap.add_argument("--onshore", type=float, default=0.0,
-                    help="m: the floor also holds within this distance of dry chart cells the boat moves toward")
-    ap.add_argument("--governor", type=float, default=0.0,
-                    help="m/s: above this speed made good no thruster runs above the prior's duty")
-    ap.add_argument("--governor-clearance", type=float, default=0.0,
-                    help="m: the governor acts only with no dry chart cell this near (needs a chart policy)")
+    for flag, (text, _) in SETTINGS.items():
+        ap.add_argument(flag, type=float, default=0.0, help=text)
     args = ap.parse_args(argv)
     try:
         shielded = with_shield(load_policy(args.policy), args.speed, args.floor, args.clearance, args.gain,
                                args.near_land, args.onshore)
         if args.avoid:
             shielded = with_prior_avoid(shielded, args.avoid)
-        if args.governor:
+        if args.governor or args.governor_clearance:
             shielded = with_governor(shielded, args.governor, args.governor_clearance)
     except (PolicyLoadError, ValueError) as e:
         print(f"shield_policy: {e}", file=sys.stderr)
         return 2
     save_policy(shielded, args.out)
+    values = [(getattr(args, flag[2:].replace("-", "_")), said) for flag, (_, said) in SETTINGS.items()]
     print(f"wrote {args.out}: {args.policy} behind a shield at {args.speed} m/s, floor {args.floor}"
-          + (f", clearance {args.clearance} m" if args.clearance else "")
-          + (f", rising {args.gain} per m/s short" if args.gain else "")
-          + (f", prior steering around land within {args.avoid} m" if args.avoid else "")
-          + (f", floor held within {args.near_land} m of land" if args.near_land else "")
-          + (f", floor held within {args.onshore} m of land the boat is set onto" if args.onshore else "")
-          + (f", governed above {args.governor} m/s made good" if args.governor else "")
-          + (f" beyond {args.governor_clearance} m of land" if args.governor and args.governor_clearance else ""))
+          + "".join(said.format(value) for value, said in values if value))
     return 0
 
 

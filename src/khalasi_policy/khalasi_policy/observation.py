@@ -143,6 +143,14 @@ def made_good(state, flow_scale: float) -> np.ndarray:
     return flow_scale * ((s[:, 2] + s[:, 4]) * gx + s[:, 5] * gy) / norm
 
 
+def _cell_offsets(n: int, cell_size: float):
+    """Each chart cell's centre from the boat (m), (N, N) each: cx[i, j] (x, columns), cy[i, j] (y, rows), and
+    their distance d (cell (i, j) at ((j + 0.5) * cell_size - N * cell_size / 2, (i + 0.5) * ... ))."""
+    c = (np.arange(n) + 0.5) * cell_size - 0.5 * n * cell_size
+    cx, cy = np.meshgrid(c, c)
+    return cx, cy, np.hypot(cx, cy)
+
+
 def nearest_dry(chart, cell_size: float):
     """The nearest dry cell of the chart channel: its distance (m) and unit direction (world frame) from the boat.
 
@@ -153,10 +161,9 @@ def nearest_dry(chart, cell_size: float):
     no dry cell has distance inf and direction (0, 0).
     """
     chart = np.asarray(chart)
-    b, n = chart.shape[0], chart.shape[-1]
-    c = (np.arange(n) + 0.5) * cell_size - 0.5 * n * cell_size
-    cx, cy = np.meshgrid(c, c)                   # cx[i, j] = c[j] (x, columns), cy[i, j] = c[i] (y, rows)
-    d = np.hypot(cx, cy).ravel()
+    b = chart.shape[0]
+    cx, cy, d = _cell_offsets(chart.shape[-1], cell_size)
+    d = d.ravel()
     dd = np.where(chart.reshape(b, -1) < 0.5, d[None], np.inf)
     k = dd.argmin(axis=1)
     dist = dd[np.arange(b), k]
@@ -184,10 +191,7 @@ def set_onshore(state, chart, cell_size: float, radius: float, flow_scale: float
     """
     s = np.asarray(state, dtype=np.float64)
     chart = np.asarray(chart)
-    n = chart.shape[-1]
-    c = (np.arange(n) + 0.5) * cell_size - 0.5 * n * cell_size
-    cx, cy = np.meshgrid(c, c)
-    d = np.hypot(cx, cy)
+    cx, cy, d = _cell_offsets(chart.shape[-1], cell_size)
     near = (chart < 0.5) & (d[None] <= radius)                          # (B, N, N)
     safe = np.where(d > 0, d, 1.0)                                      # an odd grid has a cell at the boat
     mx = (near * (cx / safe)[None]).sum(axis=(1, 2))

@@ -48,6 +48,11 @@ def env_config_from_dict(d: dict) -> EnvConfig:
 ACT_BLOCK = 16   # rows per network call in Policy.act (batch-invariant actions)
 
 
+def _require_chart(chart, cell_size, what: str) -> None:
+    if chart is None or cell_size is None:
+        raise ValueError(f"{what} needs the observation's chart channel and its cell size")
+
+
 def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart=None,
                 cell_size: float | None = None, distance_scale: float | None = None) -> np.ndarray:
     """The executed action of a residual policy: clip(go-to-goal prior + max(residual, floor), -1, 1).
@@ -84,9 +89,8 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
                 raised = sac_cfg.residual_floor + sac_cfg.shield_gain * np.maximum(shortfall, 0.0)
                 floored = np.maximum(residual, raised[:, None].astype(np.float32))
             if max(sac_cfg.shield_clearance, sac_cfg.shield_near_land, sac_cfg.shield_onshore) > 0:
-                if chart is None or cell_size is None:
-                    raise ValueError("a chart-aware shield (sac.shield_clearance, shield_near_land or "
-                                     "shield_onshore > 0) needs the observation's chart channel and its cell size")
+                _require_chart(chart, cell_size, "a chart-aware shield (sac.shield_clearance, shield_near_land or "
+                                                 "shield_onshore > 0)")
             if sac_cfg.shield_clearance > 0:
                 stalled &= ~shore_within(chart, cell_size, sac_cfg.shield_clearance)
             if sac_cfg.shield_near_land > 0:
@@ -98,9 +102,7 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
     if sac_cfg.governor_speed > 0:
         fast = made_good(state, flow_scale) > sac_cfg.governor_speed
         if sac_cfg.governor_clearance > 0:
-            if chart is None or cell_size is None:
-                raise ValueError("a governor in open water only (sac.governor_clearance > 0) needs the "
-                                 "observation's chart channel and its cell size")
+            _require_chart(chart, cell_size, "a governor in open water only (sac.governor_clearance > 0)")
             fast &= ~shore_within(chart, cell_size, sac_cfg.governor_clearance)
         residual = np.where(fast[:, None], np.minimum(residual, np.float32(0.0)), residual)
     if not sac_cfg.prior_cruise:

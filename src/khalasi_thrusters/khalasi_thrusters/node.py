@@ -237,6 +237,9 @@ class ThrustersNode(Node):
                 f"starting without the expected peers after {self.p['startup_timeout_s']} s: {self._peers()}")
         self._startup_timer.cancel()
         self.destroy_timer(self._startup_timer)
+        if self.sub_diag is not None:          # the links matter only before step 0
+            self.destroy_subscription(self.sub_diag)
+            self.sub_diag = None
         period = self.p["command_timeout_s"] if self.lockstep else self.cfg.dt
         self.timer = self.create_timer(period, self._on_timer, clock=self.steady)
         self.started = True
