@@ -278,7 +278,9 @@ def test_a_real_boat_graph_gpr_and_policy_flies_a_goal_from_rviz(ros_session):
         assert ros_session.spin_until(lambda: t0 in cmds, 15.0), pol.log_text()
         assert cmds[t0] == (0.0, 0.0)
         p_goal.publish(rviz_goal(x + 100.0, y + 60.0))                # ahead and to the left (north-east)
-        ros_session.spin_for(0.3)
+        # goal_pose is volatile and arrives when it arrives (a loaded CI machine took over 0.3 s): fly once the
+        # policy has logged it, which it does in the callback that sets it
+        assert ros_session.spin_until(lambda: "goal_pose (150.00, 110.00) m" in pol.log_text(), 15.0), pol.log_text()
         for k in range(1, 6):
             send(k)
             assert ros_session.spin_until(lambda k=k: t0 + k * 10**8 in cmds, 15.0), pol.log_text()
