@@ -1,6 +1,7 @@
 """Helpers shared by the bringup / policy-node tests (not a test module)."""
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 
@@ -36,5 +37,8 @@ def load_script(name: str):
     path = Path(__file__).resolve().parents[1] / "scripts" / f"{name}.py"
     spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
+    # registered before it runs, as importlib's recipe does: a dataclass under postponed annotations looks
+    # its module up in sys.modules
+    sys.modules[name] = mod
     spec.loader.exec_module(mod)
     return mod

@@ -1,0 +1,52 @@
+"""The impulse breakdown (scripts/impulse_breakdown.py): per-step impulse adds up to the env's, bound steps are the
+action map's, and a user mistake is a one-line error."""
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from flows_for_tests import UniformFlow
+from khalasi_fixtures import load_script
+
+from khalasi_policy.policy import Policy, load_policy, with_shield
+
+
+@pytest.fixture(scope="module")
+def script():
+    return load_script("impulse_breakdown")
+
+
+def _short(policy: Policy, steps: int = 150) -> Policy:
+    return Policy(policy.agent, policy.sac_config, replace(policy.env_config, max_steps=steps), policy.meta)
+
+
+def test_per_step_impulse_adds_up_to_the_envs_and_the_shipped_policy_is_never_bound(script):
+    traces = script.trace_episodes(_short(load_policy("khalasi")), UniformFlow(-0.3, 0.0), "vertical", 2, seed=3)
+    assert len(traces) == 2
+    for t in traces:
+        assert len(t.impulse) == len(t.bound) == len(t.distance) > 0
+        assert t.impulse.sum() == pytest.approx(t.thrust_impulse, rel=1e-9)
+        assert not t.bound.any()          # the shipped policy has no shield, onshore floor or governor
+
+
+def test_a_shield_against_a_head_current_binds_and_the_bins_partition_the_impulse(script):
+    pol = _short(with_shield(load_policy("khalasi"), speed=0.6, floor=0.0))
+    traces = script.trace_episodes(pol, UniformFlow(-0.3, 0.0), "vertical", 2, seed=3)
+    assert any(t.bound.any() for t in traces)
+    s = script.summarise(traces, [0, 1])
+    assert s["episodes"] == 2
+    assert 0.0 < s["bound_step_share"] <= 1.0 and 0.0 < s["bound_impulse_share"] <= 1.0
+    assert sum(imp for imp, _ in s["bins"]) == pytest.approx(s["impulse"])
+    assert sum(st for _, st in s["bins"]) == pytest.approx(s["steps"])
+    assert s["steps"] == pytest.approx(np.mean([len(t.impulse) for t in traces]))
+    table = script.markdown({"shielded": s})
+    assert table.count("\n") == 2 and "| shielded | 2 |" in table
+
+
+def test_an_unknown_case_or_policy_is_a_one_line_error(script, capsys):
+    with pytest.raises(SystemExit) as exc:
+        script.main(["--policy", "khalasi", "--case", "no_such/case"])
+    assert exc.value.code == 2
+    assert "unknown case 'no_such/case'" in capsys.readouterr().err
+    assert script.main(["--policy", "/nonexistent.pt", "--flow", "double_gyre", "--episodes", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("impulse_breakdown:") and "\n" not in err
