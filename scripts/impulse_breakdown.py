@@ -1,13 +1,14 @@
 """Where a policy's thrust impulse goes: per step, by shield state and by distance to the goal.
 
     python scripts/impulse_breakdown.py --policy khalasi --policy P.pt --flow double_cylinder --episodes 20
-    python scripts/impulse_breakdown.py --policy P.pt --case "single_cylinder@0.25U/vertical" --episodes 20
+    python scripts/impulse_breakdown.py --policy P.pt --policy astar --case "single_cylinder@0.25U/vertical"
 
 Flies the same seeded episodes (``evaluate_controller``, so episode i has seed ``seed + i``) with each
-policy and, on the episodes every policy reached, splits the thrust impulse (dt (|T_l| + |T_r|), the
-paper's E) by the remaining distance to the goal and by whether the action map bound the step: a step is
-*bound* where the executed action differs from the one the same networks give with the progress shield,
-the onshore floor and the governor off (the chart-aware prior stays: it is the prior, not a bound).
+policy or baseline (``evaluate``'s controller names: ``astar``, ``go_to_goal:0.35``, ...) and, on the
+episodes every one reached, splits the thrust impulse (dt (|T_l| + |T_r|), the paper's E) by the remaining
+distance to the goal and by whether the action map bound the step: a step is *bound* where the executed
+action differs from the one the same networks give with the progress shield, the onshore floor and the
+governor off (the chart-aware prior stays: it is the prior, not a bound; a baseline is never bound).
 ``--case`` takes a generalisation-benchmark case name (its flow, layout and episode seeds).
 """
 from __future__ import annotations
@@ -19,8 +20,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 import torch
 
+from khalasi_policy.env import EnvConfig
+from khalasi_policy.evaluate import make_controller
 from khalasi_policy.evaluation import evaluate_controller
-from khalasi_policy.policy import Policy, load_policy
+from khalasi_policy.policy import Policy
 
 #: remaining distance to the goal (m) at which the bins split; the last bin is open
 DISTANCE_EDGES = (0.0, 30.0, 60.0, 120.0, 200.0)
@@ -58,12 +61,24 @@ class EpisodeTrace:
     distance: np.ndarray         # to the goal before the step, m
 
 
-def trace_episodes(policy: Policy, flow, layout: str, episodes: int, seed: int) -> list[EpisodeTrace]:
-    """Per-step impulse, bound flag and distance to the goal of ``episodes`` seeded episodes."""
-    rec = BoundRecorder(policy)
-    cfg = policy.env_config
-    records = evaluate_controller(rec, flow, layout, episodes, seed=seed, config=cfg, trajectories=True)
-    bound = np.array(rec.bound)                    # (calls, episodes)
+def trace_episodes(controller, flow, layout: str, episodes: int, seed: int,
+                   config: EnvConfig | None = None) -> list[EpisodeTrace]:
+    """Per-step impulse, bound flag and distance to the goal of ``episodes`` seeded episodes.
+
+    ``controller`` is a :class:`Policy` (its own env config unless ``config`` is given; its bound steps are
+    recorded) or any other controller (``config`` required; no step is bound).
+    """
+    if isinstance(controller, Policy):
+        cfg = config or controller.env_config
+        rec = BoundRecorder(controller)
+        records = evaluate_controller(rec, flow, layout, episodes, seed=seed, config=cfg, trajectories=True)
+        bound = np.array(rec.bound)                # (calls, episodes)
+    else:
+        if config is None:
+            raise ValueError("a controller that is not a policy needs the env config it is flown under")
+        cfg = config
+        records = evaluate_controller(controller, flow, layout, episodes, seed=seed, config=cfg, trajectories=True)
+        bound = np.zeros((cfg.max_steps, episodes), bool)
     out = []
     for i, r in enumerate(records):
         tr = np.asarray(r["trajectory"], dtype=float)      # (steps + 1, 4): x, y and the thrusts of the step
@@ -104,7 +119,8 @@ def markdown(summaries: dict[str, dict], edges=DISTANCE_EDGES) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--policy", action="append", required=True, help="policy name or file (repeatable)")
+    ap.add_argument("--policy", action="append", required=True,
+                    help="a policy name or file, or a baseline (astar, go_to_goal:0.35, ...); repeatable")
     where = ap.add_mutually_exclusive_group(required=True)
     where.add_argument("--flow", help="a flow name (make_flow) or NetCDF file (evaluate's load_flow)")
     where.add_argument("--case", help="a generalisation-benchmark case name, e.g. 'double_gyre/random'")
@@ -126,11 +142,12 @@ def main(argv=None) -> int:
         else:
             from khalasi_policy.evaluate import load_flow
             flow, layout, seed = load_flow(args.flow), args.layout, args.seed
-        policies = {p: load_policy(p) for p in args.policy}
+        controllers = {p: make_controller(p) for p in args.policy}
     except (ValueError, FileNotFoundError, KeyError) as exc:
         print(f"impulse_breakdown: {exc}", file=sys.stderr)
         return 2
-    traces = {p: trace_episodes(pol, flow, layout, args.episodes, seed) for p, pol in policies.items()}
+    traces = {p: trace_episodes(ctl, flow, layout, args.episodes, seed, config=cfg)
+              for p, (ctl, cfg) in controllers.items()}
     both = [i for i in range(args.episodes) if all(t[i].status == "reached" for t in traces.values())]
     reached = ", ".join(f"{p} {sum(t.status == 'reached' for t in tr)}" for p, tr in traces.items())
     print(f"{args.case or args.flow} ({layout}, seed {seed}): {len(both)} of {args.episodes} episodes reached by all "

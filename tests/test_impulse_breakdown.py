@@ -42,6 +42,20 @@ def test_a_shield_against_a_head_current_binds_and_the_bins_partition_the_impuls
     assert table.count("\n") == 2 and "| shielded | 2 |" in table
 
 
+def test_a_baseline_is_traced_under_the_config_it_is_flown_with_and_never_bound(script):
+    from khalasi_policy.controllers import GoToGoalController
+    from khalasi_policy.env import EnvConfig
+
+    cfg = replace(EnvConfig(), max_steps=120)
+    traces = script.trace_episodes(GoToGoalController(cruise=0.35), UniformFlow(0.2, 0.0), "vertical", 2, seed=1,
+                                   config=cfg)
+    for t in traces:
+        assert 0 < len(t.impulse) <= 120 and not t.bound.any()
+        assert t.impulse.sum() == pytest.approx(t.thrust_impulse, rel=1e-9)
+    with pytest.raises(ValueError, match="needs the env config"):
+        script.trace_episodes(GoToGoalController(), UniformFlow(), "vertical", 1, seed=1)
+
+
 def test_an_unknown_case_or_policy_is_a_one_line_error(script, capsys):
     with pytest.raises(SystemExit) as exc:
         script.main(["--policy", "khalasi", "--case", "no_such/case"])
