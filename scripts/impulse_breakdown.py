@@ -59,6 +59,9 @@ class EpisodeTrace:
     impulse: np.ndarray          # per step, N s
     bound: np.ndarray            # per step, bool
     distance: np.ndarray         # to the goal before the step, m
+    astern: np.ndarray           # per step, N s of reverse thrust
+    opposed: np.ndarray          # per step, N s of |T_l| + |T_r| - |T_l + T_r|
+    ground_path: float           # m over ground
 
 
 def trace_episodes(controller, flow, layout: str, episodes: int, seed: int,
@@ -84,14 +87,23 @@ def trace_episodes(controller, flow, layout: str, episodes: int, seed: int,
         tr = np.asarray(r["trajectory"], dtype=float)      # (steps + 1, 4): x, y and the thrusts of the step
         gx, gy = r["goal"]
         steps = len(tr) - 1
+        thrust = tr[1:, 2:4]
         out.append(EpisodeTrace(status=r["status"], thrust_impulse=float(r["thrust_impulse"]),
-                                impulse=cfg.dt * np.abs(tr[1:, 2:4]).sum(axis=1), bound=bound[:steps, i],
-                                distance=np.hypot(gx - tr[:-1, 0], gy - tr[:-1, 1])))
+                                impulse=cfg.dt * np.abs(thrust).sum(axis=1), bound=bound[:steps, i],
+                                distance=np.hypot(gx - tr[:-1, 0], gy - tr[:-1, 1]),
+                                astern=-cfg.dt * np.minimum(thrust, 0.0).sum(axis=1),
+                                opposed=cfg.dt * (np.abs(thrust).sum(axis=1) - np.abs(thrust.sum(axis=1))),
+                                ground_path=float(np.hypot(*np.diff(tr[:, :2], axis=0).T).sum())))
     return out
 
 
 def summarise(traces: list[EpisodeTrace], episodes: list[int], edges=DISTANCE_EDGES) -> dict:
-    """Means per episode over ``episodes``: impulse, steps, the bound share, and impulse / steps per distance bin."""
+    """Means per episode over ``episodes``: impulse, steps, the bound share, and impulse / steps per distance bin.
+
+    Also the impulse's shares spent astern (reverse thrust) and opposed (|T_l| + |T_r| - |T_l + T_r|: thrusters
+    working against each other, which turns the boat but moves it nowhere), and the ground path (m).  What is
+    left, |T_l + T_r| dt, pays the surge damping over the path through the water (c_s u, linear in speed).
+    """
     sel = [traces[i] for i in episodes]
     n = max(len(sel), 1)
     imp = np.concatenate([t.impulse for t in sel]) if sel else np.zeros(0)
@@ -99,20 +111,25 @@ def summarise(traces: list[EpisodeTrace], episodes: list[int], edges=DISTANCE_ED
     dist = np.concatenate([t.distance for t in sel]) if sel else np.zeros(0)
     which = np.digitize(dist, edges[1:])           # bin k: edges[k] <= d < edges[k + 1], the last open
     total = float(imp.sum())
+    astern = sum(float(t.astern.sum()) for t in sel)
+    opposed = sum(float(t.opposed.sum()) for t in sel)
     return {"episodes": len(sel), "impulse": total / n, "steps": len(imp) / n,
             "bound_impulse_share": float(imp[bnd].sum()) / total if total else 0.0,
             "bound_step_share": float(bnd.mean()) if len(bnd) else 0.0,
+            "astern_share": astern / total if total else 0.0, "opposed_share": opposed / total if total else 0.0,
+            "ground_path": sum(t.ground_path for t in sel) / n,
             "bins": [(float(imp[which == k].sum()) / n, int((which == k).sum()) / n) for k in range(len(edges))]}
 
 
 def markdown(summaries: dict[str, dict], edges=DISTANCE_EDGES) -> str:
     labels = [f"[{lo:g}, {hi:g}) m" for lo, hi in zip(edges[:-1], edges[1:])] + [f">= {edges[-1]:g} m"]
-    lines = ["| policy | episodes | impulse (N s) | steps | bound: impulse | bound: steps | "
-             + " | ".join(f"{b} (N s / steps)" for b in labels) + " |",
-             "|---|---:|---:|---:|---:|---:|" + "---:|" * len(labels)]
+    lines = ["| policy | episodes | impulse (N s) | steps | ground path (m) | bound: impulse | bound: steps | astern "
+             "| opposed | " + " | ".join(f"{b} (N s / steps)" for b in labels) + " |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|" + "---:|" * len(labels)]
     for name, s in summaries.items():
-        lines.append(f"| {name} | {s['episodes']} | {s['impulse']:.0f} | {s['steps']:.0f} | "
+        lines.append(f"| {name} | {s['episodes']} | {s['impulse']:.0f} | {s['steps']:.0f} | {s['ground_path']:.0f} | "
                      f"{100 * s['bound_impulse_share']:.1f} % | {100 * s['bound_step_share']:.1f} % | "
+                     f"{100 * s['astern_share']:.1f} % | {100 * s['opposed_share']:.1f} % | "
                      + " | ".join(f"{imp:.0f} / {st:.0f}" for imp, st in s["bins"]) + " |")
     return "\n".join(lines)
 

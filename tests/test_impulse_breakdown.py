@@ -38,6 +38,10 @@ def test_a_shield_against_a_head_current_binds_and_the_bins_partition_the_impuls
     assert sum(imp for imp, _ in s["bins"]) == pytest.approx(s["impulse"])
     assert sum(st for _, st in s["bins"]) == pytest.approx(s["steps"])
     assert s["steps"] == pytest.approx(np.mean([len(t.impulse) for t in traces]))
+    assert 0.0 <= s["astern_share"] <= 1.0 and 0.0 <= s["opposed_share"] <= 1.0 and s["ground_path"] > 0
+    for t in traces:                  # astern and opposed are parts of the step's impulse, never more
+        assert np.all(t.astern <= t.impulse + 1e-12) and np.all(t.opposed <= t.impulse + 1e-12)
+        assert np.all(t.astern >= 0) and np.all(t.opposed >= -1e-12)
     table = script.markdown({"shielded": s})
     assert table.count("\n") == 2 and "| shielded | 2 |" in table
 
