@@ -242,7 +242,10 @@ def test_a_real_boat_graph_gpr_and_policy_flies_a_goal_from_rviz(ros_session):
     g = cfg.gpr
     gpr_params = {"grid_size": int(g.grid_size), "extent": float(g.extent), "t_limit": int(g.t_limit),
                   "measurement_wait": 0.25}
-    pol_params = {"policy": "go_to_goal", "measurement_wait": 0.25, "input_timeout": 1.0, "vrx_thrusters": True}
+    # input_timeout is generous: a stamp whose grid comes late is answered with zero thrust by design, and on a
+    # loaded CI machine the GPR's first fits took over 1 s (two zero commands before the turn); this test is
+    # about flying the RViz goal, the timeout has its own tests
+    pol_params = {"policy": "go_to_goal", "measurement_wait": 0.25, "input_timeout": 10.0, "vrx_thrusters": True}
 
     def topic(name):
         return f"/{ns}/{name}"
