@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -23,7 +23,7 @@ import torch
 from khalasi_policy.env import EnvConfig
 from khalasi_policy.evaluate import make_controller
 from khalasi_policy.evaluation import evaluate_controller
-from khalasi_policy.policy import Policy
+from khalasi_policy.policy import Policy, with_governor, with_shield
 
 #: remaining distance to the goal (m) at which the bins split; the last bin is open
 DISTANCE_EDGES = (0.0, 30.0, 60.0, 120.0, 200.0)
@@ -31,21 +31,20 @@ DISTANCE_EDGES = (0.0, 30.0, 60.0, 120.0, 200.0)
 
 def unbound(policy: Policy) -> Policy:
     """The same networks and prior with every bound of the action map off (shield, onshore floor, governor)."""
-    cfg = replace(policy.sac_config, residual_floor=-1.0, shield_speed=0.0, shield_gain=0.0, shield_onshore=0.0,
-                  shield_near_land=0.0, shield_clearance=0.0, governor_speed=0.0, governor_clearance=0.0)
-    return Policy(policy.agent, cfg, policy.env_config, policy.meta)
+    return with_governor(with_shield(policy, speed=0.0, floor=-1.0), speed=0.0)
 
 
 class BoundRecorder:
     """A controller that acts as ``policy`` and records, per call, which rows the action map bound."""
 
     def __init__(self, policy: Policy):
-        self.policy, self.free = policy, unbound(policy)
+        # only a residual policy has an action map to bind it
+        self.policy, self.free = policy, unbound(policy) if policy.sac_config.prior_cruise else None
         self.bound: list[np.ndarray] = []
 
     def act(self, obs, deterministic: bool = True) -> np.ndarray:
         action = self.policy.act(obs, deterministic)
-        if self.policy.sac_config.prior_cruise:
+        if self.free is not None:
             self.bound.append(np.abs(action - self.free.act(obs, deterministic)).max(axis=1) > 1e-6)
         else:
             self.bound.append(np.zeros(len(action), bool))
@@ -71,17 +70,16 @@ def trace_episodes(controller, flow, layout: str, episodes: int, seed: int,
     ``controller`` is a :class:`Policy` (its own env config unless ``config`` is given; its bound steps are
     recorded) or any other controller (``config`` required; no step is bound).
     """
+    rec = None
     if isinstance(controller, Policy):
         cfg = config or controller.env_config
-        rec = BoundRecorder(controller)
-        records = evaluate_controller(rec, flow, layout, episodes, seed=seed, config=cfg, trajectories=True)
-        bound = np.array(rec.bound)                # (calls, episodes)
+        controller = rec = BoundRecorder(controller)
+    elif config is None:
+        raise ValueError("a controller that is not a policy needs the env config it is flown under")
     else:
-        if config is None:
-            raise ValueError("a controller that is not a policy needs the env config it is flown under")
         cfg = config
-        records = evaluate_controller(controller, flow, layout, episodes, seed=seed, config=cfg, trajectories=True)
-        bound = np.zeros((cfg.max_steps, episodes), bool)
+    records = evaluate_controller(controller, flow, layout, episodes, seed=seed, config=cfg, trajectories=True)
+    bound = np.array(rec.bound) if rec else np.zeros((cfg.max_steps, episodes), bool)   # (calls, episodes)
     out = []
     for i, r in enumerate(records):
         tr = np.asarray(r["trajectory"], dtype=float)      # (steps + 1, 4): x, y and the thrusts of the step
