@@ -2,7 +2,8 @@
 # learned in its action map from the first step (shield 0.4 m/s, floor 0, gain 1, the 8 m chart-aware prior and
 # the 4 m onshore floor) and each of the three named wakes in two slots: stage 4f showed the wakes trading
 # Table I against each other slot for slot with one or two of twelve each.  The family slots are stage 4e's.
-# Resumable: each session runs it for at most 40 min (`--resume`), up to 4 h of one core in total.
+# Resumable (`--resume`), up to 4 h of one core in total, in pieces of at most max_wall_minutes (40 in its first
+# session, 100 since: each resume starts with an empty replay buffer, so fewer, longer pieces).
 # Snapshot rule (fixed before any result of this run; stage 3's): the highest success over all 82 evaluation
 # episodes, ties to the lower mean impulse.  The candidate is then chosen on stage 4d's 150 tuning episodes
 # against the 4e candidate (docs/generalisation.md, stage 5); shipped only under the same condition as every stage.
@@ -50,7 +51,7 @@ train:
   eval_every: 40000
   eval_episodes_per_flow: 10
   checkpoint_every: 20000
-  max_wall_minutes: 40
+  max_wall_minutes: 100
   threads: 1
   log_every: 2000
   keep_eval_snapshots: true
