@@ -40,3 +40,21 @@ class VortexStreet:
         u = np.where(dry | out, np.nan, u)
         v = np.where(dry | out, np.nan, v)
         return u, v
+
+
+class Headland(UniformFlow):
+    """A uniform current with a dry rectangle ``box`` (x0, x1, y0, y1), charted: a coast with a corner."""
+
+    def __init__(self, u=0.0, v=0.0, box=(90.0, 110.0, 0.0, 62.0), bounds=(0.0, 200.0, 0.0, 100.0)):
+        super().__init__(u, v, bounds)
+        self.box = box
+
+    def water(self, x, y):
+        x0, x1, y0, y1 = self.box
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        return ~((x >= x0) & (x <= x1) & (y >= y0) & (y <= y1))
+
+    def velocity(self, x, y, t):
+        u, v = super().velocity(x, y, t)
+        dry = ~np.broadcast_to(self.water(x, y), u.shape)
+        return np.where(dry, np.nan, u), np.where(dry, np.nan, v)

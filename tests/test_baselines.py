@@ -4,13 +4,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from flows_for_tests import UniformFlow, VortexStreet
+from flows_for_tests import Headland, UniformFlow, VortexStreet
 from khalasi_flow_sim import make_flow
 from khalasi_policy import GoToGoalController
 from khalasi_policy.oracle import OracleConfig, OracleController, converge_oracle, solve_oracle
 from khalasi_policy.oracle.interpolation import bilinear, interpolate
-from khalasi_policy.planning import (AStarConfig, AStarController, GridGraph, astar, crab_water_velocity, leg_energy,
-                                     shortest_path_csgraph, track_water_velocity)
+from khalasi_policy.planning import (AStarConfig, AStarController, Clearance, GridGraph, astar, choose_waypoint,
+                                     crab_water_velocity, leg_energy, shortest_path_csgraph, track_water_velocity)
 from khalasi_policy.evaluation import evaluate_controller
 from khalasi_policy.layouts import Box, Region
 from khalasi_thrusters import VesselParams, VesselState, action_to_thrust
@@ -115,6 +115,63 @@ def test_astar_controller_in_a_cylinder_wake():
     assert all(r["success"] for r in recs)
 
 
+def test_clearance_leaves_out_the_nodes_near_land_where_it_is_and_not_the_domain_border():
+    flow = Headland(box=(90.0, 110.0, 0.0, 62.0))
+    g = GridGraph(flow.bounds, cell=5.0)
+    top = int(g.node_of(97.5, 62.5))      # 0.5 m above the headland
+    side = int(g.node_of(87.5, 30.0))     # 2.5 m west of it
+    corner = int(g.node_of(2.5, 2.5))     # the domain's corner: the bounds are not land
+    cls = {c: Clearance(g, flow, c) for c in (0.0, 2.0, 3.0)}
+    masks = {c: cl.usable(*flow.velocity(cl.x, cl.y, 0.0)) for c, cl in cls.items()}
+    assert len(cls[0.0].nodes) == 0 and masks[0.0].all()
+    assert masks[2.0][side] and not masks[2.0][top] and not masks[3.0][side]
+    assert all(m[corner] for m in masks.values())
+    assert top in cls[2.0].nodes and side not in cls[2.0].nodes     # only the coast's nodes are sampled
+    assert len(Clearance(g, UniformFlow(0.0, 0.0, flow.bounds), 3.0).nodes) == 0   # no chart: all water
+    # a charted obstacle that is elsewhere now (a moving cylinder's sweep) does not keep the path out
+    gone = Headland(box=(1000.0, 1001.0, 0.0, 1.0))
+    assert cls[2.0].usable(*gone.velocity(cls[2.0].x, cls[2.0].y, 0.0)).all()
+    u, v = flow_on(g, flow)
+    _, _, wet = g.edge_costs(u, v, speeds=(0.6,))
+    _, _, usable = g.edge_costs(u, v, speeds=(0.6,), usable=masks[2.0])
+    assert wet[top] and not usable[top] and usable[side]
+    with pytest.raises(ValueError, match="clearance"):
+        AStarConfig(clearance=-1.0)
+
+
+def test_choose_waypoint_backs_off_to_a_leg_in_sight_over_water():
+    flow = Headland(box=(90.0, 110.0, 0.0, 62.0))
+
+    def in_water(xs, ys):
+        return np.isfinite(flow.velocity(xs, ys, 0.0)[0])
+
+    pos = (80.0, 46.0)
+    pts = np.array([[82.5, 52.5], [87.5, 62.5], [92.5, 67.5], [97.5, 67.5], [150.0, 20.0]])
+    assert choose_waypoint(pos, pts, 10.0) == 1                       # the first point >= 10 m away
+    assert choose_waypoint(pos, pts, 30.0) == 4                       # none that far: the goal
+    # the legs to (150, 20) and (97.5, 67.5) cross the headland, the one to (92.5, 67.5) clears its
+    # corner (90, 62) by 0.4 m; the leg to (87.5, 62.5) by 2.5 m
+    assert choose_waypoint(pos, pts, 30.0, in_water) == 2
+    assert choose_waypoint(pos, pts, 30.0, in_water, width=2.0) == 1
+    assert choose_waypoint(pos, pts, 10.0, in_water, width=2.0) == 1
+    assert choose_waypoint(pos, pts, 10.0, in_water, width=3.0) == 0  # no leg in sight: the next node
+    assert choose_waypoint(pos, pts[:1], 10.0, in_water, width=3.0) == 0
+
+
+@pytest.mark.slow
+def test_astar_los_rounds_a_headland_whose_corner_the_paper_astar_cuts():
+    from khalasi_policy.evaluate import make_controller
+    from khalasi_policy.layouts import Box, Region
+
+    flow = Headland(0.0, -0.2, box=(90.0, 110.0, 0.0, 62.0))   # still water but a current onto the coast
+    layout = Region(start=(Box(60.0, 80.0, 5.0, 40.0),), goal=(Box(120.0, 140.0, 5.0, 40.0),), absolute=True)
+    paper = evaluate_controller(make_controller("astar")[0], flow, layout, episodes=3, seed=2)
+    los = evaluate_controller(make_controller("astar_los")[0], flow, layout, episodes=3, seed=2)
+    assert [r["status"] for r in paper] == ["collided"] * 3
+    assert [r["status"] for r in los] == ["reached"] * 3
+    assert [r["start"] for r in los] == [r["start"] for r in paper]
+
+
 def test_astar_needs_reset_and_rejects_bad_config():
     with pytest.raises(RuntimeError):
         AStarController().act({"state": np.zeros((1, 10))})
@@ -122,6 +179,8 @@ def test_astar_needs_reset_and_rejects_bad_config():
         AStarConfig(method="bfs")
     with pytest.raises(ValueError):
         AStarConfig(speeds=(0.0,))
+    with pytest.raises(ValueError, match="los_step"):
+        AStarConfig(los_step=0.0)
 
 
 def test_monotone_lookup_stays_within_its_cells_nodes_and_keeps_linear_functions_exact():

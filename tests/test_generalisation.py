@@ -58,11 +58,12 @@ def rec(ctl, ep, success, impulse=100.0, status=None, valid=True, **kw):
 
 
 def test_case_summary_separates_infeasible_episodes_and_pairs_impulses():
-    ref = [rec("astar", 0, True, 100), rec("astar", 1, True, 200), rec("astar", 2, False, status="out_of_bounds"),
-           rec("astar", 3, True, 50, valid=False)]
+    R = gen.REFERENCE
+    ref = [rec(R, 0, True, 100), rec(R, 1, True, 200), rec(R, 2, False, status="out_of_bounds"),
+           rec(R, 3, True, 50, valid=False)]
     pol = [rec("p", 0, True, 50), rec("p", 1, False, status="collision"), rec("p", 2, True, 10),
            rec("p", 3, True, 40)]
-    s = gen.case_summary(ref + pol, ["astar", "p"])
+    s = gen.case_summary(ref + pol, [gen.REFERENCE, "p"])
     assert (s["episodes"], s["feasible"], s["infeasible"]) == (4, 2, 2)
     p = s["controllers"]["p"]
     assert p["success_feasible"] == 0.5 and p["success_all"] == 0.75
@@ -72,14 +73,14 @@ def test_case_summary_separates_infeasible_episodes_and_pairs_impulses():
     assert p["impulse_vs_reference"]["n"] == 2
     assert p["impulse_vs_reference"]["mean"] == pytest.approx(0.65)
     assert p["impulse_vs_reference"]["median"] == pytest.approx(0.65)
-    a = s["controllers"]["astar"]
+    a = s["controllers"][gen.REFERENCE]
     assert a["success_feasible"] == 1.0 and a["impulse_vs_reference"]["mean"] == 1.0
-    with pytest.raises(ValueError, match="astar"):
+    with pytest.raises(ValueError, match=gen.REFERENCE):
         gen.case_summary(pol, ["p"])
 
 
 def test_impulse_ratio_median_and_empty_cases():
-    ref = [rec("astar", i, True, 100) for i in range(3)]
+    ref = [rec(gen.REFERENCE, i, True, 100) for i in range(3)]
     pol = [rec("p", 0, True, 50), rec("p", 1, True, 60), rec("p", 2, True, 400)]
     st = gen.ratio_stats(gen.impulse_ratios(pol, ref))
     assert st["n"] == 3 and st["mean"] == pytest.approx(1.7) and st["median"] == pytest.approx(0.6)
@@ -132,7 +133,7 @@ def test_end_to_end_one_case_and_the_robustness_curves(tmp_path):
     assert gen.main(args) == 0
     blob = json.loads((out / "generalisation_records.json").read_text())
     recs = blob["records"]
-    assert {r["controller"] for r in recs} == {"khalasi", "astar", "go_to_goal:0.35", "naive"}
+    assert {r["controller"] for r in recs} == {"khalasi", gen.REFERENCE, "go_to_goal:0.35", "naive"}
     assert len(recs) == 4 * 2 and {r["case"] for r in recs} == {"quad_gyre/random"}
     # the same episodes for every controller
     by = {c: sorted((r["episode_index"], r["start"], r["goal"], r["t0"]) for r in recs if r["controller"] == c)

@@ -7,6 +7,7 @@
 Controllers (:func:`make_controller`): ``khalasi`` and ``naive`` (the shipped
 policies), any policy file path (``*.pt``), ``astar`` (the paper's graph
 baseline), ``astar_dijkstra`` (the same plans by scipy's Dijkstra),
+``astar_los`` (waypoints kept in sight over water, so it does not cut a coast's corner),
 ``astar_fixed`` (one through-water speed, 0.6 m/s, for every edge),
 ``go_to_goal`` (cruise duty 0.25; ``go_to_goal:0.35`` another), ``drift`` and
 ``oracle`` (the energy oracle's rollout; one dynamic programme per episode, slow).
@@ -43,7 +44,7 @@ import numpy as np
 from .env import EnvConfig
 from .evaluation import evaluate_controller, summarize
 
-BASELINES = ("astar", "astar_dijkstra", "astar_fixed", "go_to_goal", "drift", "oracle")
+BASELINES = ("astar", "astar_dijkstra", "astar_los", "astar_fixed", "go_to_goal", "drift", "oracle")
 POLICIES = ("khalasi", "naive")
 OCEAN_SCALE = (300.0, 0.8)   # m wide, m/s peak: the training flows' scale
 
@@ -58,6 +59,8 @@ def make_controller(name: str, oracle_config=None):
         return AStarController(), EnvConfig()
     if name == "astar_dijkstra":
         return AStarController(AStarConfig(method="dijkstra")), EnvConfig()
+    if name == "astar_los":     # waypoints kept in sight over water: the generalisation benchmark's reference
+        return AStarController(AStarConfig(line_of_sight=True, clearance=2.0)), EnvConfig()
     if name == "astar_fixed":   # the classical constant-speed planner (edge energy = c_s x time)
         return AStarController(AStarConfig(speeds=(0.6,))), EnvConfig()
     if name == "go_to_goal":

@@ -34,8 +34,11 @@ longer; the record length (2000 control steps) is unchanged.
 
 **Controllers** on the same episodes: every ``--policy`` (default the shipped
 ``khalasi``), evaluated with its own ``policy.env_config`` (observation and GPR
-grid, via :func:`khalasi_policy.evaluate.make_controller`), A* (``astar``:
-full knowledge of the true flow, replanned every step), go-to-goal at cruise
+grid, via :func:`khalasi_policy.evaluate.make_controller`), A* (``astar_los``:
+full knowledge of the true flow, replanned every step, its waypoint kept in
+sight over water; the paper's ``astar`` cuts a coast's corner between its 5 m
+nodes and hit land in 6 of the MET sample's first 20 episodes, 2 with the
+line of sight, so it would have called 4 feasible episodes infeasible), go-to-goal at cruise
 duty 0.35 (``go_to_goal:0.35``) and the shipped naive policy (``naive``).
 
 **The report** (:func:`case_summary`, pure, on records): an episode A* cannot
@@ -85,8 +88,8 @@ from .chunk_store import ChunkStore
 BENCHMARK_SEED = 1700          # disjoint from the paper run's seed 0 and the selection's episodes
 ROBUSTNESS_SEED = 1900
 EPISODES = 100
-REFERENCE = "astar"            # full knowledge: what it cannot finish is infeasible
-BASELINES = ("astar", "go_to_goal:0.35", "naive")
+REFERENCE = "astar_los"        # full knowledge: what it cannot finish is infeasible
+BASELINES = ("astar_los", "go_to_goal:0.35", "naive")
 WAKES = ("oscillating_cylinder", "single_cylinder", "double_cylinder")
 OCEAN_FILES = ("met_arctic20km_2017-02.nc", "noaa_rtofs_washington_2024-10.nc")
 NOISE_LEVELS = (0.0, 0.02, 0.05, 0.1)       # m/s

@@ -23,10 +23,10 @@ Modules: :mod:`.legs` (the energy and crab solution of a leg),
 :mod:`.tracker` (the water-velocity tracker both baselines act through) and
 :mod:`.astar` (the graph, A* and the controller).
 """
-from .astar import AStarConfig, AStarController, GridGraph, astar, shortest_path_csgraph
+from .astar import AStarConfig, AStarController, Clearance, GridGraph, astar, choose_waypoint, shortest_path_csgraph
 from .legs import crab_water_velocity, ground_speed_along, leg_energy
 from .tracker import active_slots, track_water_velocity
 
-__all__ = ["AStarConfig", "AStarController", "GridGraph", "active_slots", "astar", "crab_water_velocity",
-           "ground_speed_along", "leg_energy", "shortest_path_csgraph", "track_water_velocity"]
+__all__ = ["AStarConfig", "AStarController", "Clearance", "GridGraph", "active_slots", "astar", "choose_waypoint",
+           "crab_water_velocity", "ground_speed_along", "leg_energy", "shortest_path_csgraph", "track_water_velocity"]
 

@@ -17,8 +17,15 @@ path with ``scipy.sparse.csgraph`` (C, for speed); ``benchmarks/baselines.py``
 measures both.
 
 Path following: the waypoint is the first path node at least ``lookahead``
-metres away (the goal itself near the end); the desired ground velocity points
-at it, the desired water velocity is that minus the true flow at the vessel
+metres away (the goal itself near the end); with ``line_of_sight`` it backs off
+along the path to the farthest such node whose straight leg from the vessel is
+water throughout (sampled every ``los_step`` m on the true flow), so the
+vessel does not cut a coastline's corner between the graph's samples (off by
+default: the paper's baseline has no obstacles; the generalisation benchmark's
+feasibility reference, ``astar_los``, has it on).  With ``clearance`` > 0 the
+path also leaves out the nodes within that distance of land (:class:`Clearance`)
+and the leg's corridor that wide either side must be water; ``astar_los`` uses
+2 m.  The desired ground velocity points at it, the desired water velocity is that minus the true flow at the vessel
 (the crab solution above), and :func:`track_water_velocity` turns the vessel
 to the water velocity's heading and sets the thrust sum to ``c_s s``.
 """
@@ -110,10 +117,19 @@ class GridGraph:
         k = int(np.argmin(d))
         return k if np.isfinite(d[k]) else -1
 
-    def edge_costs(self, u, v, speeds, params: VesselParams = VesselParams()):
+    def ring(self, nodes, clearance: float) -> tuple[np.ndarray, np.ndarray]:
+        """(8, len(nodes)) x and y of the eight points ``clearance`` m around each of ``nodes``."""
+        ang = (np.arange(8) * np.pi / 4)[:, None]
+        nodes = np.asarray(nodes, dtype=np.int64)
+        return (self.node_x[nodes][None, :] + clearance * np.cos(ang),
+                self.node_y[nodes][None, :] + clearance * np.sin(ang))
+
+
+    def edge_costs(self, u, v, speeds, params: VesselParams = VesselParams(), usable=None):
         """Edge energies from the flow sampled at ``sample_x, sample_y``.
 
-        ``u, v``: (..., n_undirected + n_nodes).  Returns ``(cost, level, wet)``:
+        ``u, v``: (..., n_undirected + n_nodes); ``usable`` an optional (n_nodes,) mask of
+        nodes the path may use (:meth:`clear_nodes`).  Returns ``(cost, level, wet)``:
         cost (..., n_edges) in N s (inf = no edge), the index of the cheapest
         speed level per edge, and the wet-node mask (..., n_nodes).
         """
@@ -122,6 +138,8 @@ class GridGraph:
         m = self.n_undirected
         wu, wv = u[..., :m][..., self.mid], v[..., :m][..., self.mid]
         wet = np.isfinite(u[..., m:]) & np.isfinite(v[..., m:])
+        if usable is not None:
+            wet = wet & usable
         # leg_energy for every level, sharing the along/across decomposition of the current
         w_par = wu * self.ex + wv * self.ey
         w_perp2 = np.maximum(wu * wu + wv * wv - w_par * w_par, 0.0)
@@ -139,6 +157,38 @@ class GridGraph:
         dry_edge = ~(wet[..., self.src] & wet[..., self.dst]) | ~np.isfinite(w_par)
         best = np.where(dry_edge, np.inf, best)
         return best, level, wet
+
+
+class Clearance:
+    """The nodes a path keeps ``clearance`` m from land on: the chart once, the true flow each replan.
+
+    The nodes with charted land (``khalasi_flow_sim.field.is_water``) within ``clearance`` of them
+    are the coast's; each replan samples the true flow on their eight-point rings, so a moving
+    obstacle (the oscillating cylinder, whose whole sweep the static chart marks as land) keeps
+    them out only where it is.  Ring points off the domain count as water (the bounds are not a
+    shore to keep off); a flow without a chart is all water, so no node is left out.
+    """
+
+    def __init__(self, graph: GridGraph, flow, clearance: float):
+        from khalasi_flow_sim.field import inside, is_water
+
+        self.n_nodes = graph.n_nodes
+        if clearance > 0:
+            rx, ry = graph.ring(np.arange(graph.n_nodes), clearance)
+            charted = np.all(is_water(flow, rx, ry) | ~inside(flow, rx, ry), axis=0)
+            self.nodes = np.flatnonzero(~charted)
+        else:
+            self.nodes = np.zeros(0, dtype=np.int64)
+        rx, ry = graph.ring(self.nodes, clearance)
+        self.x, self.y = rx.ravel(), ry.ravel()     # ring-major: point r of node k at r * len(nodes) + k
+        self.off = ~inside(flow, self.x, self.y)
+
+    def usable(self, u, v) -> np.ndarray:
+        """(n_nodes,) bool from the flow ``u, v`` sampled at ``x, y``: False where a ring point is dry."""
+        ok = (np.isfinite(u) & np.isfinite(v)) | self.off
+        mask = np.ones(self.n_nodes, dtype=bool)
+        mask[self.nodes] = ok.reshape(8, -1).all(axis=0) if len(self.nodes) else True
+        return mask
 
 
 def astar(graph: GridGraph, cost, start: int, goal: int):
@@ -207,6 +257,34 @@ def shortest_path_csgraph(graph: GridGraph, cost, start: int, goal: int):
     return path[::-1], float(dist[goal])
 
 
+def choose_waypoint(pos, pts, lookahead: float, in_water=None, step: float = 0.5, width: float = 0.0) -> int:
+    """Index into ``pts`` (the path's remaining points, the goal last) of the waypoint to steer at.
+
+    The first point at least ``lookahead`` m from ``pos`` (the last one if none is).  With
+    ``in_water`` (``(xs, ys) -> bool array``) it backs off to the nearest earlier point whose
+    straight leg from ``pos`` is water at every ``step`` m, on the leg and on the two lines
+    ``width`` m either side of it; the first point is the last resort (the path's next node,
+    one graph edge away).
+    """
+    pos = np.asarray(pos, dtype=np.float64)
+    pts = np.asarray(pts, dtype=np.float64)
+    d = np.hypot(pts[:, 0] - pos[0], pts[:, 1] - pos[1])
+    far = np.flatnonzero(d >= lookahead)
+    k = int(far[0]) if len(far) else len(pts) - 1
+    if in_water is None:
+        return k
+    sides = (0.0, -width, width) if width > 0 else (0.0,)
+    while k > 0:
+        a = np.linspace(0.0, 1.0, max(2, int(np.ceil(d[k] / step)) + 1))[1:]
+        ex, ey = (pts[k] - pos) / max(d[k], 1e-9)
+        xs = np.concatenate([pos[0] + a * d[k] * ex - w * ey for w in sides])
+        ys = np.concatenate([pos[1] + a * d[k] * ey + w * ex for w in sides])
+        if np.all(in_water(xs, ys)):
+            break
+        k -= 1
+    return k
+
+
 @dataclass(frozen=True)
 class AStarConfig:
     """The A* baseline's parameters (see module docstring)."""
@@ -216,12 +294,19 @@ class AStarConfig:
     lookahead: float = 10.0        # m, waypoint distance along the path
     method: str = "astar"          # "astar" (heapq, the paper's algorithm) or "dijkstra" (csgraph)
     heading_gain: float = 1.0      # 1/s
+    line_of_sight: bool = False    # back the waypoint off to one in sight over water (module docstring)
+    clearance: float = 0.0         # m: nodes nearer land are unused (Clearance), legs keep it; 0 = the paper's
+    los_step: float = 0.5          # m, sample spacing of that check
 
     def __post_init__(self):
         if self.method not in ("astar", "dijkstra"):
             raise ValueError(f"method must be 'astar' or 'dijkstra', got {self.method!r}")
         if not self.speeds or any(not (s > 0) for s in self.speeds):
             raise ValueError(f"speeds must be positive, got {self.speeds}")
+        if not self.clearance >= 0:
+            raise ValueError(f"clearance must be >= 0, got {self.clearance}")
+        if not self.los_step > 0:
+            raise ValueError(f"los_step must be > 0, got {self.los_step}")
 
 
 class AStarController:
@@ -246,13 +331,15 @@ class AStarController:
             if s > self.params.max_speed + 1e-9:
                 raise ValueError(f"A* speed level {s} m/s exceeds the vessel's max speed {self.params.max_speed:.2f}")
         self.graphs = [GridGraph(f.bounds, self.config.cell) for f in core.flows]
+        self.clearances = [Clearance(g, f, self.config.clearance) for g, f in zip(self.graphs, core.flows)]
         self._done = np.zeros(core.n, dtype=bool)
 
-    def plan(self, i: int, u, v):
-        """Replan for slot i from the flow sampled on its graph; returns (path xy, first-edge speed, cost)."""
+    def plan(self, i: int, u, v, usable=None):
+        """Replan for slot i from the flow sampled on its graph (and the nodes it may use);
+        returns (path xy, first-edge speed, cost)."""
         core, cfg = self.core, self.config
         g = self.graphs[core.flow_index[i]]
-        cost, level, wet = g.edge_costs(u, v, cfg.speeds, self.params)
+        cost, level, wet = g.edge_costs(u, v, cfg.speeds, self.params, usable)
         x, y = core.state.x[i], core.state.y[i]
         start = g.nearest_wet_node(x, y, wet)
         goal = g.nearest_wet_node(core.goal[i, 0], core.goal[i, 1], wet)
@@ -264,6 +351,16 @@ class AStarController:
             speed = cfg.speeds[int(level[e0])]
         pts = np.stack([g.node_x[path], g.node_y[path]], -1) if path else np.zeros((0, 2))
         return pts, speed, total
+
+    @staticmethod
+    def _in_water(flow, t: float):
+        x0, x1, y0, y1 = flow.bounds
+
+        def in_water(xs, ys):    # off the domain counts as water, as for the clearance rings
+            u, v = flow.velocity(xs, ys, np.full(np.shape(xs), t))
+            off = (xs < x0) | (xs > x1) | (ys < y0) | (ys > y1)
+            return (np.isfinite(u) & np.isfinite(v)) | off
+        return in_water
 
     def act(self, obs, deterministic: bool = True):
         if self.core is None:
@@ -279,23 +376,24 @@ class AStarController:
             sel = np.flatnonzero(active & (core.flow_index == f_i))
             if len(sel) == 0:
                 continue
-            g = self.graphs[f_i]
+            g, cl = self.graphs[f_i], self.clearances[f_i]
             t_start = time.perf_counter()
-            xs = np.broadcast_to(g.sample_x, (len(sel), len(g.sample_x)))
-            ys = np.broadcast_to(g.sample_y, (len(sel), len(g.sample_y)))
+            m = len(g.sample_x)
+            xs = np.broadcast_to(np.concatenate([g.sample_x, cl.x]), (len(sel), m + len(cl.x)))
+            ys = np.broadcast_to(np.concatenate([g.sample_y, cl.y]), (len(sel), m + len(cl.y)))
             u, v = core.flows[f_i].velocity(xs, ys, t_all[sel][:, None])
             t_sample = (time.perf_counter() - t_start) / len(sel)
             for j, i in enumerate(sel):
                 t1 = time.perf_counter()
-                pts, s, _ = self.plan(i, u[j], v[j])
+                usable = cl.usable(u[j, m:], v[j, m:]) if len(cl.nodes) else None
+                pts, s, _ = self.plan(i, u[j, :m], v[j, :m], usable)
                 self.replan_ms.append(1e3 * (time.perf_counter() - t1 + t_sample))
                 pos = np.array([core.state.x[i], core.state.y[i]])
                 target = core.goal[i]
                 if len(pts) >= 2:
                     pts = np.vstack([pts[1:-1], core.goal[i][None]])
-                    d = np.hypot(*(pts - pos).T)
-                    far = np.flatnonzero(d >= cfg.lookahead)
-                    target = pts[far[0]] if len(far) else core.goal[i]
+                    in_water = self._in_water(core.flows[f_i], float(t_all[i])) if cfg.line_of_sight else None
+                    target = pts[choose_waypoint(pos, pts, cfg.lookahead, in_water, cfg.los_step, cfg.clearance)]
                 off = target - pos
                 dist = max(float(np.hypot(*off)), 1e-9)
                 ex[i], ey[i] = off / dist
