@@ -121,17 +121,19 @@ def test_clearance_leaves_out_the_nodes_near_land_where_it_is_and_not_the_domain
     top = int(g.node_of(97.5, 62.5))      # 0.5 m above the headland
     side = int(g.node_of(87.5, 30.0))     # 2.5 m west of it
     corner = int(g.node_of(2.5, 2.5))     # the domain's corner: the bounds are not land
+    u, v = flow_on(g, flow)
+    wet = np.isfinite(u[g.n_undirected:])
     cls = {c: Clearance(g, flow, c) for c in (0.0, 2.0, 3.0)}
-    masks = {c: cl.usable(*flow.velocity(cl.x, cl.y, 0.0)) for c, cl in cls.items()}
+    masks = {c: cl.usable(0.0, wet) for c, cl in cls.items()}
     assert len(cls[0.0].nodes) == 0 and masks[0.0].all()
     assert masks[2.0][side] and not masks[2.0][top] and not masks[3.0][side]
     assert all(m[corner] for m in masks.values())
     assert top in cls[2.0].nodes and side not in cls[2.0].nodes     # only the coast's nodes are sampled
     assert len(Clearance(g, UniformFlow(0.0, 0.0, flow.bounds), 3.0).nodes) == 0   # no chart: all water
     # a charted obstacle that is elsewhere now (a moving cylinder's sweep) does not keep the path out
-    gone = Headland(box=(1000.0, 1001.0, 0.0, 1.0))
-    assert cls[2.0].usable(*gone.velocity(cls[2.0].x, cls[2.0].y, 0.0)).all()
-    u, v = flow_on(g, flow)
+    moved = Clearance(g, flow, 2.0)
+    moved.flow = Headland(box=(1000.0, 1001.0, 0.0, 1.0), bounds=flow.bounds)
+    assert moved.usable(0.0, np.ones(g.n_nodes, dtype=bool)).all()
     _, _, wet = g.edge_costs(u, v, speeds=(0.6,))
     _, _, usable = g.edge_costs(u, v, speeds=(0.6,), usable=masks[2.0])
     assert wet[top] and not usable[top] and usable[side]

@@ -163,31 +163,34 @@ class Clearance:
     """The nodes a path keeps ``clearance`` m from land on: the chart once, the true flow each replan.
 
     The nodes with charted land (``khalasi_flow_sim.field.is_water``) within ``clearance`` of them
-    are the coast's; each replan samples the true flow on their eight-point rings, so a moving
-    obstacle (the oscillating cylinder, whose whole sweep the static chart marks as land) keeps
-    them out only where it is.  Ring points off the domain count as water (the bounds are not a
-    shore to keep off); a flow without a chart is all water, so no node is left out.
+    are the coast's; each replan samples the true flow on the eight-point rings of those of them
+    that are wet then, so a moving obstacle (the oscillating cylinder, whose whole sweep the static
+    chart marks as land) keeps them out only where it is.  Ring points off the domain count as
+    water (the bounds are not a shore to keep off); a flow without a chart is all water, so no
+    node is left out.
     """
 
     def __init__(self, graph: GridGraph, flow, clearance: float):
         from khalasi_flow_sim.field import inside, is_water
 
-        self.n_nodes = graph.n_nodes
+        self.graph, self.flow, self.clearance = graph, flow, float(clearance)
         if clearance > 0:
             rx, ry = graph.ring(np.arange(graph.n_nodes), clearance)
             charted = np.all(is_water(flow, rx, ry) | ~inside(flow, rx, ry), axis=0)
             self.nodes = np.flatnonzero(~charted)
         else:
             self.nodes = np.zeros(0, dtype=np.int64)
-        rx, ry = graph.ring(self.nodes, clearance)
-        self.x, self.y = rx.ravel(), ry.ravel()     # ring-major: point r of node k at r * len(nodes) + k
-        self.off = ~inside(flow, self.x, self.y)
+        self._inside = inside
 
-    def usable(self, u, v) -> np.ndarray:
-        """(n_nodes,) bool from the flow ``u, v`` sampled at ``x, y``: False where a ring point is dry."""
-        ok = (np.isfinite(u) & np.isfinite(v)) | self.off
-        mask = np.ones(self.n_nodes, dtype=bool)
-        mask[self.nodes] = ok.reshape(8, -1).all(axis=0) if len(self.nodes) else True
+    def usable(self, t: float, wet) -> np.ndarray:
+        """(n_nodes,) bool at time ``t`` given the ``wet`` nodes: False where a ring point is dry."""
+        mask = np.ones(self.graph.n_nodes, dtype=bool)
+        nodes = self.nodes[np.asarray(wet)[self.nodes]]
+        if len(nodes):
+            rx, ry = self.graph.ring(nodes, self.clearance)
+            u, v = self.flow.velocity(rx, ry, np.full(rx.shape, t))
+            ok = (np.isfinite(u) & np.isfinite(v)) | ~self._inside(self.flow, rx, ry)
+            mask[nodes] = ok.all(axis=0)
         return mask
 
 
@@ -334,11 +337,14 @@ class AStarController:
         self.clearances = [Clearance(g, f, self.config.clearance) for g, f in zip(self.graphs, core.flows)]
         self._done = np.zeros(core.n, dtype=bool)
 
-    def plan(self, i: int, u, v, usable=None):
-        """Replan for slot i from the flow sampled on its graph (and the nodes it may use);
-        returns (path xy, first-edge speed, cost)."""
+    def plan(self, i: int, u, v):
+        """Replan for slot i from the flow sampled on its graph; returns (path xy, first-edge speed, cost)."""
         core, cfg = self.core, self.config
-        g = self.graphs[core.flow_index[i]]
+        g, cl = self.graphs[core.flow_index[i]], self.clearances[core.flow_index[i]]
+        usable = None
+        if len(cl.nodes):
+            m = g.n_undirected
+            usable = cl.usable(float(core.time()[i]), np.isfinite(u[m:]) & np.isfinite(v[m:]))
         cost, level, wet = g.edge_costs(u, v, cfg.speeds, self.params, usable)
         x, y = core.state.x[i], core.state.y[i]
         start = g.nearest_wet_node(x, y, wet)
@@ -376,17 +382,15 @@ class AStarController:
             sel = np.flatnonzero(active & (core.flow_index == f_i))
             if len(sel) == 0:
                 continue
-            g, cl = self.graphs[f_i], self.clearances[f_i]
+            g = self.graphs[f_i]
             t_start = time.perf_counter()
-            m = len(g.sample_x)
-            xs = np.broadcast_to(np.concatenate([g.sample_x, cl.x]), (len(sel), m + len(cl.x)))
-            ys = np.broadcast_to(np.concatenate([g.sample_y, cl.y]), (len(sel), m + len(cl.y)))
+            xs = np.broadcast_to(g.sample_x, (len(sel), len(g.sample_x)))
+            ys = np.broadcast_to(g.sample_y, (len(sel), len(g.sample_y)))
             u, v = core.flows[f_i].velocity(xs, ys, t_all[sel][:, None])
             t_sample = (time.perf_counter() - t_start) / len(sel)
             for j, i in enumerate(sel):
                 t1 = time.perf_counter()
-                usable = cl.usable(u[j, m:], v[j, m:]) if len(cl.nodes) else None
-                pts, s, _ = self.plan(i, u[j, :m], v[j, :m], usable)
+                pts, s, _ = self.plan(i, u[j], v[j])
                 self.replan_ms.append(1e3 * (time.perf_counter() - t1 + t_sample))
                 pos = np.array([core.state.x[i], core.state.y[i]])
                 target = core.goal[i]
