@@ -9,24 +9,20 @@ store only; a chunk store keeps every controller's chunks, so the old reference'
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from khalasi_policy.chunk_store import ChunkStore
+
 
 def load_records(path: Path) -> dict:
     """{(case, controller without its file hash): {episode_index: record}} from a chunks.jsonl."""
     out: dict = {}
-    for line in Path(path).read_text().splitlines():
-        try:
-            row = json.loads(line)
-            key = json.loads(row["key"])
-        except (ValueError, KeyError, TypeError):
-            continue                      # a line cut short by a kill
+    for key, records in ChunkStore(path).items():
         cell = out.setdefault((key["case"]["name"], key["controller"].split("@")[0]), {})
-        for r in row["records"]:
+        for r in records:
             cell[int(r["episode_index"])] = r
     return out
 

@@ -66,6 +66,10 @@ class ChunkStore:
             self._fp[ctl] = controller_fingerprint(ctl)
         return chunk_key(task, self._fp[ctl])
 
+    def items(self):
+        """(key as a dict, records) of every stored chunk, in the order first stored."""
+        return [(json.loads(k), recs) for k, (recs, _) in self._done.items()]
+
     def get(self, task: dict):
         """(records, seconds) of a done chunk, or None."""
         done = self._done.get(self.key(task))

@@ -37,8 +37,8 @@ longer; the record length (2000 control steps) is unchanged.
 grid, via :func:`khalasi_policy.evaluate.make_controller`), A* (``astar_los``:
 full knowledge of the true flow, replanned every step, its waypoint kept in
 sight over water; the paper's ``astar`` cuts a coast's corner between its 5 m
-nodes and hit land in 6 of the MET sample's first 20 episodes, 2 with the
-line of sight, so it would have called 4 feasible episodes infeasible), go-to-goal at cruise
+nodes and hit land in 6 of the MET sample's first 20 episodes, ``astar_los``
+in 1, so it would have called 5 feasible episodes infeasible), go-to-goal at cruise
 duty 0.35 (``go_to_goal:0.35``) and the shipped naive policy (``naive``).
 
 **The report** (:func:`case_summary`, pure, on records): an episode A* cannot

@@ -25,8 +25,8 @@ default: the paper's baseline has no obstacles; the generalisation benchmark's
 feasibility reference, ``astar_los``, has it on).  With ``clearance`` > 0 the
 path also leaves out the nodes within that distance of land (:class:`Clearance`)
 and the leg's corridor that wide either side must be water; ``astar_los`` uses
-2 m.  The desired ground velocity points at it, the desired water velocity is that minus the true flow at the vessel
-(the crab solution above), and :func:`track_water_velocity` turns the vessel
+2 m.  The desired ground velocity points at it, the desired water velocity is
+that minus the true flow at the vessel (the crab solution above), and :func:`track_water_velocity` turns the vessel
 to the water velocity's heading and sets the thrust sum to ``c_s s``.
 """
 from __future__ import annotations
@@ -34,11 +34,13 @@ from __future__ import annotations
 import heapq
 import time
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from khalasi_flow_sim.field import inside, is_water
 from khalasi_thrusters import VesselParams
 
 from .legs import crab_water_velocity
@@ -124,12 +126,11 @@ class GridGraph:
         return (self.node_x[nodes][None, :] + clearance * np.cos(ang),
                 self.node_y[nodes][None, :] + clearance * np.sin(ang))
 
-
     def edge_costs(self, u, v, speeds, params: VesselParams = VesselParams(), usable=None):
         """Edge energies from the flow sampled at ``sample_x, sample_y``.
 
         ``u, v``: (..., n_undirected + n_nodes); ``usable`` an optional (n_nodes,) mask of
-        nodes the path may use (:meth:`clear_nodes`).  Returns ``(cost, level, wet)``:
+        nodes the path may use (:meth:`Clearance.usable`).  Returns ``(cost, level, wet)``:
         cost (..., n_edges) in N s (inf = no edge), the index of the cheapest
         speed level per edge, and the wet-node mask (..., n_nodes).
         """
@@ -159,6 +160,13 @@ class GridGraph:
         return best, level, wet
 
 
+def water_now(flow, x, y, t: float) -> np.ndarray:
+    """True where the true flow at time ``t`` is water, or (x, y) is off the domain: the bounds are
+    not a shore to keep off (leaving them ends an episode on its own)."""
+    u, v = flow.velocity(x, y, np.full(np.shape(x), t))
+    return (np.isfinite(u) & np.isfinite(v)) | ~inside(flow, x, y)
+
+
 class Clearance:
     """The nodes a path keeps ``clearance`` m from land on: the chart once, the true flow each replan.
 
@@ -171,8 +179,6 @@ class Clearance:
     """
 
     def __init__(self, graph: GridGraph, flow, clearance: float):
-        from khalasi_flow_sim.field import inside, is_water
-
         self.graph, self.flow, self.clearance = graph, flow, float(clearance)
         if clearance > 0:
             rx, ry = graph.ring(np.arange(graph.n_nodes), clearance)
@@ -180,7 +186,6 @@ class Clearance:
             self.nodes = np.flatnonzero(~charted)
         else:
             self.nodes = np.zeros(0, dtype=np.int64)
-        self._inside = inside
 
     def usable(self, t: float, wet) -> np.ndarray:
         """(n_nodes,) bool at time ``t`` given the ``wet`` nodes: False where a ring point is dry."""
@@ -188,9 +193,7 @@ class Clearance:
         nodes = self.nodes[np.asarray(wet)[self.nodes]]
         if len(nodes):
             rx, ry = self.graph.ring(nodes, self.clearance)
-            u, v = self.flow.velocity(rx, ry, np.full(rx.shape, t))
-            ok = (np.isfinite(u) & np.isfinite(v)) | ~self._inside(self.flow, rx, ry)
-            mask[nodes] = ok.all(axis=0)
+            mask[nodes] = water_now(self.flow, rx, ry, t).all(axis=0)
         return mask
 
 
@@ -337,14 +340,15 @@ class AStarController:
         self.clearances = [Clearance(g, f, self.config.clearance) for g, f in zip(self.graphs, core.flows)]
         self._done = np.zeros(core.n, dtype=bool)
 
-    def plan(self, i: int, u, v):
-        """Replan for slot i from the flow sampled on its graph; returns (path xy, first-edge speed, cost)."""
+    def plan(self, i: int, u, v, t: float):
+        """Replan for slot i from the flow sampled on its graph at its time ``t``;
+        returns (path xy, first-edge speed, cost)."""
         core, cfg = self.core, self.config
         g, cl = self.graphs[core.flow_index[i]], self.clearances[core.flow_index[i]]
         usable = None
         if len(cl.nodes):
             m = g.n_undirected
-            usable = cl.usable(float(core.time()[i]), np.isfinite(u[m:]) & np.isfinite(v[m:]))
+            usable = cl.usable(t, np.isfinite(u[m:]) & np.isfinite(v[m:]))
         cost, level, wet = g.edge_costs(u, v, cfg.speeds, self.params, usable)
         x, y = core.state.x[i], core.state.y[i]
         start = g.nearest_wet_node(x, y, wet)
@@ -357,16 +361,6 @@ class AStarController:
             speed = cfg.speeds[int(level[e0])]
         pts = np.stack([g.node_x[path], g.node_y[path]], -1) if path else np.zeros((0, 2))
         return pts, speed, total
-
-    @staticmethod
-    def _in_water(flow, t: float):
-        x0, x1, y0, y1 = flow.bounds
-
-        def in_water(xs, ys):    # off the domain counts as water, as for the clearance rings
-            u, v = flow.velocity(xs, ys, np.full(np.shape(xs), t))
-            off = (xs < x0) | (xs > x1) | (ys < y0) | (ys > y1)
-            return (np.isfinite(u) & np.isfinite(v)) | off
-        return in_water
 
     def act(self, obs, deterministic: bool = True):
         if self.core is None:
@@ -390,13 +384,13 @@ class AStarController:
             t_sample = (time.perf_counter() - t_start) / len(sel)
             for j, i in enumerate(sel):
                 t1 = time.perf_counter()
-                pts, s, _ = self.plan(i, u[j], v[j])
+                pts, s, _ = self.plan(i, u[j], v[j], float(t_all[i]))
                 self.replan_ms.append(1e3 * (time.perf_counter() - t1 + t_sample))
                 pos = np.array([core.state.x[i], core.state.y[i]])
                 target = core.goal[i]
                 if len(pts) >= 2:
                     pts = np.vstack([pts[1:-1], core.goal[i][None]])
-                    in_water = self._in_water(core.flows[f_i], float(t_all[i])) if cfg.line_of_sight else None
+                    in_water = partial(water_now, core.flows[f_i], t=float(t_all[i])) if cfg.line_of_sight else None
                     target = pts[choose_waypoint(pos, pts, cfg.lookahead, in_water, cfg.los_step, cfg.clearance)]
                 off = target - pos
                 dist = max(float(np.hypot(*off)), 1e-9)
