@@ -1,0 +1,39 @@
+"""scripts/tuning_score.py: counts reached, the episode-weighted impulse, the rule's winner, one-line errors."""
+import json
+
+from khalasi_fixtures import load_script
+
+
+def _run(folder, recs):
+    folder.mkdir()
+    records = [{"controller": c, "success": ok, "thrust_impulse": e} for c, ok, e in recs]
+    (folder / "records.json").write_text(json.dumps({"meta": {}, "timing": {}, "records": records}))
+    return folder
+
+
+def test_impulse_is_weighted_by_reached_episodes_across_folders_and_ties_go_to_the_lower_impulse(tmp_path):
+    script = load_script("tuning_score")
+    v = _run(tmp_path / "vertical", [("a", True, 100.0), ("a", True, 200.0), ("a", False, 9e9),
+                                     ("b", True, 120.0), ("b", False, 1.0), ("b", True, 130.0)])
+    w = _run(tmp_path / "wakes", [("a", True, 400.0), ("b", True, 300.0)])
+    s = script.score([v, w])
+    assert (s["a"]["reached"], s["a"]["episodes"]) == (3, 4)
+    assert s["a"]["impulse"] == (100 + 200 + 400) / 3          # not the mean of the two folders' means
+    assert s["b"]["impulse"] == (120 + 130 + 300) / 3
+    assert script.winner(s) == "b"                              # 3 each: b spends less
+    assert script.winner({"a": {"reached": 3, "impulse": 5.0}, "b": {"reached": 4, "impulse": 9.0}}) == "b"
+    tie = {"a": {"reached": 3, "impulse": 5.0}, "b": {"reached": 3, "impulse": 5.0}}
+    assert script.winner(tie, incumbent="b") == "b" and script.winner(tie, incumbent="a") == "a"
+
+
+def test_a_missing_folder_or_unknown_incumbent_is_a_one_line_error(tmp_path, capsys):
+    script = load_script("tuning_score")
+    try:
+        script.main([str(tmp_path / "none")])
+    except SystemExit as e:
+        assert "no records.json" in str(e)
+    else:
+        raise AssertionError("a missing folder must stop with a message")
+    v = _run(tmp_path / "v", [("a", True, 1.0)])
+    assert script.main([str(v), "--against", "z"]) == 1
+    assert capsys.readouterr().err.strip().count("\n") == 0
