@@ -8,8 +8,11 @@
 #      (the shipped and baseline chunks are read back from results/generalisation_n20/chunks.jsonl).
 # Every step writes under OUT_DIR; a step whose output exists is skipped, so the script resumes.
 #   bash scripts/finish_generalist.sh RUN_DIR OUT_DIR INCUMBENT.pt [FIGURE.png]
-# e.g. bash scripts/finish_generalist.sh runs/khalasi_general_balanced runs/stage5 runs/pick_4e_on4.pt \
-#        docs/figures/generalist_stage5.png
+# Stage 5's, against the 4e candidate behind the 4 m onshore floor (as it was compared in stages 4e and 4f):
+#   .venv/bin/python scripts/shield_policy.py docs/training/khalasi_general_full/candidate_200k.pt \
+#     runs/pick_4e_on4.pt --speed 0.4 --floor 0 --gain 1 --avoid 8 --onshore 4
+#   bash scripts/finish_generalist.sh runs/khalasi_general_balanced runs/stage5 runs/pick_4e_on4.pt \
+#     docs/figures/generalist_stage5.png
 set -euo pipefail
 if [ $# -lt 3 ]; then
   echo "usage: bash scripts/finish_generalist.sh RUN_DIR OUT_DIR INCUMBENT.pt [FIGURE.png]" >&2
