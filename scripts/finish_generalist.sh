@@ -3,7 +3,7 @@
 #   1. the snapshot: scripts/select_generalist.py (stage 3's rule) over the run's eval.csv, and its curves;
 #   2. the candidate: the snapshot pick against INCUMBENT on stage 4d's 150 tuning episodes (90 vertical at
 #      seed 5000, 60 on the held-out wakes wake:1000000-1000011, random layout, seed 7000), scripts/tuning_score.py;
-#   3. for the shipping condition: Table I's first 50 vertical episodes per wake against the shipped records
+#   3. only for a new candidate, for the shipping condition: Table I's first 50 vertical episodes per wake against the shipped records
 #      (scripts/compare_to_shipped.py) and the 20-episode generalisation benchmark beside the shipped policy
 #      (the shipped and baseline chunks are read back from results/generalisation_n20/chunks.jsonl).
 # Every step writes under OUT_DIR; a step whose output exists is skipped, so the script resumes.
@@ -36,16 +36,21 @@ fi
 [ -e "$OUT/incumbent.pt" ] || cp "$INC" "$OUT/incumbent.pt"
 
 WAKES=$(for i in $(seq 1000000 1000011); do printf 'wake:%s ' "$i"; done)
-[ -e "$OUT/tune_vertical/records.json" ] || $PY -m khalasi_policy.evaluate \
-  --controllers "$OUT/pick.pt" "$OUT/incumbent.pt" --flows double_cylinder oscillating_cylinder single_cylinder \
-  --layouts vertical --episodes 30 --seed 5000 --workers "$W" --out "$OUT/tune_vertical"
-# shellcheck disable=SC2086  # WAKES is a word list
-[ -e "$OUT/tune_wakes/records.json" ] || $PY -m khalasi_policy.evaluate \
-  --controllers "$OUT/pick.pt" "$OUT/incumbent.pt" --flows $WAKES \
-  --layouts random --episodes 5 --seed 7000 --workers "$W" --out "$OUT/tune_wakes"
-$PY scripts/tuning_score.py "$OUT/tune_vertical" "$OUT/tune_wakes" --against "$OUT/incumbent.pt" \
+for who in pick incumbent; do        # one folder per controller: the incumbent's can be flown ahead of time
+  [ -e "$OUT/tune/${who}_vertical/records.json" ] || $PY -m khalasi_policy.evaluate --controllers "$OUT/$who.pt" \
+    --flows double_cylinder oscillating_cylinder single_cylinder --layouts vertical --episodes 30 --seed 5000 \
+    --workers "$W" --out "$OUT/tune/${who}_vertical"
+  # shellcheck disable=SC2086  # WAKES is a word list
+  [ -e "$OUT/tune/${who}_wakes/records.json" ] || $PY -m khalasi_policy.evaluate --controllers "$OUT/$who.pt" \
+    --flows $WAKES --layouts random --episodes 5 --seed 7000 --workers "$W" --out "$OUT/tune/${who}_wakes"
+done
+$PY scripts/tuning_score.py "$OUT"/tune/*_vertical "$OUT"/tune/*_wakes --against "$OUT/incumbent.pt" \
   | tee "$OUT/candidate_tuning.txt"
 WIN=$(sed -n 's/^winner: //p' "$OUT/candidate_tuning.txt")
+if [ "$WIN" = "$OUT/incumbent.pt" ]; then
+  echo "finish_generalist: the incumbent keeps its place ($OUT/candidate_tuning.txt); no new candidate to report"
+  exit 0
+fi
 
 [ -e "$OUT/table1/records.json" ] || $PY -m khalasi_policy.evaluate --controllers "$WIN" \
   --flows single_cylinder double_cylinder oscillating_cylinder --layouts vertical --episodes 50 \
