@@ -5,7 +5,8 @@
 # Resumable (`--resume`), up to 4 h of one core in total, in pieces of at most max_wall_minutes (40 in its first
 # session, 2 + 100 in its second: each resume starts with an empty replay buffer, so fewer, longer pieces).
 # The second session's checkpoint (142 min) lived in an ignored runs/ that a fresh checkout did not keep, so the
-# lineage restarted from scratch in the third: 125 min, its checkpoint committed at the stop, then the 115 left.
+# lineage restarted from scratch in the third: 125 min (~900k env steps on that machine), then the resume
+# below (the 115 min left; the 1M-step cap ends it first).
 # Snapshot rule (fixed before any result of this run; stage 3's): the highest success over all 82 evaluation
 # episodes, ties to the lower mean impulse.  The candidate is then chosen on stage 4d's 150 tuning episodes
 # against the 4e candidate (docs/generalisation.md, stage 5); shipped only under the same condition as every stage.
@@ -53,7 +54,7 @@ train:
   eval_every: 40000
   eval_episodes_per_flow: 10
   checkpoint_every: 20000
-  max_wall_minutes: 125
+  max_wall_minutes: 115
   threads: 1
   log_every: 2000
   keep_eval_snapshots: true
