@@ -28,7 +28,7 @@ from khalasi_bringup.analysis import run as analyze_run
 from khalasi_bringup.bag import read_messages
 from khalasi_flow_sim import make_flow
 from khalasi_msgs_py import contract as c
-from khalasi_msgs_py.testing import isolated_ros_env, spawn_node, unique_domain_id, wait_for_subscribers
+from khalasi_msgs_py.testing import isolated_ros_env, spawn_node, wait_for_subscribers
 from khalasi_policy.evaluation import evaluate_controller
 from khalasi_policy.pilot import load_controller
 from khalasi_thrusters.mission import MissionConfig, MissionStepper
@@ -199,7 +199,7 @@ def _cli(out, seed, *extra, env=None):
 @pytest.mark.slow
 def test_two_missions_at_once_on_one_domain_give_their_solo_results(tmp_path):
     # the old default put both on domain 0, where one runner took the other's final status as its own
-    env = dict(os.environ, ROS_DOMAIN_ID=str(unique_domain_id()), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+    env = dict(os.environ, ROS_DOMAIN_ID="0", ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                ROS_LOG_DIR=str(tmp_path / "roslog"))
     procs = {seed: _cli(tmp_path / f"seed{seed}", seed, env=env) for seed in (1, 2)}
     outs = {seed: p.communicate(timeout=400)[0] for seed, p in procs.items()}

@@ -65,7 +65,7 @@ episode for ``seed + i - 1``; boat 1's thrusters node owns ``/clock`` (the
 others ``publish_clock:=false``); each boat steps its own lockstep, so its
 result is exactly that of the solo mission with its seed; one recorder, one
 bag, ``boat<i>/`` folders with each boat's summary and picture.  The graph
-runs on a ROS domain this runner claims for itself (:mod:`.domains`), so
+runs on a ROS domain this runner claims for itself (:mod:`khalasi_msgs_py.domains`), so
 separate missions never hear each other; ``--domain-id`` joins a given one
 (to watch it live in RViz / Foxglove).  Parameters files are written with
 ``/**/<node>`` keys, which apply in any namespace.
@@ -393,10 +393,10 @@ def run_mission(flow_name: str = "single_cylinder", seed: int = 0, params_path=N
     Episode i's goal is the env's episode i for ``seed + i``; the first episode is the env's own
     (start, heading, start phase), later ones are flown from where the boat is.  Boat b of a fleet
     flies the env's episode 0 for ``seed + b``, exactly as a solo mission with that seed.  The graph
-    runs on a ROS domain claimed for this runner alone (:mod:`.domains`) unless ``domain_id`` is given.
+    runs on a ROS domain claimed for this runner alone (:mod:`khalasi_msgs_py.domains`) unless ``domain_id`` is given.
     Returns the results boat by boat, episode by episode.
     """
-    from .domains import claim_domain_id
+    from khalasi_msgs_py.domains import claim_domain_id
     from .mission_checks import check_flow, check_node_params, check_out, check_policy
 
     if boats > 1 and episodes > 1:

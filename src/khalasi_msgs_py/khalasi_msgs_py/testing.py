@@ -1,7 +1,8 @@
 """Harness for running Khalasi ROS graphs in tests and benchmarks.
 
 Isolation (``isolated_ros_env``): every run gets its own ``ROS_DOMAIN_ID``
-(from the pid and a random draw), ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``
+(claimed under a lock shared with the mission runner, :mod:`khalasi_msgs_py.domains`),
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``
 (the loopback has no multicast; the default would go out on eth0) and a
 temporary ``ROS_LOG_DIR``, so concurrent runs cannot hear each other and
 nothing is written to ``~/.ros``.
@@ -31,30 +32,16 @@ from __future__ import annotations
 
 import contextlib
 import os
-import random
 import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Callable, Iterator, Mapping, Sequence
 
+from .domains import DOMAIN_ID_RANGE, claim_domain_id
 from .supervision import NodeProcess, RosSession
 
-# Domain ids 1..101 map to UDP ports that do not collide with the ephemeral range on Linux.
-DOMAIN_ID_RANGE = (1, 101)
 ISOLATION_VARS = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOG_DIR", "ROS_STATIC_PEERS")
-
-
-def unique_domain_id(seed: int | None = None) -> int:
-    """A domain id in 1..101 from the pid and a random draw (``seed`` makes the draw repeatable).
-
-    Concurrent runs on one machine draw independently; two runs collide with
-    probability 1/101, and then only if they also overlap in time.
-    """
-    lo, hi = DOMAIN_ID_RANGE
-    n = hi - lo + 1
-    draw = random.SystemRandom().randrange(n) if seed is None else random.Random(seed).randrange(n)
-    return lo + (os.getpid() + draw) % n
 
 
 @contextlib.contextmanager
@@ -63,15 +50,22 @@ def isolated_ros_env(domain_id: int | None = None, log_dir: str | os.PathLike | 
     """Set the isolation variables in ``os.environ`` for the block, then restore them.
 
     Yields the variables it set.  Children spawned inside inherit them;
-    ``rclpy.init`` / ``Context.init`` inside the block read them.
+    ``rclpy.init`` / ``Context.init`` inside the block read them.  Without ``domain_id`` the block
+    holds a claimed id (:func:`~khalasi_msgs_py.domains.claim_domain_id`): no concurrent test graph or
+    mission runner on this machine gets the same one.
     """
+    with contextlib.ExitStack() as stack:
+        dom = stack.enter_context(claim_domain_id(domain_id))
+        if log_dir is None:
+            log_dir = stack.enter_context(tempfile.TemporaryDirectory(prefix="khalasi-roslog-"))
+        yield stack.enter_context(_environ_set(dom, log_dir))
+
+
+@contextlib.contextmanager
+def _environ_set(domain_id: int, log_dir: str | os.PathLike) -> Iterator[dict[str, str]]:
     saved = {k: os.environ.get(k) for k in ISOLATION_VARS}
-    tmp = None
-    if log_dir is None:
-        tmp = tempfile.TemporaryDirectory(prefix="khalasi-roslog-")
-        log_dir = tmp.name
     env = {
-        "ROS_DOMAIN_ID": str(unique_domain_id() if domain_id is None else int(domain_id)),
+        "ROS_DOMAIN_ID": str(int(domain_id)),
         "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
         "ROS_LOG_DIR": str(log_dir),
     }
@@ -85,8 +79,6 @@ def isolated_ros_env(domain_id: int | None = None, log_dir: str | os.PathLike | 
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
-        if tmp is not None:
-            tmp.cleanup()
 
 
 def _wait_count(count: Callable[[], int], n: int, timeout: float, spin: Callable[[], None] | None) -> bool:
@@ -226,5 +218,5 @@ if pytest is not None:
             yield session
 
 
-__all__ = ["DOMAIN_ID_RANGE", "NodeProcess", "RosSession", "format_param", "isolated_ros_env", "ros_args",
-           "spawn_node", "spawn_script", "unique_domain_id", "wait_for_publishers", "wait_for_subscribers"]
+__all__ = ["DOMAIN_ID_RANGE", "NodeProcess", "RosSession", "claim_domain_id", "format_param", "isolated_ros_env",
+           "ros_args", "spawn_node", "spawn_script", "wait_for_publishers", "wait_for_subscribers"]

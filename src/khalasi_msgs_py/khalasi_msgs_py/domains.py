@@ -1,10 +1,13 @@
-"""A ROS domain of its own for each mission runner, so separate runs never hear each other.
+"""A ROS domain of its own for each graph on this machine, so separate runs never hear each other.
 
-Two runners on one domain would each read the other's topics (a runner once stopped on the other's
-final status and reported it as its own).  :func:`claim_domain_id` takes the first free id from a
-start drawn from the pid and holds an exclusive ``flock`` on ``<tmp>/khalasi_ros_domains/<id>.lock``
-until the block ends: two runners on one machine never hold the same id, and a runner that dies
-releases its lock with its process (the kernel drops the lock).
+Two mission runners (or a runner and a test's graph) on one domain would each read the other's topics
+(a runner once stopped on the other's final status and reported it as its own; two test graphs once
+read each other's odometry).  The mission runner and the test harness
+(:func:`khalasi_msgs_py.testing.isolated_ros_env`) both claim their ids here.
+
+:func:`claim_domain_id` takes the first free id from a start drawn from the pid and holds an exclusive
+``flock`` on ``<tmp>/khalasi_ros_domains/<id>.lock`` until the block ends: two claimants on one machine
+never hold the same id, and one that dies releases its lock with its process (the kernel drops the lock).
 """
 from __future__ import annotations
 
@@ -51,3 +54,6 @@ def claim_domain_id(requested: int | None = None) -> Iterator[int]:
             os.close(fd)
         return
     raise RuntimeError(f"no free ROS domain id in {lo}..{hi} (locks in {d}); pass --domain-id")
+
+
+__all__ = ["DOMAIN_ID_RANGE", "claim_domain_id", "lock_dir"]
