@@ -10,7 +10,9 @@ is below ``--speed`` m/s, neither thruster may run more than ``-floor`` below th
 steer around charted land within that distance (``SACConfig.prior_avoid``) and ``--near-land`` (m) holds
 the floor within that distance of land whatever the speed (``SACConfig.shield_near_land``), ``--onshore``
 (m) within that distance of land the boat is being set onto (``SACConfig.shield_onshore``); ``--governor``
-(m/s) caps the thrust at the prior's above that speed made good (``SACConfig.governor_speed``).  The networks
+(m/s) caps the thrust at the prior's above that speed made good (``SACConfig.governor_speed``);
+``--route`` (m) makes the policy steer at a route around charted land that keeps that clearance, its
+waypoint up to ``--lookahead`` m ahead (``ObservationConfig.route_clearance``, ``policy.with_route``).  The networks
 are the input file's; the output loads with ``load_policy(path)`` wherever a policy does.
 """
 from __future__ import annotations
@@ -19,7 +21,7 @@ import argparse
 import sys
 
 from khalasi_policy.policy import (PolicyLoadError, load_policy, save_policy, with_governor, with_prior_avoid,
-                                   with_shield)
+                                   with_route, with_shield)
 
 
 #: the optional settings (m, m/s or per m/s; 0 = off): flag -> (help, what the summary line says when set)
@@ -38,6 +40,8 @@ SETTINGS = {
                    ", governed above {} m/s made good"),
     "--governor-clearance": ("m: the governor acts only with no dry chart cell this near (needs a chart policy)",
                              " beyond {} m of land"),
+    "--route": ("m: steer at a chart route that keeps this clearance where land blocks the goal (chart policy)",
+                ", routed around land at {} m"),
 }
 
 
@@ -49,6 +53,7 @@ def main(argv=None) -> int:
     ap.add_argument("--floor", type=float, default=0.0, help="how far below the prior's duty a thruster may go")
     for flag, (text, _) in SETTINGS.items():
         ap.add_argument(flag, type=float, default=0.0, help=text)
+    ap.add_argument("--lookahead", type=float, default=30.0, help="m: how far along the route its waypoint lies")
     args = ap.parse_args(argv)
     try:
         shielded = with_shield(load_policy(args.policy), args.speed, args.floor, args.clearance, args.gain,
@@ -57,13 +62,16 @@ def main(argv=None) -> int:
             shielded = with_prior_avoid(shielded, args.avoid)
         if args.governor or args.governor_clearance:
             shielded = with_governor(shielded, args.governor, args.governor_clearance)
+        if args.route:
+            shielded = with_route(shielded, args.route, args.lookahead)
     except (PolicyLoadError, ValueError) as e:
         print(f"shield_policy: {e}", file=sys.stderr)
         return 2
     save_policy(shielded, args.out)
     values = [(getattr(args, flag[2:].replace("-", "_")), said) for flag, (_, said) in SETTINGS.items()]
     print(f"wrote {args.out}: {args.policy} behind a shield at {args.speed} m/s, floor {args.floor}"
-          + "".join(said.format(value) for value, said in values if value))
+          + "".join(said.format(value) for value, said in values if value)
+          + (f" ({args.lookahead} m ahead)" if args.route else ""))
     return 0
 
 

@@ -32,6 +32,7 @@ from khalasi_thrusters import step as vessel_step
 
 from .layouts import make_layout
 from .observation import ObservationConfig, build_observation, centre_flow, grid_gradients
+from .planning.chart_route import ChartRoute, route_goals
 from .reward import TERMS, make_reward, reward_terms
 
 # The policy's GPR grid: the map is smooth at its ~9.5 m length scale, so the
@@ -81,6 +82,7 @@ class NavigationCore:
             raise ValueError(f"layouts: {len(self.layouts)} given for {len(self.flows)} flows")
         self.pools = None if pools is None else [np.asarray(p, dtype=np.int64) for p in pools]
         self._charts: dict[int, Chart] = {}
+        self._routes: dict[int, ChartRoute] = {}
         if self.pools is not None and len(self.pools) != self.n:
             raise ValueError(f"pools: {len(self.pools)} given for {self.n} slots")
         self.reward_cfg = make_reward(config.reward)
@@ -124,6 +126,17 @@ class NavigationCore:
             ch = self._charts[f_i] = Chart.of_flow(self.flows[f_i], self.cfg.chart_resolution)
         return ch
 
+    def route_goals(self) -> np.ndarray:
+        """(n, 2) the waypoint each slot steers at: its goal, or the chart route's (``observation.route_clearance``)."""
+        ocfg = self.cfg.observation
+        routes = []
+        for f_i in self.flow_index:
+            r = self._routes.get(f_i)
+            if r is None:
+                r = self._routes[f_i] = ChartRoute(self.flow_chart(f_i), ocfg.route_clearance, ocfg.route_cell)
+            routes.append(r)
+        return route_goals(routes, self.state.x, self.state.y, self.goal, ocfg.route_lookahead)
+
     def chart(self):
         """Navigable water (B, N, N) on each slot's observation grid (rows y, columns x)."""
         off = self.cfg.gpr.offsets()
@@ -166,12 +179,13 @@ class NavigationCore:
         flow = self.flow_measured
         if self.cfg.sensor_dropout > 0:     # a lost sample reads the reconstruction at the vessel (the node's rule)
             flow = np.where(np.isfinite(flow), flow, centre_flow(mean))
+        goal = self.route_goals() if ocfg.route_clearance > 0 else self.goal
         return build_observation(ocfg, mean=mean, std=std, prior_std=self.gpr.signal_std,
                                  water=self.chart() if ocfg.chart else None,
                                  time_left=1.0 - self.steps / self.cfg.max_steps if ocfg.time_left else None,
                                  gradients=grads, x=self.state.x, y=self.state.y, yaw=self.state.yaw,
                                  surge=self.state.surge, yaw_rate=self.state.yaw_rate,
-                                 goal_x=self.goal[:, 0], goal_y=self.goal[:, 1],
+                                 goal_x=goal[:, 0], goal_y=goal[:, 1],
                                  flow_u=np.nan_to_num(flow[:, 0]),
                                  flow_v=np.nan_to_num(flow[:, 1]))
 

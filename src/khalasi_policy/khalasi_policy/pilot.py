@@ -20,7 +20,8 @@ A policy trained with the chart (``observation.chart``) reads it from the
 ``map`` topic (a :class:`khalasi_flow_sim.Chart`), sampled at the grid's cell
 centres; without a map, all is water.  The env reads the same raster of its
 flow (``Chart.of_flow`` at ``EnvConfig.chart_resolution``), so both see the
-same shore.  A policy trained
+same shore; with ``observation.route_clearance`` both steer at the same chart
+route's waypoint (:mod:`khalasi_policy.planning.chart_route`).  A policy trained
 with the time left (``observation.time_left``) gets ``1 - (t - t_goal) /
 deadline``, t_goal the stamp of the goal being flown (the thrusters node
 stamps it with the episode's start) and ``deadline`` the policy's step budget
@@ -42,6 +43,7 @@ from khalasi_thrusters import action_to_thrust, sanitize_thrust
 from .controllers import DriftController, GoToGoalController
 from .env import EnvConfig
 from .observation import build_observation, centre_flow, grid_gradients
+from .planning.chart_route import ChartRoute
 
 REFERENCE_CONTROLLERS = {"go_to_goal": GoToGoalController, "drift": DriftController}
 
@@ -87,6 +89,7 @@ class Pilot:
         self.controller = controller
         self.cfg = env_config
         self.chart = None            # khalasi_flow_sim.Chart from the ``map`` topic; None = all water
+        self._route = None           # (chart, ChartRoute) of the last chart routed on (observation.route_clearance)
         self.deadline_s = float(deadline_s) if deadline_s else env_config.max_steps * env_config.dt
         self.centre_tolerance = float(centre_tolerance)
         self.prior_std = np.asarray(env_config.gpr.signal_std, dtype=np.float64)
@@ -131,11 +134,21 @@ class Pilot:
         grads = grid_gradients(mean, self.resolution)
         u, v = self.flow_at_vessel(inp)
         a = lambda val: np.array([float(val)], dtype=np.float64)
+        gx, gy = self.steer_point(inp)
         return build_observation(self.cfg.observation, mean=mean, std=std, prior_std=self.prior_std,
                                  water=self.water(inp), time_left=a(self.time_left(inp)),
                                  gradients=grads, x=a(inp.x), y=a(inp.y), yaw=a(inp.yaw), surge=a(inp.surge),
-                                 yaw_rate=a(inp.yaw_rate), goal_x=a(inp.goal[0]), goal_y=a(inp.goal[1]),
+                                 yaw_rate=a(inp.yaw_rate), goal_x=a(gx), goal_y=a(gy),
                                  flow_u=a(u), flow_v=a(v))
+
+    def steer_point(self, inp: StepInputs) -> tuple[float, float]:
+        """The goal, or with ``observation.route_clearance`` and a chart the chart route's waypoint (the env's rule)."""
+        ocfg = self.cfg.observation
+        if self.chart is None or not ocfg.route_clearance > 0:
+            return float(inp.goal[0]), float(inp.goal[1])
+        if self._route is None or self._route[0] is not self.chart:     # a new map: plan on it
+            self._route = (self.chart, ChartRoute(self.chart, ocfg.route_clearance, ocfg.route_cell))
+        return self._route[1].waypoint(inp.x, inp.y, inp.goal[0], inp.goal[1], ocfg.route_lookahead)
 
     def water(self, inp: StepInputs):
         """Navigable water (1, N, N) at the grid's cell centres from the chart; None = no chart (all water)."""

@@ -205,6 +205,19 @@ def with_prior_avoid(policy: Policy, radius: float) -> Policy:
                   dict(policy.meta, prior_avoid={"radius": float(radius), "of": policy.name}))
 
 
+def with_route(policy: Policy, clearance: float, lookahead: float = 30.0, cell: float = 2.0) -> Policy:
+    """The same networks steering at a route around charted land (``ObservationConfig.route_clearance``):
+    where land within ``clearance`` m blocks the straight line to the goal, the observation's goal is the
+    route's waypoint up to ``lookahead`` m ahead.  Needs a policy that observes the chart; 0 turns it off."""
+    obs = policy.env_config.observation
+    if not obs.chart:
+        raise ValueError(f"{policy.name}: a chart route needs a policy that observes the chart (observation.chart)")
+    obs = replace(obs, route_clearance=float(clearance), route_lookahead=float(lookahead), route_cell=float(cell))
+    return Policy(policy.agent, policy.sac_config, replace(policy.env_config, observation=obs),
+                  dict(policy.meta, route={"clearance": float(clearance), "lookahead": float(lookahead),
+                                           "cell": float(cell), "of": policy.name}))
+
+
 def save_policy(policy: Policy, path, extra: dict | None = None) -> None:
     keep = ("encoder.", "actor.")   # what acting needs; critics stay in the training checkpoint
     sd = {k: v.detach().clone() for k, v in policy.agent.state_dict().items() if k.startswith(keep)}

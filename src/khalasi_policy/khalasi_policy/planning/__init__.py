@@ -21,12 +21,16 @@ costs the thrust impulse ``c_s s L / g`` (N s).  In still water that is
 
 Modules: :mod:`.legs` (the energy and crab solution of a leg),
 :mod:`.tracker` (the water-velocity tracker both baselines act through) and
-:mod:`.astar` (the graph, A* and the controller).
+:mod:`.astar` (the graph, A* and the controller).  :mod:`.chart_route` is not a
+baseline: it plans on the chart alone (no flow), what a boat knows, and gives a
+policy's observation the waypoint around charted land (``observation.route_clearance``).
 """
 from .astar import AStarConfig, AStarController, Clearance, GridGraph, astar, choose_waypoint, shortest_path_csgraph
+from .chart_route import ChartRoute, route_goals
 from .legs import crab_water_velocity, ground_speed_along, leg_energy
 from .tracker import active_slots, track_water_velocity
 
-__all__ = ["AStarConfig", "AStarController", "Clearance", "GridGraph", "active_slots", "astar", "choose_waypoint",
-           "crab_water_velocity", "ground_speed_along", "leg_energy", "shortest_path_csgraph", "track_water_velocity"]
+__all__ = ["AStarConfig", "AStarController", "ChartRoute", "Clearance", "GridGraph", "active_slots", "astar",
+           "choose_waypoint", "crab_water_velocity", "ground_speed_along", "leg_energy", "route_goals",
+           "shortest_path_csgraph", "track_water_velocity"]
 

@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# Stage 6's rule (docs/generalisation.md): the 4e candidate with the chart route off, at 4 m or at 8 m
+# clearance, on stage 4d's 150 tuning episodes and 60 coastal ones (the first 20 family worlds with land
+# from family:2000000, random layout, 3 each at seed 9000); scripts/tuning_score.py names the winner.
+#   bash scripts/tune_route.sh OUT [WORKERS]     (resumable: a folder with records.json is not flown again)
+set -euo pipefail
+OUT=${1:?usage: tune_route.sh OUT [WORKERS]}
+W=${2:-1}
+PY=${PY:-.venv/bin/python}
+export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
+BASE=docs/training/khalasi_general_full/candidate_200k.pt
+SHIELD=(--speed 0.4 --floor 0 --gain 1 --avoid 8 --onshore 4)
+mkdir -p "$OUT/tune"
+$PY scripts/shield_policy.py "$BASE" "$OUT/route0.pt" "${SHIELD[@]}" >/dev/null
+for c in 4 8; do $PY scripts/shield_policy.py "$BASE" "$OUT/route$c.pt" "${SHIELD[@]}" --route "$c" >/dev/null; done
+COAST=$($PY - <<'PY'
+from khalasi_flow_sim import Chart, make_flow
+seeds, s = [], 2_000_000
+while len(seeds) < 20:
+    if (~Chart.of_flow(make_flow(f"family:{s}"), 1.0).water).any():
+        seeds.append(f"family:{s}")
+    s += 1
+print(" ".join(seeds))
+PY
+)
+WAKES=$(for i in $(seq 1000000 1000011); do printf 'wake:%s ' "$i"; done)
+fly() {   # who set flows... -- layout episodes seed
+  local who=$1 set=$2; shift 2
+  [ -e "$OUT/tune/${who}_${set}/records.json" ] || $PY -m khalasi_policy.evaluate --controllers "$OUT/$who.pt" \
+    "$@" --workers "$W" --out "$OUT/tune/${who}_${set}"
+}
+# shellcheck disable=SC2086  # COAST and WAKES are word lists
+for who in route0 route4 route8; do
+  fly "$who" coast --flows $COAST --layouts random --episodes 3 --seed 9000
+  fly "$who" vertical --flows double_cylinder oscillating_cylinder single_cylinder --layouts vertical \
+    --episodes 30 --seed 5000
+  fly "$who" wakes --flows $WAKES --layouts random --episodes 5 --seed 7000
+done
+$PY scripts/tuning_score.py "$OUT"/tune/*_vertical "$OUT"/tune/*_wakes "$OUT"/tune/*_coast \
+  --against "$OUT/route0.pt" | tee "$OUT/route_tuning.txt"

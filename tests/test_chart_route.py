@@ -1,0 +1,109 @@
+"""The chart route: the point a policy steers at when charted land blocks the line to its goal.
+
+A boat that follows the waypoints gets round a headland with its clearance; in open water, on an all-water
+chart and toward a goal the water does not reach the waypoint is the goal itself; the env and the policy
+node's pilot put the same waypoint into the observation.
+"""
+from __future__ import annotations
+
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from flows_for_tests import Headland, UniformFlow
+
+from khalasi_flow_sim import Chart
+from khalasi_policy.controllers import GoToGoalController
+from khalasi_policy.env import EnvConfig, NavigationCore
+from khalasi_policy.observation import ObservationConfig
+from khalasi_policy.pilot import Pilot, StepInputs
+from khalasi_policy.planning import ChartRoute
+
+START, GOAL = (40.0, 30.0), (160.0, 30.0)        # either side of the headland (x 90-110, y 0-62)
+
+
+def _follow(route, start, goal, lookahead=30.0, step=1.0, n=600):
+    """A boat moving ``step`` m per step straight at each waypoint: its track (k, 2)."""
+    p = np.array(start, dtype=float)
+    track = [p.copy()]
+    for _ in range(n):
+        w = np.array(route.waypoint(*p, *goal, lookahead))
+        d = np.hypot(*(w - p))
+        p = p + (w - p) / d * min(step, d) if d > 0 else p
+        track.append(p.copy())
+        if np.hypot(*(p - goal)) < 0.5:
+            break
+    return np.array(track)
+
+
+def test_a_boat_following_the_waypoints_rounds_the_headland_with_its_clearance():
+    flow = Headland()
+    route = ChartRoute(Chart.of_flow(flow, 1.0), clearance=4.0)
+    track = _follow(route, START, GOAL)
+    assert np.hypot(*(track[-1] - GOAL)) < 0.5                       # got there
+    assert track[:, 1].max() > 62.0                                  # over the top of the headland
+    assert np.all(flow.water(track[:, 0], track[:, 1]))              # never on land
+    gap = route.clear_at(track[:, 0], track[:, 1])
+    assert gap.min() >= 4.0 - route.cell, gap.min()                  # the clearance, to one planning cell (2 m)
+    w = route.waypoint(*START, *GOAL, 30.0)
+    assert w != GOAL and np.hypot(w[0] - START[0], w[1] - START[1]) <= 30.0 + np.sqrt(2) * route.cell   # one edge past
+
+
+def test_open_water_all_water_and_unreachable_goals_give_the_goal():
+    headland = ChartRoute(Chart.of_flow(Headland(), 1.0), clearance=4.0)
+    assert headland.waypoint(20.0, 80.0, 180.0, 80.0, 30.0) == (180.0, 80.0)     # the line clears the headland
+    calm = ChartRoute(Chart.of_flow(UniformFlow(bounds=(0.0, 200.0, 0.0, 100.0)), 1.0), clearance=4.0)
+    assert calm.all_water and calm.waypoint(*START, *GOAL, 30.0) == GOAL
+    # the chart's edge counts as dry, but a line inside the domain keeps the clearance its ends have
+    assert headland.waypoint(20.0, 98.5, 80.0, 99.0, 30.0) == (80.0, 99.0)
+    wall = ChartRoute(Chart.of_flow(Headland(box=(90.0, 110.0, 0.0, 100.0)), 1.0), clearance=4.0)
+    assert wall.waypoint(*START, *GOAL, 30.0) == GOAL                # no water path: the policy's own goal
+
+
+def test_a_boat_closer_to_land_than_the_clearance_is_still_routed():
+    route = ChartRoute(Chart.of_flow(Headland(), 1.0), clearance=8.0)
+    track = _follow(route, (87.0, 30.0), GOAL)                        # 3 m off the headland's face
+    assert np.hypot(*(track[-1] - GOAL)) < 0.5
+    assert np.all(Headland().water(track[:, 0], track[:, 1]))
+
+
+def test_a_route_needs_the_chart_and_sane_settings():
+    with pytest.raises(ValueError, match="needs observation.chart"):
+        ObservationConfig(route_clearance=4.0)
+    with pytest.raises(ValueError, match="lookahead"):
+        ObservationConfig(chart=True, route_clearance=4.0, route_lookahead=0.0)
+    with pytest.raises(ValueError, match="positive"):
+        ChartRoute(Chart.of_flow(Headland(), 1.0), clearance=0.0)
+
+
+def test_env_and_pilot_steer_at_the_same_waypoint():
+    flow = Headland(u=0.1)
+    cfg = replace(EnvConfig(), observation=ObservationConfig(chart=True, route_clearance=4.0))
+    core = NavigationCore([flow], 1, cfg)
+    core.reset([0], seeds=[0], start=[START], goal=[GOAL], yaw=[0.0])
+    pilot = Pilot(GoToGoalController(), cfg)
+    pilot.chart = Chart.of_flow(flow, cfg.chart_resolution)
+    plain = replace(cfg, observation=ObservationConfig(chart=True))
+    routed = 0
+    for k in range(120):
+        ref = core.observe()
+        mean, std = core.gpr.predict(core.state.x, core.state.y)
+        st = core.state
+        x, y = float(st.x[0]), float(st.y[0])
+        inp = StepInputs(k, mean[0].transpose(1, 2, 0), std[0].transpose(1, 2, 0),
+                         (x - 0.5 * cfg.gpr.extent, y - 0.5 * cfg.gpr.extent), cfg.gpr.resolution, x, y,
+                         float(st.yaw[0]), float(st.surge[0]), float(st.yaw_rate[0]), tuple(core.goal[0]),
+                         tuple(core.flow_measured[0]))
+        mine = pilot.observation(inp)
+        np.testing.assert_array_equal(mine["state"], ref["state"])
+        np.testing.assert_array_equal(mine["grid"], ref["grid"])
+        unrouted = Pilot(GoToGoalController(), plain).observation(inp)["state"]
+        routed += not np.array_equal(unrouted[:, :2], ref["state"][:, :2])
+        _, _, info = core.step(np.clip(GoToGoalController().act(ref), -1, 1))
+        if info["status"][0] != 0:
+            break
+    assert routed > 50                                               # the headland was in the way
