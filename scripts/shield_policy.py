@@ -12,7 +12,8 @@ the floor within that distance of land whatever the speed (``SACConfig.shield_ne
 (m) within that distance of land the boat is being set onto (``SACConfig.shield_onshore``); ``--governor``
 (m/s) caps the thrust at the prior's above that speed made good (``SACConfig.governor_speed``);
 ``--route`` (m) makes the policy steer at a route around charted land that keeps that clearance, its
-waypoint up to ``--lookahead`` m ahead (``ObservationConfig.route_clearance``, ``policy.with_route``).  The networks
+waypoint up to ``--lookahead`` m ahead (``ObservationConfig.route_clearance``, ``policy.with_route``);
+``--no-shield`` leaves the shield out (``khalasi --no-shield --route 8``: the shipped policy, routed).  The networks
 are the input file's; the output loads with ``load_policy(path)`` wherever a policy does.
 """
 from __future__ import annotations
@@ -40,7 +41,7 @@ SETTINGS = {
                    ", governed above {} m/s made good"),
     "--governor-clearance": ("m: the governor acts only with no dry chart cell this near (needs a chart policy)",
                              " beyond {} m of land"),
-    "--route": ("m: steer at a chart route that keeps this clearance where land blocks the goal (chart policy)",
+    "--route": ("m: steer at a chart route that keeps this clearance where land blocks the goal (any policy)",
                 ", routed around land at {} m"),
 }
 
@@ -54,10 +55,14 @@ def main(argv=None) -> int:
     for flag, (text, _) in SETTINGS.items():
         ap.add_argument(flag, type=float, default=0.0, help=text)
     ap.add_argument("--lookahead", type=float, default=30.0, help="m: how far along the route its waypoint lies")
+    ap.add_argument("--no-shield", action="store_true",
+                    help="no progress shield (any policy, e.g. the shipped one with only --route)")
     args = ap.parse_args(argv)
     try:
-        shielded = with_shield(load_policy(args.policy), args.speed, args.floor, args.clearance, args.gain,
-                               args.near_land, args.onshore)
+        shielded = load_policy(args.policy)
+        if not args.no_shield:
+            shielded = with_shield(shielded, args.speed, args.floor, args.clearance, args.gain, args.near_land,
+                                   args.onshore)
         if args.avoid:
             shielded = with_prior_avoid(shielded, args.avoid)
         if args.governor or args.governor_clearance:
@@ -69,7 +74,8 @@ def main(argv=None) -> int:
         return 2
     save_policy(shielded, args.out)
     values = [(getattr(args, flag[2:].replace("-", "_")), said) for flag, (_, said) in SETTINGS.items()]
-    print(f"wrote {args.out}: {args.policy} behind a shield at {args.speed} m/s, floor {args.floor}"
+    print(f"wrote {args.out}: {args.policy}"
+          + (" unshielded" if args.no_shield else f" behind a shield at {args.speed} m/s, floor {args.floor}")
           + "".join(said.format(value) for value, said in values if value)
           + (f" ({args.lookahead} m ahead)" if args.route else ""))
     return 0

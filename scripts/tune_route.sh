@@ -13,16 +13,7 @@ SHIELD=(--speed 0.4 --floor 0 --gain 1 --avoid 8 --onshore 4)
 mkdir -p "$OUT/tune"
 $PY scripts/shield_policy.py "$BASE" "$OUT/route0.pt" "${SHIELD[@]}" >/dev/null
 for c in 4 8; do $PY scripts/shield_policy.py "$BASE" "$OUT/route$c.pt" "${SHIELD[@]}" --route "$c" >/dev/null; done
-COAST=$($PY - <<'PY'
-from khalasi_flow_sim import Chart, make_flow
-seeds, s = [], 2_000_000
-while len(seeds) < 20:
-    if (~Chart.of_flow(make_flow(f"family:{s}"), 1.0).water).any():
-        seeds.append(f"family:{s}")
-    s += 1
-print(" ".join(seeds))
-PY
-)
+COAST=$($PY scripts/coast_worlds.py)
 WAKES=$(for i in $(seq 1000000 1000011); do printf 'wake:%s ' "$i"; done)
 fly() {   # who set flows... -- layout episodes seed
   local who=$1 set=$2; shift 2

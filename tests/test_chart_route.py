@@ -71,9 +71,7 @@ def test_a_boat_closer_to_land_than_the_clearance_is_still_routed():
     assert np.all(Headland().water(track[:, 0], track[:, 1]))
 
 
-def test_a_route_needs_the_chart_and_sane_settings():
-    with pytest.raises(ValueError, match="needs observation.chart"):
-        ObservationConfig(route_clearance=4.0)
+def test_a_route_needs_sane_settings():
     with pytest.raises(ValueError, match="lookahead"):
         ObservationConfig(chart=True, route_clearance=4.0, route_lookahead=0.0)
     with pytest.raises(ValueError, match="positive"):
@@ -82,12 +80,12 @@ def test_a_route_needs_the_chart_and_sane_settings():
 
 def test_env_and_pilot_steer_at_the_same_waypoint():
     flow = Headland(u=0.1)
-    cfg = replace(EnvConfig(), observation=ObservationConfig(chart=True, route_clearance=4.0))
+    cfg = replace(EnvConfig(), observation=ObservationConfig(route_clearance=4.0))     # no chart channel needed
     core = NavigationCore([flow], 1, cfg)
     core.reset([0], seeds=[0], start=[START], goal=[GOAL], yaw=[0.0])
     pilot = Pilot(GoToGoalController(), cfg)
     pilot.chart = Chart.of_flow(flow, cfg.chart_resolution)
-    plain = replace(cfg, observation=ObservationConfig(chart=True))
+    plain = EnvConfig()
     routed = 0
     for k in range(120):
         ref = core.observe()
@@ -107,3 +105,16 @@ def test_env_and_pilot_steer_at_the_same_waypoint():
         if info["status"][0] != 0:
             break
     assert routed > 50                                               # the headland was in the way
+
+
+def test_shield_policy_routes_the_shipped_policy_without_a_shield(tmp_path, capsys):
+    from khalasi_fixtures import load_script
+
+    from khalasi_policy.policy import load_policy
+
+    out = tmp_path / "routed.pt"
+    assert load_script("shield_policy").main(["khalasi", str(out), "--no-shield", "--route", "8"]) == 0
+    assert "unshielded, routed around land at 8.0 m" in capsys.readouterr().out
+    shipped, routed = load_policy("khalasi"), load_policy(str(out))
+    assert routed.sac_config == shipped.sac_config                   # no shield added
+    assert routed.env_config.observation == replace(shipped.env_config.observation, route_clearance=8.0)

@@ -29,6 +29,8 @@ Optional extensions (off in the shipped policies; chart and time left on in the 
   by the waypoint of a route around charted land that keeps that clearance
   (:mod:`khalasi_policy.planning.chart_route`; the goal itself wherever the
   straight line to it is clear), so prior, shield and residual all steer at it.
+  It reads the chart (the ``map`` topic) whether or not the grid has the chart
+  channel: a policy trained without a chart can be routed too.
 * ``time_left=True`` appends state entry 10, the fraction of the mission's step
   budget still left (1 at the start, 0 at the deadline).  With a hard step
   limit, an observation without it is not Markov: the same pose is worth less
@@ -59,7 +61,7 @@ class ObservationConfig:
     gradient_scale: float = 10.0     # m (a cylinder diameter)
     chart: bool = False              # grid channel 4: navigable water
     time_left: bool = False          # state entry 10: fraction of the step budget left
-    route_clearance: float = 0.0     # m; > 0: the goal offset is the chart route's waypoint (needs chart)
+    route_clearance: float = 0.0     # m; > 0: the goal offset is the chart route's waypoint
     route_lookahead: float = 30.0    # m, how far along the route the waypoint may lie
     route_cell: float = 2.0          # m, the route planner's grid
 
@@ -67,8 +69,6 @@ class ObservationConfig:
         if self.route_clearance < 0 or not self.route_lookahead > 0 or not self.route_cell > 0:
             raise ValueError(f"observation route: clearance must be >= 0, lookahead and cell > 0, got "
                              f"{self.route_clearance}, {self.route_lookahead}, {self.route_cell}")
-        if self.route_clearance > 0 and not self.chart:
-            raise ValueError("observation.route_clearance needs observation.chart (a route is planned on the chart)")
 
     def as_dict(self):
         return asdict(self)

@@ -208,11 +208,10 @@ def with_prior_avoid(policy: Policy, radius: float) -> Policy:
 def with_route(policy: Policy, clearance: float, lookahead: float = 30.0, cell: float = 2.0) -> Policy:
     """The same networks steering at a route around charted land (``ObservationConfig.route_clearance``):
     where land within ``clearance`` m blocks the straight line to the goal, the observation's goal is the
-    route's waypoint up to ``lookahead`` m ahead.  Needs a policy that observes the chart; 0 turns it off."""
-    obs = policy.env_config.observation
-    if not obs.chart:
-        raise ValueError(f"{policy.name}: a chart route needs a policy that observes the chart (observation.chart)")
-    obs = replace(obs, route_clearance=float(clearance), route_lookahead=float(lookahead), route_cell=float(cell))
+    route's waypoint up to ``lookahead`` m ahead.  Any policy: the route is planned on the chart (the
+    ``map`` topic), not on the observation's chart channel; 0 turns it off."""
+    obs = replace(policy.env_config.observation, route_clearance=float(clearance),
+                  route_lookahead=float(lookahead), route_cell=float(cell))
     return Policy(policy.agent, policy.sac_config, replace(policy.env_config, observation=obs),
                   dict(policy.meta, route={"clearance": float(clearance), "lookahead": float(lookahead),
                                            "cell": float(cell), "of": policy.name}))
