@@ -32,7 +32,8 @@ NODE_PACKAGES = {"khalasi_flow_sim": "flow_sim_node", "khalasi_gpr": "gpr_node",
 # Ubuntu 24.04, "pip:<distribution>", which package.xml must list in its pip-only comment.
 ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "sklearn": "python3-sklearn",
                "yaml": "python3-yaml", "matplotlib": "python3-matplotlib", "tqdm": "python3-tqdm",
-               "pandas": "python3-pandas", "pytest": "python3-pytest", "pyproj": "python3-pyproj"}
+               "pandas": "python3-pandas", "pytest": "python3-pytest", "pyproj": "python3-pyproj",
+               "PIL": "python3-pil"}
 PIP_ONLY = {"torch": "torch", "gymnasium": "gymnasium", "numba": "numba", "xarray": "xarray",
             "threadpoolctl": "threadpoolctl", "rosbags": "rosbags", "mcap": "mcap", "mcap_ros2": "mcap-ros2-support",
             "ray": "ray", "cf_xarray": "cf-xarray", "cftime": "cftime",

@@ -29,6 +29,7 @@ setup(
         "khalasi_bringup = khalasi_bringup.__main__:main",
         "mission = khalasi_bringup.mission:main",
         "record = khalasi_bringup.recorder:main",
+        "chart_node = khalasi_bringup.chart_node:main",
         "replay = khalasi_bringup.replay:main",
         "analyze = khalasi_bringup.analysis:main",
     ]},

@@ -20,6 +20,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-pil</exec_depend>
   <exec_depend>python3-pyproj</exec_depend>
   <!-- pip-only (no rosdep key resolves on Ubuntu 24.04 / Jazzy): xarray, cf-xarray, cftime, pint, global-land-mask,
        dask, zarr.

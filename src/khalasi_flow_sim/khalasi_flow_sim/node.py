@@ -52,7 +52,8 @@ from khalasi_msgs_py import contract as c
 from khalasi_msgs_py.node_utils import (STRICT_PARAMETER, FaultCounters, declare_parameter_table, frange, guarded,
                                         irange, run_node, strict_default)
 
-from .field import Chart, FlowError, check_flow, peak_speed
+from .chart_source import chart_within_limit
+from .field import FlowError, check_flow, peak_speed
 from .flows import make_flow
 from .sensor import FlowSensor
 
@@ -195,13 +196,11 @@ class FlowSimNode(Node):
 
         A domain too large for the contract's cell limit at ``resolution`` gets coarser cells (logged).
         """
-        x0, x1, y0, y1 = (float(b) for b in self.flow.bounds)
-        coarsest = math.sqrt((x1 - x0) * (y1 - y0) / (0.9 * c.MAX_CHART_CELLS))
-        if coarsest > resolution:
+        chart, used = chart_within_limit(self.flow, resolution, c.MAX_CHART_CELLS)
+        if used > resolution:
             self.get_logger().warn(f"map: {resolution} m cells exceed {c.MAX_CHART_CELLS} over this domain; "
-                                   f"using {coarsest:.3g} m")
-            resolution = coarsest
-        chart = Chart.of_flow(self.flow, resolution)
+                                   f"using {used:.3g} m")
+            resolution = used
         water = chart.water
         self.pub_map.publish(c.chart_to_msg(c.time_from_ns(0), chart.water, chart.origin, chart.resolution))
         self.get_logger().info(f"map: {water.shape[1]} x {water.shape[0]} cells at {resolution} m, "

@@ -129,7 +129,7 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(MAP, OccupancyGrid, "latched", MAP_FRAME,
               "the chart: 0 = navigable water, 100 = no water (land, an obstacle), -1 = unknown (water); "
               "rows y ascending from origin (lower-left corner); outside the grid is not water",
-              "khalasi_flow_sim (from the flow's land mask), or a boat's map source"),
+              "khalasi_flow_sim (from the flow's land mask); on a boat khalasi_bringup.chart_node"),
     TopicSpec(GOAL, PoseStamped, "latched", MAP_FRAME,
               "mission goal position x, y (m), identity orientation", "khalasi_thrusters"),
     TopicSpec(GOAL_POSE, PoseStamped, "input", MAP_FRAME,
