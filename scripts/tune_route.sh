@@ -13,19 +13,7 @@ SHIELD=(--speed 0.4 --floor 0 --gain 1 --avoid 8 --onshore 4)
 mkdir -p "$OUT/tune"
 $PY scripts/shield_policy.py "$BASE" "$OUT/route0.pt" "${SHIELD[@]}" >/dev/null
 for c in 4 8; do $PY scripts/shield_policy.py "$BASE" "$OUT/route$c.pt" "${SHIELD[@]}" --route "$c" >/dev/null; done
-COAST=$($PY scripts/coast_worlds.py)
-WAKES=$(for i in $(seq 1000000 1000011); do printf 'wake:%s ' "$i"; done)
-fly() {   # who set flows... -- layout episodes seed
-  local who=$1 set=$2; shift 2
-  [ -e "$OUT/tune/${who}_${set}/records.json" ] || $PY -m khalasi_policy.evaluate --controllers "$OUT/$who.pt" \
-    "$@" --workers "$W" --out "$OUT/tune/${who}_${set}"
-}
-# shellcheck disable=SC2086  # COAST and WAKES are word lists
-for who in route0 route4 route8; do
-  fly "$who" coast --flows $COAST --layouts random --episodes 3 --seed 9000
-  fly "$who" vertical --flows double_cylinder oscillating_cylinder single_cylinder --layouts vertical \
-    --episodes 30 --seed 5000
-  fly "$who" wakes --flows $WAKES --layouts random --episodes 5 --seed 7000
-done
-$PY scripts/tuning_score.py "$OUT"/tune/*_vertical "$OUT"/tune/*_wakes "$OUT"/tune/*_coast \
+source scripts/tuning_sets.sh
+for who in route0 route4 route8; do fly_tuning "$OUT" "$who" "$W"; done
+$PY scripts/tuning_score.py "$OUT"/tune/route[048]_vertical "$OUT"/tune/route[048]_wakes "$OUT"/tune/route[048]_coast \
   --against "$OUT/route0.pt" | tee "$OUT/route_tuning.txt"

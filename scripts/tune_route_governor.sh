@@ -11,19 +11,7 @@ export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 BASE=docs/training/khalasi_general_full/candidate_200k.pt
 SHIELD=(--speed 0.4 --floor 0 --gain 1 --avoid 8 --onshore 4 --route 8)
 for g in 0.8 1.2; do $PY scripts/shield_policy.py "$BASE" "$OUT/route8_gov$g.pt" "${SHIELD[@]}" --governor "$g" >/dev/null; done
-COAST=$($PY scripts/coast_worlds.py)
-WAKES=$(for i in $(seq 1000000 1000011); do printf 'wake:%s ' "$i"; done)
-fly() {   # who set evaluate-args...
-  local who=$1 set=$2; shift 2
-  [ -e "$OUT/tune/${who}_${set}/records.json" ] || $PY -m khalasi_policy.evaluate --controllers "$OUT/$who.pt" \
-    "$@" --workers "$W" --out "$OUT/tune/${who}_${set}"
-}
-# shellcheck disable=SC2086  # COAST and WAKES are word lists
-for who in route8_gov0.8 route8_gov1.2; do
-  fly "$who" vertical --flows double_cylinder oscillating_cylinder single_cylinder --layouts vertical \
-    --episodes 30 --seed 5000
-  fly "$who" coast --flows $COAST --layouts random --episodes 3 --seed 9000
-  fly "$who" wakes --flows $WAKES --layouts random --episodes 5 --seed 7000
-done
+source scripts/tuning_sets.sh
+for who in route8_gov0.8 route8_gov1.2; do fly_tuning "$OUT" "$who" "$W"; done
 $PY scripts/tuning_score.py "$OUT"/tune/route8*_vertical "$OUT"/tune/route8*_wakes "$OUT"/tune/route8*_coast \
   --against "$OUT/route8.pt" | tee "$OUT/governor_tuning.txt"

@@ -148,15 +148,19 @@ class Chart:
         water, origin = chart_raster(flow, resolution)
         return cls(water, (float(origin[0]), float(origin[1])), float(resolution))
 
-    def water_at(self, x, y) -> np.ndarray:
-        """True where (x, y) falls in a water cell (its cell by floor; outside the grid: False)."""
+    def cells(self, x, y) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(row i, column j, on the grid) of the cell each (x, y) falls in, by floor."""
         x = np.asarray(x, dtype=np.float64)
         y = np.asarray(y, dtype=np.float64)
         i = np.floor((y - self.origin[1]) / self.resolution).astype(np.int64)
         j = np.floor((x - self.origin[0]) / self.resolution).astype(np.int64)
         h, w = self.water.shape
-        ok = (i >= 0) & (i < h) & (j >= 0) & (j < w)
-        out = np.zeros(np.broadcast(x, y).shape, dtype=bool)
+        return i, j, (i >= 0) & (i < h) & (j >= 0) & (j < w)
+
+    def water_at(self, x, y) -> np.ndarray:
+        """True where (x, y) falls in a water cell (its cell by floor; outside the grid: False)."""
+        i, j, ok = self.cells(x, y)
+        out = np.zeros(i.shape, dtype=bool)
         out[ok] = self.water[i[ok], j[ok]]
         return out
 

@@ -40,6 +40,7 @@ class ChartRoute:
         self.clearance = float(clearance)
         self.cell = float(cell)
         self.max_trees = int(max_trees)
+        self._chart = chart
         water = np.asarray(chart.water, dtype=bool)
         self._res = float(chart.resolution)
         self._origin = (float(chart.origin[0]), float(chart.origin[1]))
@@ -72,13 +73,8 @@ class ChartRoute:
     # ---- the chart ----------------------------------------------------------------------------------
     def clear_at(self, x, y) -> np.ndarray:
         """Distance (m) from (x, y) to the nearest dry cell by its chart cell (0 off the chart)."""
-        x = np.asarray(x, dtype=np.float64)
-        y = np.asarray(y, dtype=np.float64)
-        i = np.floor((y - self._origin[1]) / self._res).astype(np.int64)
-        j = np.floor((x - self._origin[0]) / self._res).astype(np.int64)
-        h, w = self._dry_dist.shape
-        ok = (i >= 0) & (i < h) & (j >= 0) & (j < w)
-        out = np.zeros(np.broadcast(x, y).shape)
+        i, j, ok = self._chart.cells(x, y)
+        out = np.zeros(i.shape)
         out[ok] = self._dry_dist[i[ok], j[ok]]
         return out
 

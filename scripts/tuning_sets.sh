@@ -1,0 +1,23 @@
+# Sourced by the tune_route*.sh scripts: stage 6's 210 tuning episodes (docs/generalisation.md), never the
+# benchmark's or Table I's: 90 vertical on the three wakes (seed 5000), 60 on the held-out wakes
+# wake:1000000-1000011 (random layout, seed 7000), 60 on the coastal family worlds of scripts/coast_worlds.py
+# (random layout, seed 9000).  Needs PY; fly_tuning OUT WHO WORKERS flies OUT/WHO.pt into OUT/tune/WHO_{set}
+# (a set with records.json is not flown again).
+COAST=$($PY scripts/coast_worlds.py)
+WAKES=$(for i in $(seq 1000000 1000011); do printf 'wake:%s ' "$i"; done)
+
+fly_tuning() {
+  local out=$1 who=$2 w=$3
+  _fly "$out" "$who" "$w" vertical --flows double_cylinder oscillating_cylinder single_cylinder \
+    --layouts vertical --episodes 30 --seed 5000
+  # shellcheck disable=SC2086  # COAST and WAKES are word lists
+  _fly "$out" "$who" "$w" coast --flows $COAST --layouts random --episodes 3 --seed 9000
+  # shellcheck disable=SC2086
+  _fly "$out" "$who" "$w" wakes --flows $WAKES --layouts random --episodes 5 --seed 7000
+}
+
+_fly() {
+  local out=$1 who=$2 w=$3 set=$4; shift 4
+  [ -e "$out/tune/${who}_${set}/records.json" ] || $PY -m khalasi_policy.evaluate --controllers "$out/$who.pt" \
+    "$@" --workers "$w" --out "$out/tune/${who}_${set}"
+}
