@@ -26,7 +26,8 @@ def strip(recs):
                          ids=["go_to_goal", "astar", "khalasi"])
 def test_evaluate_is_deterministic_for_a_seed_and_chunks_match_one_call(make):
     flow = VortexStreet()
-    cfg = replace(EnvConfig(), max_steps=120)       # short episodes: determinism, not success, is tested
+    base = getattr(make(), "env_config", EnvConfig())   # a policy flies the observation it was trained on
+    cfg = replace(base, max_steps=120)              # short episodes: determinism, not success, is tested
     a = evaluate_controller(make(), flow, "vertical", episodes=3, seed=11, config=cfg)
     b = evaluate_controller(make(), flow, "vertical", episodes=3, seed=11, config=cfg)
     assert strip(a) == strip(b)

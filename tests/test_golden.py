@@ -22,7 +22,7 @@ from khalasi_policy import load_policy
 REPO = Path(__file__).resolve().parents[1]
 GOLDEN_ACTIONS = Path(__file__).with_name("data") / "golden_actions.json"
 PAPER_RECORDS = REPO / "results" / "paper_records.json"
-POLICIES = ("khalasi", "naive")
+POLICIES = ("khalasi", "khalasi_wakes", "naive")
 EPISODES = 6          # oscillating-cylinder vertical episodes 0 .. EPISODES - 1
 
 
@@ -41,9 +41,28 @@ def golden_observations(grid: int, n: int = 8, seed: int = 20261217) -> dict:
     return {"grid": g, "state": state.astype(np.float32)}
 
 
+def widened(obs: dict, channels: int, state_dim: int, seed: int = 20261218) -> dict:
+    """``obs`` with what a chart-aware policy also reads: grid channel 4 the chart (water, with a dry
+    patch in some rows), state entry 10 the time left; the base observation is left as it was."""
+    rng = np.random.default_rng(seed)
+    n, _, grid, _ = obs["grid"].shape
+    g, st = obs["grid"], obs["state"]
+    if channels > g.shape[1]:
+        chart = np.ones((n, 1, grid, grid), dtype=np.float32)
+        for i in range(0, n, 2):
+            r, c = rng.integers(0, grid - 3, 2)
+            chart[i, 0, r:r + 3, c:c + 3] = 0.0
+        g = np.concatenate([g, chart], axis=1)
+    if state_dim > st.shape[1]:
+        st = np.concatenate([st, rng.uniform(0.1, 1.0, (n, 1)).astype(np.float32)], axis=1)
+    return {"grid": g, "state": st}
+
+
 def _actions(name: str) -> np.ndarray:
     pol = load_policy(name)
-    return pol.act(golden_observations(pol.sac_config.grid_size), deterministic=True)
+    cfg = pol.sac_config
+    obs = widened(golden_observations(cfg.grid_size), cfg.grid_channels, cfg.state_dim)
+    return pol.act(obs, deterministic=True)
 
 
 def test_shipped_policies_give_the_committed_actions():
@@ -54,7 +73,8 @@ def test_shipped_policies_give_the_committed_actions():
         got = _actions(name)
         assert got.shape == want.shape == (8, 2)
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-5, err_msg=f"shipped policy {name!r} changed")
-    assert not np.allclose(golden["khalasi"], golden["naive"], atol=1e-2)   # the check can tell them apart
+    for a, b in (("khalasi", "naive"), ("khalasi", "khalasi_wakes")):                # the check tells them apart
+        assert not np.allclose(golden[a], golden[b], atol=1e-2)
 
 
 @pytest.fixture(scope="module")

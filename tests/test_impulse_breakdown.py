@@ -19,17 +19,18 @@ def _short(policy: Policy, steps: int = 150) -> Policy:
     return Policy(policy.agent, policy.sac_config, replace(policy.env_config, max_steps=steps), policy.meta)
 
 
-def test_per_step_impulse_adds_up_to_the_envs_and_the_shipped_policy_is_never_bound(script):
-    traces = script.trace_episodes(_short(load_policy("khalasi")), UniformFlow(-0.3, 0.0), "vertical", 2, seed=3)
+def test_per_step_impulse_adds_up_to_the_envs_and_an_unshielded_policy_is_never_bound(script):
+    traces = script.trace_episodes(_short(load_policy("khalasi_wakes")), UniformFlow(-0.3, 0.0), "vertical", 2,
+                                   seed=3)
     assert len(traces) == 2
     for t in traces:
         assert len(t.impulse) == len(t.bound) == len(t.distance) > 0
         assert t.impulse.sum() == pytest.approx(t.thrust_impulse, rel=1e-9)
-        assert not t.bound.any()          # the shipped policy has no shield, onshore floor or governor
+        assert not t.bound.any()          # khalasi_wakes has no shield, onshore floor or governor
 
 
 def test_a_shield_against_a_head_current_binds_and_the_bins_partition_the_impulse(script):
-    pol = _short(with_shield(load_policy("khalasi"), speed=0.6, floor=0.0))
+    pol = _short(with_shield(load_policy("khalasi_wakes"), speed=0.6, floor=0.0))
     traces = script.trace_episodes(pol, UniformFlow(-0.3, 0.0), "vertical", 2, seed=3)
     assert any(t.bound.any() for t in traces)
     s = script.summarise(traces, [0, 1])

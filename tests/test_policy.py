@@ -18,10 +18,16 @@ def small_policy(seed=0, grid=16):
     return Policy(SAC(cfg), cfg, EnvConfig(), {"name": "test"})
 
 
-def obs_batch(n=3, grid=16, seed=0):
+def obs_batch(n=3, grid=16, seed=0, channels=4, state_dim=10):
     rng = np.random.default_rng(seed)
-    return {"grid": rng.normal(size=(n, 4, grid, grid)).astype(np.float32),
-            "state": rng.normal(size=(n, 10)).astype(np.float32)}
+    return {"grid": rng.normal(size=(n, channels, grid, grid)).astype(np.float32),
+            "state": rng.normal(size=(n, state_dim)).astype(np.float32)}
+
+
+def policy_obs_batch(pol, n=3, seed=0):
+    """obs_batch in the shape ``pol`` reads (its grid, channels and state)."""
+    c = pol.sac_config
+    return obs_batch(n, c.grid_size, seed, c.grid_channels, c.state_dim)
 
 
 def test_save_load_roundtrip_acts_identically(tmp_path):
@@ -89,10 +95,11 @@ def test_policy_drives_the_env():
 
 
 def test_shipped_policies_load():
-    for name in ("khalasi", "naive"):
+    for name in ("khalasi", "khalasi_wakes", "naive"):
         pol = load_policy(name)
         assert pol.env_config.gpr.grid_size == pol.sac_config.grid_size
-        a = pol.act(obs_batch(2, pol.sac_config.grid_size))
+        assert pol.env_config.observation.grid_channels == pol.sac_config.grid_channels
+        a = pol.act(policy_obs_batch(pol, 2))
         assert a.shape == (2, 2)
 
 
@@ -147,7 +154,7 @@ def test_an_update_moves_encoder_critic_actor_and_temperature_and_the_targets_sl
 
 def test_policy_actions_do_not_depend_on_the_rest_of_the_batch():
     pol = load_policy("khalasi")
-    o = obs_batch(40, pol.sac_config.grid_size, seed=3)
+    o = policy_obs_batch(pol, 40, seed=3)
     alone = np.concatenate([pol.act({"grid": o["grid"][i], "state": o["state"][i]}) for i in range(40)])
     for idx in (np.arange(3), np.arange(17), np.random.default_rng(0).permutation(40)):
         np.testing.assert_array_equal(pol.act({"grid": o["grid"][idx], "state": o["state"][idx]}), alone[idx])
@@ -276,7 +283,7 @@ def test_progress_shield_makes_an_idling_residual_policy_arrive_and_leaves_a_car
 def test_with_shield_writes_a_loadable_shielded_policy(tmp_path):
     from khalasi_policy.policy import load_policy, save_policy, with_shield
 
-    shipped = load_policy("khalasi")
+    shipped = load_policy("khalasi_wakes")                  # the shipped policy of the wakes, without a shield
     save_policy(with_shield(shipped, 0.3, 0.0), tmp_path / "s.pt")
     back = load_policy(tmp_path / "s.pt")
     assert back.sac_config.shield_speed == 0.3 and back.sac_config.residual_floor == 0.0
@@ -325,7 +332,7 @@ def test_chart_aware_shield_lets_go_beside_a_dry_cell_only():
     with pytest.raises(ValueError, match="shield_clearance"):
         SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_clearance=12.0)
     with pytest.raises(ValueError, match="observes the chart"):
-        with_shield(load_policy("khalasi"), 0.4, 0.0, clearance=12.0)
+        with_shield(load_policy("khalasi_wakes"), 0.4, 0.0, clearance=12.0)
 
 
 def test_policy_act_flies_the_chart_aware_shield_from_its_own_grid():
@@ -445,7 +452,7 @@ def test_chart_aware_prior_steers_around_a_rock_the_plain_prior_hits():
     with pytest.raises(ValueError, match="prior_avoid"):
         SACConfig(grid_channels=5, prior_avoid=16.0)
     with pytest.raises(ValueError, match="observes the chart"):
-        with_prior_avoid(load_policy("khalasi"), 16.0)
+        with_prior_avoid(load_policy("khalasi_wakes"), 16.0)
 
 
 def _chart_shield_refused_without_its_prerequisites(name, residual, state, cfg):
@@ -534,7 +541,7 @@ def test_governor_caps_the_thrust_at_the_prior_above_its_speed_made_good():
         apply_prior(residual4, state4, open_only, flow_scale=0.8)
     with pytest.raises(ValueError, match="governor_clearance"):
         SACConfig(grid_channels=5, prior_cruise=0.35, governor_clearance=8.0)
-    shipped = load_policy("khalasi")
+    shipped = load_policy("khalasi_wakes")
     assert with_governor(shipped, 1.0).sac_config.governor_speed == 1.0
     plain = Policy(shipped.agent, replace(shipped.sac_config, prior_cruise=0.0), shipped.env_config)
     with pytest.raises(ValueError, match="residual policy"):

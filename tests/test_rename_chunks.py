@@ -1,0 +1,37 @@
+"""scripts/rename_chunks.py: a policy file copied under another name keeps its stored benchmark episodes."""
+from __future__ import annotations
+
+import shutil
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+from khalasi_fixtures import load_script, untrained_policy_file
+
+from khalasi_policy.chunk_store import ChunkStore
+from khalasi_policy.generalisation import CASE_TABLE
+
+
+def _task(controller: str) -> dict:
+    return {"case": CASE_TABLE[0], "controller": controller, "first": 0, "n": 2}
+
+
+def test_a_renamed_policys_chunks_are_read_back_under_its_new_name(tmp_path, capsys):
+    old, new, other = tmp_path / "cand.pt", tmp_path / "ship.pt", tmp_path / "other.pt"
+    untrained_policy_file(old, 0)
+    untrained_policy_file(other, 1)
+    shutil.copy(old, new)
+    store = ChunkStore(tmp_path / "a.jsonl")
+    store.put(_task(str(old)), ([{"controller": str(old), "success": True}] * 2, 1.5))
+    store.put(_task("go_to_goal:0.35"), ([{"controller": "go_to_goal:0.35", "success": False}] * 2, 0.5))
+    script = load_script("rename_chunks")
+    assert script.main([str(tmp_path / "a.jsonl"), str(tmp_path / "b.jsonl"), f"{old}={new}"]) == 0
+    assert "1 chunks" in capsys.readouterr().out
+    back = ChunkStore(tmp_path / "b.jsonl")
+    recs, secs = back.get(_task(str(new)))
+    assert secs == 1.5 and {r["controller"] for r in recs} == {str(new)}
+    assert back.get(_task(str(old))) is None                           # moved, not copied
+    assert back.get(_task("go_to_goal:0.35")) is not None              # other chunks as they were
+    # a file with other bytes is not the same policy: refused, nothing written
+    assert script.main([str(tmp_path / "a.jsonl"), str(tmp_path / "c.jsonl"), f"{old}={other}"]) == 2
+    assert "not the same policy file" in capsys.readouterr().err and not (tmp_path / "c.jsonl").exists()
