@@ -35,3 +35,18 @@ def test_a_renamed_policys_chunks_are_read_back_under_its_new_name(tmp_path, cap
     # a file with other bytes is not the same policy: refused, nothing written
     assert script.main([str(tmp_path / "a.jsonl"), str(tmp_path / "c.jsonl"), f"{old}={other}"]) == 2
     assert "not the same policy file" in capsys.readouterr().err and not (tmp_path / "c.jsonl").exists()
+
+
+def test_keep_and_episodes_write_only_what_a_report_reads_once(tmp_path):
+    store = ChunkStore(tmp_path / "a.jsonl")
+    for ctl in ("go_to_goal:0.35", "naive"):
+        for first in (0, 2):
+            store.put({**_task(ctl), "first": first}, ([{"controller": ctl}] * 2, 1.0))
+    text = (tmp_path / "a.jsonl").read_text()
+    (tmp_path / "a.jsonl").write_text(text + text.splitlines()[0] + "\n")      # a chunk stored twice
+    script = load_script("rename_chunks")
+    assert script.main([str(tmp_path / "a.jsonl"), str(tmp_path / "b.jsonl"), "--keep", "go_to_goal:0.35",
+                        "--episodes", "2"]) == 0
+    back = ChunkStore(tmp_path / "b.jsonl")
+    assert len((tmp_path / "b.jsonl").read_text().splitlines()) == 1
+    assert back.get(_task("go_to_goal:0.35")) is not None and back.get(_task("naive")) is None
