@@ -55,7 +55,8 @@ class ChartRoute:
         X, Y = np.meshgrid(xs, ys)
         self._nodes = np.stack([X.ravel(), Y.ravel()], -1)           # node k = row * nx + column
         self._shape = (ny, nx)
-        ok = (self.clear_at(X, Y) > self.clearance).ravel()
+        ok = (self.clear_at(X, Y) > self.clearance).ravel()        # nodes that keep the clearance
+        self._ok = ok
         self._usable = np.flatnonzero(ok)
         src, dst, length = [], [], []
         idx = np.arange(nx * ny).reshape(ny, nx)
@@ -95,7 +96,7 @@ class ChartRoute:
         ny, nx = self._shape
         j = int(np.floor((x - self._origin[0]) / self.cell))
         i = int(np.floor((y - self._origin[1]) / self.cell))
-        if 0 <= i < ny and 0 <= j < nx and self.clear_at(*self._nodes[i * nx + j]) > self.clearance:
+        if 0 <= i < ny and 0 <= j < nx and self._ok[i * nx + j]:
             return i * nx + j
         return self._nearest_usable(x, y)
 
