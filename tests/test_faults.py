@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 
 from khalasi_bringup import faults
+from khalasi_bringup.bag import is_finalised
 from khalasi_msgs_py.testing import spawn_script
 
 HERE = Path(__file__).parent
@@ -187,6 +188,44 @@ def test_strict_mode_turns_a_callback_exception_into_a_named_failure(ros_env, st
             assert "tick timer failed" in log
     finally:
         proc.stop()
+
+
+# A SIGTERM whose handler shuts the context down while the executor builds its wait set surfaces as
+# an RCLError, not ExternalShutdownException (an rclpy race that failed CI once).  Forced here: the
+# spin shuts the context down, then raises what rclpy raises in that window.
+RACE = textwrap.dedent("""
+    import sys
+    import rclpy, rclpy.executors
+    from rclpy.node import Node
+    from khalasi_msgs_py.node_utils import RCLError, run_node
+
+    SHUT = sys.argv[1] == "shutdown"
+
+    def racing_spin(*a, **k):
+        if SHUT:
+            rclpy.shutdown()
+        raise RCLError("failed to initialize wait set: the given context is not valid")
+
+    if sys.argv[2] == "node":
+        rclpy.spin = racing_spin
+        sys.exit(run_node(lambda: Node("racer"), "racer"))
+    else:
+        rclpy.executors.SingleThreadedExecutor.spin = racing_spin
+        from khalasi_bringup import recorder
+        sys.exit(recorder.main(["record", "/flow/true", "--out", sys.argv[3]]))
+""")
+
+
+@pytest.mark.parametrize("who", ["node", "recorder"])
+def test_a_signal_racing_the_wait_set_is_a_clean_stop_and_a_real_rcl_error_is_not(ros_env, tmp_path, who):
+    proc = spawn_script(RACE, ["shutdown", who, str(tmp_path / "bag")])
+    assert proc.wait(30) == 0, proc.log_text()
+    assert "RCLError" not in proc.log_text()
+    if who == "recorder":
+        assert "wrote 0 messages" in proc.log_text() and is_finalised(tmp_path / "bag")
+    proc = spawn_script(RACE, ["error", who, str(tmp_path / "bag2")])     # the context still up: a real error
+    assert proc.wait(30) != 0
+    assert "RCLError" in proc.log_text()
 
 
 # --------------------------------------------------------------------------- command lines

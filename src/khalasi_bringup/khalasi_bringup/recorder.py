@@ -37,6 +37,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
 from khalasi_msgs_py import contract
+from khalasi_msgs_py.node_utils import stopped_by_shutdown
 
 from .bag import DEFAULT_CHUNK_BYTES, DEFAULT_FLUSH_INTERVAL, BagWriter
 
@@ -247,8 +248,11 @@ def main(argv=None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as e:  # noqa: BLE001 - report, still finalise what was written
-        print(f"recorder: {type(e).__name__}: {e}", file=sys.stderr)
-        code = 1
+        if stopped_by_shutdown(e):      # SIGTERM raced the executor's wait set: a clean stop
+            pass
+        else:
+            print(f"recorder: {type(e).__name__}: {e}", file=sys.stderr)
+            code = 1
     finally:
         if node is not None:
             counts = node.finish()

@@ -43,6 +43,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from khalasi_msgs_py import contract as c
+from khalasi_msgs_py.node_utils import RCLError, stopped_by_shutdown
 
 from .bag import BagError, bag_info
 from .recorder import contract_spec, msg_class
@@ -326,6 +327,9 @@ def main(argv=None) -> int:
                 break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError as e:
+        if not stopped_by_shutdown(e):      # a signal racing spin_once's wait set is a clean stop
+            raise
     except (BagError, ValueError) as e:
         print(f"replay: {e}", file=sys.stderr)
         code = 1

@@ -27,6 +27,9 @@ import traceback
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+RCLError = _rclpy.RCLError
 
 
 def frange(lo: float, hi: float) -> list[FloatingPointRange]:
@@ -254,6 +257,19 @@ class FaultCounters:
         self._sent_links = links
 
 
+def stopped_by_shutdown(err: BaseException, context=None) -> bool:
+    """Whether ``err`` ended a spin because the context was shut down (Ctrl-C / SIGTERM): a clean stop.
+
+    rclpy raises ``ExternalShutdownException`` for that, but a signal whose handler shuts the
+    context down while the executor is building its wait set surfaces as ``RCLError`` ("the given
+    context is not valid") instead: an rclpy race, seen under CI load.  Such an error counts as a
+    stop only when the context really is shut down, so a genuine rcl failure is still reported.
+    """
+    if isinstance(err, (KeyboardInterrupt, ExternalShutdownException)):
+        return True
+    return isinstance(err, RCLError) and not rclpy.ok(context=context)
+
+
 def run_node(factory, logger_name: str, fatal: tuple = (ValueError,), fatal_code: int = 2, args=None,
              before_destroy=None) -> int:
     """Init, build the node with ``factory()``, spin, shut down; see module docstring."""
@@ -265,6 +281,9 @@ def run_node(factory, logger_name: str, fatal: tuple = (ValueError,), fatal_code
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError as err:
+        if not stopped_by_shutdown(err):
+            raise
     except CallbackFailure as err:  # a bug under strict mode: name it, show where, stop
         traceback.print_exception(err.__cause__ or err, file=sys.stderr)
         rclpy.logging.get_logger(logger_name).fatal(f"callback failure: {err}")
