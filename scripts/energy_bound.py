@@ -1,0 +1,106 @@
+"""How low can the impulse go? The energy oracle's value on benchmark episodes, next to A*'s and a policy's.
+
+    python scripts/energy_bound.py --case "single_cylinder@0.25U/vertical" --episodes 5 [--cells 5 2.5]
+        [--policy khalasi] [--store results/generalisation_n100/chunks.jsonl] [--out FILE.json]
+
+The issue asks for a thrust impulse of at most 0.85x A*'s on every benchmark case.  Whether any controller
+can do that on an episode is what the oracle (:func:`khalasi_policy.oracle.oracle_value`: the minimum impulse
+of the relaxed problem, full knowledge of the future flow, free turning, within the episode's step limit) says.
+For each of the case's first ``--episodes`` episodes that A* reached, the stored benchmark records give the
+start, goal, start time and A*'s and the policy's impulse; the oracle is solved at each ``--cells`` spacing
+(coarse to fine; the split scheme, monotone interpolation).  A coarse level is an estimate, not yet a bound
+(``results/oracle.md``: 1-28 % between levels); the table prints every level so the trend is visible.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def stored_records(store: Path, case: str) -> dict[str, dict[int, dict]]:
+    """controller name -> episode index -> record, for ``case``, from a benchmark chunk store."""
+    out: dict[str, dict[int, dict]] = {}
+    with open(store) as fh:
+        for line in fh:
+            try:
+                chunk = json.loads(line)
+            except ValueError:
+                continue                       # a truncated last line (a killed run)
+            for r in chunk["records"]:
+                if r["case"] == case:
+                    out.setdefault(r["controller"], {})[int(r["episode_index"])] = r
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--case", required=True, help="a generalisation-benchmark case name")
+    ap.add_argument("--episodes", type=int, default=5)
+    ap.add_argument("--cells", type=float, nargs="+", default=[5.0, 2.5], help="oracle cell sizes, m")
+    ap.add_argument("--policy", default="khalasi", help="the controller name in the store to set beside A*")
+    ap.add_argument("--reference", default="astar_los")
+    ap.add_argument("--store", type=Path, default=Path("results/generalisation_n100/chunks.jsonl"))
+    ap.add_argument("--out", type=Path, default=None, help="also write the rows as JSON here")
+    args = ap.parse_args(argv)
+
+    from khalasi_policy.env import EnvConfig
+    from khalasi_policy.generalisation import benchmark_cases, build_flow
+    from khalasi_policy.oracle import OracleConfig, oracle_value
+
+    try:
+        (case,), _ = benchmark_cases([args.case])
+    except ValueError as e:
+        print(f"energy_bound: {e}", file=sys.stderr)
+        return 2
+    recs = stored_records(args.store, case.name)
+    if args.reference not in recs or args.policy not in recs:
+        print(f"energy_bound: {args.store} has no {args.reference} / {args.policy} records for {case.name}",
+              file=sys.stderr)
+        return 2
+    flow = build_flow(case)
+    env = EnvConfig()
+    horizon = env.max_steps * env.dt
+    rows = []
+    for i in range(args.episodes):
+        ref = recs[args.reference].get(i)
+        pol = recs[args.policy].get(i)
+        if ref is None or not ref["success"]:
+            continue                           # infeasible (A* did not reach): reported apart by the benchmark
+        row = {"episode": i, "start": ref["start"], "goal": ref["goal"], "t0": ref["t0"],
+               "astar": ref["thrust_impulse"], "astar_steps": ref["steps"],
+               "policy": pol["thrust_impulse"] if pol and pol["success"] else None, "oracle": {}}
+        for cell in args.cells:
+            cfg = OracleConfig(cell=cell, scheme="split", interpolation="monotone")
+            t = time.perf_counter()
+            val, _ = oracle_value(flow, ref["start"], ref["goal"], float(ref["t0"]), horizon, cfg,
+                                  keep_history=False)
+            row["oracle"][f"{cell:g}"] = {"value": val, "seconds": time.perf_counter() - t}
+            print(f"episode {i}: oracle {val:.0f} N s at {cell:g} m ({time.perf_counter() - t:.0f} s); "
+                  f"A* {ref['thrust_impulse']:.0f}", flush=True)
+        rows.append(row)
+    cells = [f"{c:g}" for c in args.cells]
+    print(f"\n{case.name}: oracle value (N s) against A*'s and {args.policy}'s impulse on the same episodes\n")
+    print("| episode | A* | " + " | ".join(f"oracle {c} m (x A*)" for c in cells) + f" | {args.policy} (x A*) |")
+    print("|---:|---:|" + "---:|" * (len(cells) + 1))
+    for r in rows:
+        a = r["astar"]
+        orc = " | ".join(f"{r['oracle'][c]['value']:.0f} ({r['oracle'][c]['value'] / a:.2f})" for c in cells)
+        pol = f"{r['policy']:.0f} ({r['policy'] / a:.2f})" if r["policy"] is not None else "-"
+        print(f"| {r['episode']} | {a:.0f} | {orc} | {pol} |")
+    fine = cells[-1]
+    ratio = np.array([r["oracle"][fine]["value"] / r["astar"] for r in rows])
+    if len(ratio):
+        print(f"\noracle / A* at {fine} m: median {np.median(ratio):.2f}, range {ratio.min():.2f}-{ratio.max():.2f} "
+              f"(n={len(ratio)}; the issue's target is 0.85)")
+    if args.out:
+        args.out.write_text(json.dumps({"case": case.name, "horizon_s": horizon, "rows": rows}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

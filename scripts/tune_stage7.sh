@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Stage 7a's rule (docs/generalisation.md): stage 5's balanced lineage's snapshots at 600k-1M (80k apart) behind
+# the shipped action map (route 8 m, governor 0.8 m/s) on stage 6's 210 tuning episodes, against route8_gov0.8
+# (the shipped policy); scripts/tuning_score.py names the winner.  With a 7b pick (PICK=path/to/policy.pt) that
+# flies the same episodes as route7b.
+#   bash scripts/tune_stage7.sh OUT [WORKERS]      (OUT: stage 6's folder with tune/route8_gov0.8_* or a new one)
+set -euo pipefail
+OUT=${1:?usage: tune_stage7.sh OUT [WORKERS]}
+W=${2:-1}
+PY=${PY:-.venv/bin/python}
+SNAPS=${SNAPS:-runs/khalasi_general_balanced/snapshots}
+export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
+mkdir -p "$OUT"
+SHIELD=(--speed 0.4 --floor 0 --gain 1 --avoid 8 --onshore 4 --route 8 --governor 0.8)
+[ -e "$OUT/route8_gov0.8.pt" ] || cp src/khalasi_policy/khalasi_policy/policies/khalasi.pt "$OUT/route8_gov0.8.pt"
+WHO=(route8_gov0.8)
+for s in 00600012 00680008 00760004 00840000 00920010 01000006; do
+  $PY scripts/shield_policy.py "$SNAPS/policy_$s.pt" "$OUT/bal${s#00}.pt" "${SHIELD[@]}" >/dev/null
+  WHO+=("bal${s#00}")
+done
+if [ -n "${PICK:-}" ]; then $PY scripts/shield_policy.py "$PICK" "$OUT/route7b.pt" "${SHIELD[@]}" >/dev/null; WHO+=(route7b); fi
+source scripts/tuning_sets.sh
+for who in "${WHO[@]}"; do fly_tuning "$OUT" "$who" "$W"; done
+sets=()
+for who in "${WHO[@]}"; do sets+=("$OUT/tune/${who}_vertical" "$OUT/tune/${who}_wakes" "$OUT/tune/${who}_coast"); done
+$PY scripts/tuning_score.py "${sets[@]}" --against "$OUT/route8_gov0.8.pt" | tee "$OUT/stage7_tuning.txt"

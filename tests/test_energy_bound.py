@@ -1,0 +1,43 @@
+"""scripts/energy_bound.py: the oracle's value on stored benchmark episodes beside A*'s impulse, one-line errors."""
+import json
+import math
+from pathlib import Path
+
+import pytest
+from khalasi_fixtures import load_script
+
+STORE = Path(__file__).resolve().parents[1] / "results" / "generalisation_n100" / "chunks.jsonl"
+
+
+@pytest.fixture(scope="module")
+def script():
+    return load_script("energy_bound")
+
+
+def test_stored_records_index_the_store_by_controller_and_episode(script):
+    recs = script.stored_records(STORE, "double_gyre/random")
+    assert {"astar_los", "khalasi"} <= set(recs)
+    assert sorted(recs["astar_los"]) == list(range(100))
+    r = recs["astar_los"][3]
+    assert r["case"] == "double_gyre/random" and r["episode_index"] == 3 and len(r["start"]) == 2
+
+
+def test_a_coarse_oracle_on_one_gyre_episode_is_set_beside_a_stars_impulse(script, tmp_path, capsys):
+    out = tmp_path / "bound.json"
+    assert script.main(["--case", "double_gyre/random", "--episodes", "1", "--cells", "25", "--out", str(out)]) == 0
+    rows = json.loads(out.read_text())["rows"]
+    ref = script.stored_records(STORE, "double_gyre/random")["astar_los"][0]
+    assert len(rows) == 1 and rows[0]["astar"] == ref["thrust_impulse"]
+    value = rows[0]["oracle"]["25"]["value"]
+    assert math.isfinite(value) and 0 < value < 5 * ref["thrust_impulse"]
+    assert "oracle / A* at 25 m" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--case", "no_such/case"], "unknown case"),
+    (["--case", "double_gyre/random", "--policy", "nobody"], "has no astar_los / nobody records"),
+])
+def test_a_user_mistake_is_one_line(script, capsys, args, needle):
+    assert script.main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert needle in err and "\n" not in err and err.startswith("energy_bound:")
