@@ -2,8 +2,9 @@
 # Stage 7a's rule (docs/generalisation.md): stage 5's balanced lineage's snapshots at 600k-1M (80k apart) behind
 # the shipped action map (route 8 m, governor 0.8 m/s) on stage 6's 210 tuning episodes, against route8_gov0.8
 # (the shipped policy); scripts/tuning_score.py names the winner.  With a 7b pick (PICK=path/to/policy.pt) that
-# flies the same episodes as route7b.
-#   bash scripts/tune_stage7.sh OUT [WORKERS]      (OUT: stage 6's folder with tune/route8_gov0.8_* or a new one)
+# flies the same episodes as route7b.  INCUMBENT names the incumbent as its records do (default OUT/route8_gov0.8.pt,
+# the shipped policy flown here; stage 7 reused stage 6's records: INCUMBENT=runs/stage6/route8_gov0.8.pt).
+#   bash scripts/tune_stage7.sh OUT [WORKERS]
 set -euo pipefail
 OUT=${1:?usage: tune_stage7.sh OUT [WORKERS]}
 W=${2:-1}
@@ -23,4 +24,4 @@ source scripts/tuning_sets.sh
 for who in "${WHO[@]}"; do fly_tuning "$OUT" "$who" "$W"; done
 sets=()
 for who in "${WHO[@]}"; do sets+=("$OUT/tune/${who}_vertical" "$OUT/tune/${who}_wakes" "$OUT/tune/${who}_coast"); done
-$PY scripts/tuning_score.py "${sets[@]}" --against "$OUT/route8_gov0.8.pt" | tee "$OUT/stage7_tuning.txt"
+$PY scripts/tuning_score.py "${sets[@]}" --against "${INCUMBENT:-$OUT/route8_gov0.8.pt}" | tee "$OUT/stage7_tuning.txt"
