@@ -12,6 +12,8 @@ written with NEW in their key and records, provided NEW's file has the same byte
 would not be NEW's and the script stops).  Other chunks are copied as they are; the input is left alone.
 ``--keep`` writes only the chunks of those controller specs (after renaming), ``--episodes N`` only those of
 episodes below N, and a chunk stored twice is written once: what a committed store needs, no more.
+``--current`` also drops a kept policy's chunks flown with another version of its file (a SHA other than the
+file's now: the shipped name's episodes from before a swap).
 """
 from __future__ import annotations
 
@@ -23,8 +25,10 @@ from pathlib import Path
 from khalasi_policy.chunk_store import controller_fingerprint
 
 
-def rename(lines, mapping: dict[str, str], keep=None, episodes=None) -> tuple[list[str], dict[str, int]]:
-    """The rewritten lines and the count of chunks renamed per OLD (``keep``, ``episodes``: the module docstring)."""
+def rename(lines, mapping: dict[str, str], keep=None, episodes=None, current: bool = False
+           ) -> tuple[list[str], dict[str, int]]:
+    """The rewritten lines and the count of chunks renamed per OLD (``keep``, ``episodes``, ``current``: the module
+    docstring)."""
     fp = {}
     for old, new in mapping.items():
         # OLD as stored: "spec@sha16" names a file that has since changed (the shipped name before a swap)
@@ -33,6 +37,7 @@ def rename(lines, mapping: dict[str, str], keep=None, episodes=None) -> tuple[li
         if "@" not in f_old or f_old.split("@")[-1] != f_new.split("@")[-1]:
             raise ValueError(f"{new!r} is not the same policy file as {old!r} ({f_old} vs {f_new})")
         fp[f_old] = (old, new, f_new)
+    now = {spec: controller_fingerprint(spec) for spec in (keep or ())} if current else {}
     out, seen, counts = [], set(), {old: 0 for old in mapping}
     for line in lines:
         try:
@@ -48,8 +53,11 @@ def rename(lines, mapping: dict[str, str], keep=None, episodes=None) -> tuple[li
             for r in row["records"]:
                 r["controller"] = new          # the records name the spec the run was given
             counts[old] += 1
-        if keep is not None and key["controller"].split("@")[0] not in keep:
+        name = key["controller"].split("@")[0]
+        if keep is not None and name not in keep:
             continue
+        if "@" in now.get(name, "") and key["controller"] != now[name]:
+            continue                              # another version of the file than the one under the name now
         if episodes is not None and key["first"] + key["n"] > episodes:
             continue
         if row["key"] in seen:
@@ -66,10 +74,13 @@ def main(argv=None) -> int:
     ap.add_argument("pairs", nargs="*", help="OLD=NEW controller specs (shipped names or policy paths)")
     ap.add_argument("--keep", nargs="+", help="write only these controllers' chunks (specs after renaming)")
     ap.add_argument("--episodes", type=int, help="write only the chunks of episodes below this")
+    ap.add_argument("--current", action="store_true",
+                    help="with --keep: drop a policy's chunks flown with another version of its file")
     a = ap.parse_args(argv)
     try:
         mapping = dict(p.split("=", 1) for p in a.pairs)
-        lines, counts = rename(a.store.read_text().splitlines(), mapping, a.keep and set(a.keep), a.episodes)
+        lines, counts = rename(a.store.read_text().splitlines(), mapping, a.keep and set(a.keep), a.episodes,
+                               a.current)
     except (ValueError, OSError) as e:
         print(f"rename_chunks: {e}", file=sys.stderr)
         return 2

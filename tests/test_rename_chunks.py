@@ -50,3 +50,23 @@ def test_keep_and_episodes_write_only_what_a_report_reads_once(tmp_path):
     back = ChunkStore(tmp_path / "b.jsonl")
     assert len((tmp_path / "b.jsonl").read_text().splitlines()) == 1
     assert back.get(_task("go_to_goal:0.35")) is not None and back.get(_task("naive")) is None
+
+
+def test_current_drops_the_chunks_of_a_files_earlier_version(tmp_path):
+    pol = tmp_path / "ship.pt"
+    untrained_policy_file(pol, 0)
+    store = ChunkStore(tmp_path / "a.jsonl")
+    store.put(_task(str(pol)), ([{"controller": str(pol), "v": 0}] * 2, 1.0))     # the version shipped before
+    untrained_policy_file(pol, 1)                                                  # the file replaced
+    store = ChunkStore(tmp_path / "a.jsonl")                  # a store hashes a file once: a new one sees the change
+    store.put(_task(str(pol)), ([{"controller": str(pol), "v": 1}] * 2, 1.0))
+    store.put(_task("naive"), ([{"controller": "naive"}] * 2, 1.0))
+    script = load_script("rename_chunks")
+    assert script.main([str(tmp_path / "a.jsonl"), str(tmp_path / "b.jsonl"), "--keep", str(pol), "naive",
+                        "--current"]) == 0
+    lines = (tmp_path / "b.jsonl").read_text().splitlines()
+    assert len(lines) == 2                                    # the file's current chunk and the baseline's
+    recs, _ = ChunkStore(tmp_path / "b.jsonl").get(_task(str(pol)))
+    assert {r["v"] for r in recs} == {1}
+    assert script.main([str(tmp_path / "a.jsonl"), str(tmp_path / "c.jsonl"), "--keep", str(pol), "naive"]) == 0
+    assert len((tmp_path / "c.jsonl").read_text().splitlines()) == 3     # without --current both versions stay
