@@ -2,6 +2,7 @@
 
     python scripts/energy_bound.py --case "single_cylinder@0.25U/vertical" --episodes 5 [--cells 5 2.5]
         [--policy khalasi] [--store results/generalisation_n100/chunks.jsonl] [--out FILE.json]
+    python scripts/energy_bound.py --render FILE.json [FILE.json ...]     (one markdown table of saved runs)
 
 The issue asks for a thrust impulse of at most 0.85x A*'s on every benchmark case.  Whether any controller
 can do that on an episode is what the oracle (:func:`khalasi_policy.oracle.oracle_value`: the minimum impulse
@@ -37,7 +38,34 @@ def stored_records(store: Path, case: str) -> dict[str, dict[int, dict]]:
     return out
 
 
+def render(paths) -> str:
+    """One markdown table of saved ``--out`` runs: per episode A*'s impulse, the oracle at its finest cell and the
+    policy's, each as a ratio to A*'s."""
+    lines = ["| case | episode | A* (N s) | oracle, finest cell (x A*) | the cell before (x A*) | policy (x A*) |",
+             "|---|---:|---:|---:|---:|---:|"]
+    for path in paths:
+        d = json.loads(Path(path).read_text())
+        for r in d["rows"]:
+            cells = sorted(r["oracle"], key=float)          # finest first
+            a = r["astar"]
+            fine = r["oracle"][cells[0]]["value"]
+            before = f"{r['oracle'][cells[1]]['value'] / a:.2f} ({cells[1]} m)" if len(cells) > 1 else "-"
+            pol = f"{r['policy'] / a:.2f}" if r["policy"] is not None else "-"
+            lines.append(f"| {d['case']} | {r['episode']} | {a:.0f} | {fine / a:.2f} ({cells[0]} m) | {before} "
+                         f"| {pol} |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
+    if argv is None:
+        argv = sys.argv[1:]
+    if argv[:1] == ["--render"]:
+        try:
+            print(render(argv[1:]))
+        except (OSError, ValueError, KeyError) as e:
+            print(f"energy_bound: cannot render: {e}", file=sys.stderr)
+            return 2
+        return 0
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--case", required=True, help="a generalisation-benchmark case name")
     ap.add_argument("--episodes", type=int, default=5)

@@ -41,3 +41,17 @@ def test_a_user_mistake_is_one_line(script, capsys, args, needle):
     assert script.main(args) == 2
     err = capsys.readouterr().err.strip()
     assert needle in err and "\n" not in err and err.startswith("energy_bound:")
+
+
+def test_render_tables_saved_runs_finest_cell_first(script, tmp_path, capsys):
+    run = {"case": "c/x", "horizon_s": 750.0, "rows": [
+        {"episode": 3, "astar": 1000.0, "policy": 1200.0,
+         "oracle": {"1.25": {"value": 700.0, "seconds": 1}, "0.625": {"value": 800.0, "seconds": 2}}},
+        {"episode": 4, "astar": 2000.0, "policy": None, "oracle": {"5": {"value": 500.0, "seconds": 1}}}]}
+    (tmp_path / "a.json").write_text(json.dumps(run))
+    assert script.main(["--render", str(tmp_path / "a.json")]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[2] == "| c/x | 3 | 1000 | 0.80 (0.625 m) | 0.70 (1.25 m) | 1.20 |"
+    assert out[3] == "| c/x | 4 | 2000 | 0.25 (5 m) | - | - |"
+    assert script.main(["--render", str(tmp_path / "missing.json")]) == 2
+    assert capsys.readouterr().err.startswith("energy_bound: cannot render")
