@@ -25,16 +25,14 @@ import numpy as np
 
 def stored_records(store: Path, case: str) -> dict[str, dict[int, dict]]:
     """controller name -> episode index -> record, for ``case``, from a benchmark chunk store."""
+    from khalasi_policy.chunk_store import ChunkStore
+
     out: dict[str, dict[int, dict]] = {}
-    with open(store) as fh:
-        for line in fh:
-            try:
-                chunk = json.loads(line)
-            except ValueError:
-                continue                       # a truncated last line (a killed run)
-            for r in chunk["records"]:
-                if r["case"] == case:
-                    out.setdefault(r["controller"], {})[int(r["episode_index"])] = r
+    for key, records in ChunkStore(store).items():
+        if key["case"]["name"] == case:
+            cell = out.setdefault(key["controller"].split("@")[0], {})
+            for r in records:
+                cell[int(r["episode_index"])] = r
     return out
 
 
