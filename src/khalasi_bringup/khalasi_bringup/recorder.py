@@ -31,13 +31,13 @@ from pathlib import Path
 
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
 from khalasi_msgs_py import contract
-from khalasi_msgs_py.node_utils import stopped_by_shutdown
+from khalasi_msgs_py.node_utils import spin_to_shutdown
 
 from .bag import DEFAULT_CHUNK_BYTES, DEFAULT_FLUSH_INTERVAL, BagWriter
 
@@ -244,15 +244,12 @@ def main(argv=None) -> int:
                         depth=args.depth)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
+        spin_to_shutdown(executor.spin)
+    except KeyboardInterrupt:       # during start-up, before the spin
         pass
     except Exception as e:  # noqa: BLE001 - report, still finalise what was written
-        if stopped_by_shutdown(e):      # SIGTERM raced the executor's wait set: a clean stop
-            pass
-        else:
-            print(f"recorder: {type(e).__name__}: {e}", file=sys.stderr)
-            code = 1
+        print(f"recorder: {type(e).__name__}: {e}", file=sys.stderr)
+        code = 1
     finally:
         if node is not None:
             counts = node.finish()

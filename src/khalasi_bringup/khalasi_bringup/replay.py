@@ -38,12 +38,12 @@ from pathlib import Path
 
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from khalasi_msgs_py import contract as c
-from khalasi_msgs_py.node_utils import RCLError, stopped_by_shutdown
+from khalasi_msgs_py.node_utils import spin_to_shutdown
 
 from .bag import BagError, bag_info
 from .recorder import contract_spec, msg_class
@@ -321,15 +321,16 @@ def main(argv=None) -> int:
                         args.delay_topics)
         ex = SingleThreadedExecutor()
         ex.add_node(node)
-        while rclpy.ok():
-            ex.spin_once(timeout_sec=min(0.05, node.pump()))
-            if args.exit and node.done:
-                break
-    except (KeyboardInterrupt, ExternalShutdownException):
+
+        def play():
+            while rclpy.ok():
+                ex.spin_once(timeout_sec=min(0.05, node.pump()))
+                if args.exit and node.done:
+                    break
+
+        spin_to_shutdown(play)
+    except KeyboardInterrupt:       # during start-up, before the spin
         pass
-    except RCLError as e:
-        if not stopped_by_shutdown(e):      # a signal racing spin_once's wait set is a clean stop
-            raise
     except (BagError, ValueError) as e:
         print(f"replay: {e}", file=sys.stderr)
         code = 1

@@ -257,17 +257,22 @@ class FaultCounters:
         self._sent_links = links
 
 
-def stopped_by_shutdown(err: BaseException, context=None) -> bool:
-    """Whether ``err`` ended a spin because the context was shut down (Ctrl-C / SIGTERM): a clean stop.
+def spin_to_shutdown(spin, context=None) -> None:
+    """Run ``spin()`` (an executor's spin, or a loop of ``spin_once``) and return quietly when the
+    context is shut down (Ctrl-C / SIGTERM); any other error propagates.
 
     rclpy raises ``ExternalShutdownException`` for that, but a signal whose handler shuts the
     context down while the executor is building its wait set surfaces as ``RCLError`` ("the given
     context is not valid") instead: an rclpy race, seen under CI load.  Such an error counts as a
     stop only when the context really is shut down, so a genuine rcl failure is still reported.
     """
-    if isinstance(err, (KeyboardInterrupt, ExternalShutdownException)):
-        return True
-    return isinstance(err, RCLError) and not rclpy.ok(context=context)
+    try:
+        spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RCLError:
+        if rclpy.ok(context=context):
+            raise
 
 
 def run_node(factory, logger_name: str, fatal: tuple = (ValueError,), fatal_code: int = 2, args=None,
@@ -278,12 +283,9 @@ def run_node(factory, logger_name: str, fatal: tuple = (ValueError,), fatal_code
     code = 0
     try:
         node = factory()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        spin_to_shutdown(lambda: rclpy.spin(node))
+    except KeyboardInterrupt:       # during start-up, before the spin
         pass
-    except RCLError as err:
-        if not stopped_by_shutdown(err):
-            raise
     except CallbackFailure as err:  # a bug under strict mode: name it, show where, stop
         traceback.print_exception(err.__cause__ or err, file=sys.stderr)
         rclpy.logging.get_logger(logger_name).fatal(f"callback failure: {err}")
