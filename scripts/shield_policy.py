@@ -4,7 +4,9 @@
 
 Where the boat's velocity made good toward the goal (surge plus measured flow, from its own observation)
 is below ``--speed`` m/s, neither thruster may run more than ``-floor`` below the go-to-goal prior's duty
-(``--gain`` k: k duty units higher per m/s short of the speed); elsewhere the policy acts as trained
+(``--gain`` k: k duty units higher per m/s short of the speed; ``--deadline`` f: the speed rises to the
+distance left over f times the time left, ``SACConfig.shield_deadline``, for a policy that observes it);
+elsewhere the policy acts as trained
 (``SACConfig.shield_speed``, ``policy.with_shield``).  For a policy that observes the chart:
 ``--clearance`` (m) lets the shield go within that distance of a dry cell, ``--avoid`` (m) makes the prior
 steer around charted land within that distance (``SACConfig.prior_avoid``) and ``--near-land`` (m) holds
@@ -31,6 +33,8 @@ SETTINGS = {
                     ", clearance {} m"),
     "--gain": ("per m/s: the floor rises by this much for each m/s made good short of --speed",
                ", rising {} per m/s short"),
+    "--deadline": ("fraction in (0, 1]: the shield speed rises to the distance left / (this x the time left)",
+                   ", deadline-aware at {} of the time left"),
     "--avoid": ("m: the prior steers around a dry chart cell within this distance (needs a chart policy)",
                 ", prior steering around land within {} m"),
     "--near-land": ("m: the floor also holds within this distance of a dry chart cell (needs a chart policy)",
@@ -62,7 +66,7 @@ def main(argv=None) -> int:
         shielded = load_policy(args.policy)
         if not args.no_shield:
             shielded = with_shield(shielded, args.speed, args.floor, args.clearance, args.gain, args.near_land,
-                                   args.onshore)
+                                   args.onshore, args.deadline)
         if args.avoid:
             shielded = with_prior_avoid(shielded, args.avoid)
         if args.governor or args.governor_clearance:

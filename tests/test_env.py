@@ -68,7 +68,7 @@ def test_observation_shapes_and_normalisation():
     assert np.hypot(obs["state"][8], obs["state"][9]) == pytest.approx(1.0, abs=1e-6)
 
 
-@pytest.mark.parametrize("name", ["vertical", "l_shaped", "random"])
+@pytest.mark.parametrize("name", ["vertical", "l_shaped", "random", "upstream"])
 def test_layout_regions(name):
     flow = UniformFlow()
     lay = make_layout(name)
@@ -83,6 +83,8 @@ def test_layout_regions(name):
         if name == "l_shaped":
             assert s[0] <= 40 or s[1] <= 25
             assert g[1] >= 75 or g[0] >= 260
+        if name == "upstream":     # a leg west, against the wakes' inflow from the west
+            assert 190 <= s[0] <= 280 and 40 <= g[0] <= 130 and g[0] < s[0] - 50 and 10 <= g[1] <= 90
 
 
 def test_grid_layout_points_and_fixed_target():

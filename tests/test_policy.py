@@ -1,5 +1,6 @@
 """SAC, the policy file format and loader, and the training loop."""
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -546,6 +547,60 @@ def test_governor_caps_the_thrust_at_the_prior_above_its_speed_made_good():
     plain = Policy(shipped.agent, replace(shipped.sac_config, prior_cruise=0.0), shipped.env_config)
     with pytest.raises(ValueError, match="residual policy"):
         with_governor(plain, 1.0)
+
+
+def test_deadline_aware_shield_raises_the_shield_speed_to_the_schedule_left():
+    """sac.shield_deadline f: the shield speed is max(shield_speed, distance / (f x time left)), so a boat
+    making the fixed shield speed but behind the schedule to its goal is floored, and harder as time runs out."""
+    from khalasi_policy.policy import apply_prior, shield_speeds
+    from khalasi_policy.sac import SACConfig
+
+    state = np.zeros((4, 11), np.float32)
+    state[:, 0], state[:, 8] = 1.5, 1.0                 # goal 150 m dead ahead
+    state[:, 4] = 0.5 / 0.8                             # made good 0.5 m/s: above the 0.4 shield speed
+    state[:, 10] = [1.0, 0.2, 0.1, 0.0]                 # 750, 150, 75 and 0 s left of a 750 s deadline
+    cfg = SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_speed=0.4, shield_gain=1.0, shield_deadline=1.0,
+                    state_dim=11)
+    speeds = shield_speeds(state, cfg, distance_scale=100.0, deadline_s=750.0)
+    np.testing.assert_allclose(speeds[:3], [0.4, 1.0, 2.0], rtol=1e-5)    # 150 m / 750 s is below 0.4
+    assert speeds[3] == np.inf
+    spare = shield_speeds(state, replace(cfg, shield_deadline=0.5), distance_scale=100.0, deadline_s=750.0)
+    np.testing.assert_allclose(spare[:3], [0.4, 2.0, 4.0], rtol=1e-5)     # half the time left to spare
+    cancel = np.full((4, 2), -0.35, np.float32)
+    act = apply_prior(cancel, state, cfg, flow_scale=0.8, distance_scale=100.0, deadline_s=750.0)
+    np.testing.assert_allclose(act[0], [0.0, 0.0], atol=1e-6)             # on schedule: free
+    np.testing.assert_allclose(act[1], [0.35 + 0.5] * 2, atol=1e-5)       # 0.5 m/s behind: +0.5 duty
+    np.testing.assert_allclose(act[2:], np.ones((2, 2)), atol=1e-6)       # far behind / at the deadline: full
+    fixed = replace(cfg, shield_deadline=0.0)
+    np.testing.assert_allclose(apply_prior(cancel, state, fixed, flow_scale=0.8), np.zeros((4, 2)), atol=1e-6)
+    with pytest.raises(ValueError, match="deadline"):
+        apply_prior(cancel, state, cfg, flow_scale=0.8)                   # no deadline given
+    with pytest.raises(ValueError, match="time left in the state"):
+        SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_speed=0.4, shield_deadline=1.0)
+    with pytest.raises(ValueError, match=r"\(0, 1\]"):
+        replace(cfg, shield_deadline=1.5)
+    with pytest.raises(ValueError, match="shield_speed"):
+        SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_deadline=1.0, state_dim=11)
+
+
+def test_a_policy_flies_its_deadline_aware_shield_to_the_pilots_deadline(tmp_path):
+    """The shipped generalist behind the deadline-aware shield: the file keeps f, Policy.act reads the
+    policy's deadline (its step budget) and a pilot with its own deadline_s hands it that one."""
+    from khalasi_policy.pilot import Pilot
+    from khalasi_policy.policy import load_policy, save_policy, with_shield
+
+    shipped = load_policy("khalasi")
+    sc = shipped.sac_config
+    timed = with_shield(shipped, sc.shield_speed, sc.residual_floor, gain=sc.shield_gain,
+                        onshore=sc.shield_onshore, deadline=0.8)
+    save_policy(timed, tmp_path / "timed.pt")
+    back = load_policy(tmp_path / "timed.pt")
+    assert back.sac_config.shield_deadline == 0.8 and back.meta["shield"]["deadline"] == 0.8
+    assert back.deadline_s == shipped.env_config.max_steps * shipped.env_config.dt
+    Pilot(back, back.env_config, deadline_s=1200.0)
+    assert back.deadline_s == 1200.0
+    with pytest.raises(ValueError, match="time left"):
+        with_shield(load_policy("khalasi_wakes"), 0.4, 0.0, gain=1.0, deadline=1.0)
 
 
 def test_proportional_shield_raises_the_floor_with_the_shortfall_of_the_speed_made_good():

@@ -14,6 +14,10 @@ for the paper's 300 m x 100 m domain they are (metres):
     10 x 10 spawn points at the cell centres of a 10 x 10 partition of the domain
     (x = 15, 45, ..., 285; y = 5, 15, ..., 95), target fixed at (290, 50); the
     episode index picks the point (index % 100).
+``upstream`` (tuning only: against the wakes' eastward inflow)
+    agent x in [190, 280], target x in [40, 130], both y in [10, 90], at least
+    50 m apart: a 60-240 m leg west, into the current (the shipped policy's
+    benchmark time-outs were such legs; docs/generalisation.md, stage 8).
 ``random`` (the paper's ocean test)
     start and goal uniform in the domain less a 5 % margin, at least
     ``min_distance`` (50 m) apart.
@@ -28,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-LAYOUT_NAMES = ("vertical", "l_shaped", "grid", "random")
+LAYOUT_NAMES = ("vertical", "l_shaped", "grid", "random", "upstream")
 
 
 @dataclass(frozen=True)
@@ -109,6 +113,8 @@ VERTICAL = Region(start=(Box(10 / 300, 40 / 300, 0.1, 0.9),), goal=(Box(260 / 30
 L_SHAPED = Region(start=(Box(10 / 300, 40 / 300, 0.1, 0.9), Box(40 / 300, 290 / 300, 0.1, 0.25)),
                   goal=(Box(10 / 300, 260 / 300, 0.75, 0.9), Box(260 / 300, 290 / 300, 0.1, 0.9)),
                   min_distance=50.0)
+UPSTREAM = Region(start=(Box(190 / 300, 280 / 300, 0.1, 0.9),), goal=(Box(40 / 300, 130 / 300, 0.1, 0.9),),
+                  min_distance=50.0)
 RANDOM = Region(start=(Box(0.05, 0.95, 0.05, 0.95),), goal=(Box(0.05, 0.95, 0.05, 0.95),), min_distance=50.0)
 
 
@@ -116,7 +122,8 @@ def make_layout(name_or_layout):
     """A layout by name (``LAYOUT_NAMES``) or a Region/GridLayout passed through."""
     if not isinstance(name_or_layout, str):
         return name_or_layout
-    layouts = {"vertical": VERTICAL, "l_shaped": L_SHAPED, "grid": GridLayout(), "random": RANDOM}
+    layouts = {"vertical": VERTICAL, "l_shaped": L_SHAPED, "grid": GridLayout(), "random": RANDOM,
+               "upstream": UPSTREAM}
     if name_or_layout not in layouts:
         raise ValueError(f"unknown layout {name_or_layout!r}; expected one of {LAYOUT_NAMES}")
     return layouts[name_or_layout]

@@ -91,6 +91,8 @@ class Pilot:
         self.chart = None            # khalasi_flow_sim.Chart from the ``map`` topic; None = all water
         self._route = None           # (chart, ChartRoute) of the last chart routed on (observation.route_clearance)
         self.deadline_s = float(deadline_s) if deadline_s else env_config.max_steps * env_config.dt
+        if hasattr(controller, "deadline_s"):    # a Policy's deadline-aware shield reads the same deadline
+            controller.deadline_s = self.deadline_s
         self.centre_tolerance = float(centre_tolerance)
         self.prior_std = np.asarray(env_config.gpr.signal_std, dtype=np.float64)
         self.grid_size = int(env_config.gpr.grid_size)

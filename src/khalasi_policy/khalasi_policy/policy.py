@@ -20,7 +20,7 @@ from khalasi_thrusters import VesselParams
 
 from .controllers import GoToGoalController, steer_around_land
 from .env import EnvConfig
-from .observation import ObservationConfig, chart_channel, made_good, set_onshore, shore_within
+from .observation import STATE_DIM, ObservationConfig, chart_channel, made_good, set_onshore, shore_within
 from .sac import SAC, SACConfig
 
 FORMAT = "khalasi-policy-1"
@@ -54,7 +54,8 @@ def _require_chart(chart, cell_size, what: str) -> None:
 
 
 def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart=None,
-                cell_size: float | None = None, distance_scale: float | None = None) -> np.ndarray:
+                cell_size: float | None = None, distance_scale: float | None = None,
+                deadline_s: float | None = None) -> np.ndarray:
     """The executed action of a residual policy: clip(go-to-goal prior + max(residual, floor), -1, 1).
 
     Without a prior (``sac_cfg.prior_cruise == 0``) the actor's output is the
@@ -69,7 +70,10 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
     and ``sac_cfg.shield_onshore`` > 0 those within that distance of dry cells
     whose velocity over ground points toward them (:func:`set_onshore`);
     ``sac_cfg.shield_gain`` k > 0 raises a shielded row's floor by k times its
-    shortfall (shield speed minus made good, m/s).  ``sac_cfg.governor_speed``
+    shortfall (shield speed minus made good, m/s); ``sac_cfg.shield_deadline`` f > 0
+    raises each row's shield speed to its distance to the steer point (state 0-1
+    times ``distance_scale``) over f times its time left (state 10 times
+    ``deadline_s``, s: :func:`shield_speeds`).  ``sac_cfg.governor_speed``
     > 0 caps the residual at 0 where the speed made good is above it
     (with ``sac_cfg.governor_clearance`` > 0 only where no dry cell lies within that distance).
     With ``sac_cfg.prior_avoid`` > 0
@@ -83,7 +87,8 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
     if sac_cfg.residual_floor > -1.0:
         floored = np.maximum(residual, np.float32(sac_cfg.residual_floor))
         if sac_cfg.shield_speed > 0:
-            shortfall = sac_cfg.shield_speed - made_good(state, flow_scale)
+            shortfall = shield_speeds(state, sac_cfg, distance_scale=distance_scale,
+                                      deadline_s=deadline_s) - made_good(state, flow_scale)
             stalled = shortfall > 0
             if sac_cfg.shield_gain > 0:
                 raised = sac_cfg.residual_floor + sac_cfg.shield_gain * np.maximum(shortfall, 0.0)
@@ -116,8 +121,32 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
     return np.clip(prior + residual, -1.0, 1.0).astype(np.float32)
 
 
+def shield_speeds(state, sac_cfg: SACConfig, *, distance_scale: float | None = None,
+                  deadline_s: float | None = None) -> np.ndarray:
+    """Each row's shield speed (m/s, (B,)): ``sac_cfg.shield_speed``, or with ``sac_cfg.shield_deadline`` f
+    the larger of it and distance / (f x time left), the speed that reaches the steer point with 1 - f of the
+    remaining time to spare.  Distance = |state 0-1| x ``distance_scale`` (the goal in open water; a routed
+    policy's waypoint, nearer, around land); time left = state 10 x ``deadline_s``.  At the deadline the speed
+    is unbounded, so the proportional floor (``shield_gain``) saturates: the last seconds go at full duty."""
+    s = np.asarray(state, dtype=np.float64)
+    base = np.full(len(s), float(sac_cfg.shield_speed))
+    if not sac_cfg.shield_deadline > 0:
+        return base
+    if distance_scale is None or deadline_s is None or s.shape[1] <= STATE_DIM:
+        raise ValueError("a deadline-aware shield (sac.shield_deadline > 0) needs the state's time left, "
+                         "the distance scale and the deadline (s)")
+    distance = np.hypot(s[:, 0], s[:, 1]) * distance_scale
+    time_left = sac_cfg.shield_deadline * np.clip(s[:, STATE_DIM], 0.0, 1.0) * float(deadline_s)
+    return np.maximum(base, np.where(time_left > 0, distance / np.maximum(time_left, 1e-9), np.inf))
+
+
 class Policy:
-    """A SAC actor + encoder with the env configuration it was trained under."""
+    """A SAC actor + encoder with the env configuration it was trained under.
+
+    ``deadline_s`` is the time (s) the state's time left (entry 10, when observed) is a fraction of:
+    the step budget it was trained under (``max_steps * dt``) unless a node sets the deadline it flies to
+    (:class:`khalasi_policy.pilot.Pilot`); the deadline-aware shield reads it.
+    """
 
     def __init__(self, agent: SAC, sac_cfg: SACConfig, env_cfg: EnvConfig, meta: dict | None = None):
         self.agent = agent
@@ -125,6 +154,7 @@ class Policy:
         self.env_config = env_cfg
         self.meta = dict(meta or {})
         self.name = self.meta.get("name", "policy")
+        self.deadline_s = float(env_cfg.max_steps * env_cfg.dt)
 
     @torch.no_grad()
     def act(self, obs, deterministic: bool = True) -> np.ndarray:
@@ -153,11 +183,11 @@ class Policy:
         return apply_prior(np.concatenate(out)[:n], state[:n], self.sac_config,
                            flow_scale=self.env_config.observation.flow_scale, chart=chart_channel(grid[:n]),
                            cell_size=self.env_config.gpr.resolution,
-                           distance_scale=self.env_config.observation.distance_scale)
+                           distance_scale=self.env_config.observation.distance_scale, deadline_s=self.deadline_s)
 
 
 def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: float = 0.0,
-                gain: float = 0.0, near_land: float = 0.0, onshore: float = 0.0) -> Policy:
+                gain: float = 0.0, near_land: float = 0.0, onshore: float = 0.0, deadline: float = 0.0) -> Policy:
     """The same networks behind a progress shield (``SACConfig.shield_speed``).
 
     Where the velocity made good is below ``speed`` m/s, no thruster runs more
@@ -168,17 +198,18 @@ def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: flo
     distance of one whatever the speed (``SACConfig.shield_near_land``),
     ``onshore`` > 0 (m) within that distance of land the boat is being set
     onto (``SACConfig.shield_onshore``); these need a policy that observes the
-    chart.  ``gain`` > 0 makes it proportional (``SACConfig.shield_gain``).
-    Needs a residual policy.
+    chart.  ``gain`` > 0 makes it proportional (``SACConfig.shield_gain``),
+    ``deadline`` f in (0, 1] deadline-aware (``SACConfig.shield_deadline``; needs
+    a policy that observes the time left).  Needs a residual policy.
     """
     if not policy.sac_config.prior_cruise:
         raise ValueError(f"{policy.name}: a progress shield needs a residual policy (sac.prior_cruise > 0)")
     cfg = replace(policy.sac_config, residual_floor=float(floor), shield_speed=float(speed),
                   shield_clearance=float(clearance), shield_gain=float(gain), shield_near_land=float(near_land),
-                  shield_onshore=float(onshore))
+                  shield_onshore=float(onshore), shield_deadline=float(deadline))
     meta = dict(policy.meta, shield={"speed": float(speed), "floor": float(floor), "clearance": float(clearance),
                                      "gain": float(gain), "near_land": float(near_land), "onshore": float(onshore),
-                                     "of": policy.name})
+                                     "deadline": float(deadline), "of": policy.name})
     return Policy(policy.agent, cfg, policy.env_config, meta)
 
 

@@ -23,7 +23,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from .observation import GRID_CHANNELS
+from .observation import GRID_CHANNELS, STATE_DIM
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 
@@ -96,6 +96,15 @@ class SACConfig:
     # stays free (stage 4e's reading of the double wake's exits: astern thrust at 0.4-0.6 m/s
     # made good, 0-1 m inside the edge, sliding out).
     shield_onshore: float = 0.0
+    # Deadline-aware shield (0 = off; in (0, 1]; needs a shield and the time left in the state):
+    # the shield speed rises to the distance to the steer point / (this fraction x the time left,
+    # s), the speed that arrives with (1 - fraction) of the remaining time to spare.  A boat
+    # behind that schedule is shielded, and with shield_gain its floor keeps rising as it falls
+    # further behind, which a fixed shield speed cannot do: the shipped policy's benchmark
+    # time-outs held the proportional shield's equilibrium (0.17 m/s made good at 11.7 N of 20)
+    # on upstream legs and ended 25 m short (docs/generalisation.md, end of stage 7).  The time
+    # is the policy's deadline (Policy.deadline_s: its step budget unless a node sets another).
+    shield_deadline: float = 0.0
     # Governor (0 = off; needs a prior): wherever the speed made good is above this many m/s the
     # residual is capped at 0, so no thruster runs above the (steered) prior's duty.  With a
     # following current a faster boat pays more impulse per metre over ground, and the shielded
@@ -116,12 +125,18 @@ class SACConfig:
         # the shield's refinements need a shield; the chart-aware ones need a policy that observes the chart
         needs = {"shield_clearance": "shield_speed", "shield_near_land": "shield_speed", "shield_gain": "shield_speed",
                  "shield_onshore": "shield_speed", "prior_avoid": "prior_cruise", "governor_speed": "prior_cruise",
-                 "governor_clearance": "governor_speed"}
+                 "governor_clearance": "governor_speed", "shield_deadline": "shield_speed"}
         for name, base in needs.items():
             value = getattr(self, name)
             if value < 0 or (value > 0 and not getattr(self, base) > 0):
                 raise ValueError(f"SACConfig.{name} must be >= 0 and needs a {base} above 0, "
                                  f"got {name}={value!r}, {base}={getattr(self, base)!r}")
+        if self.shield_deadline > 1.0:
+            raise ValueError("SACConfig.shield_deadline is a fraction of the time left in (0, 1], "
+                             f"got {self.shield_deadline!r}")
+        if self.shield_deadline > 0 and self.state_dim <= STATE_DIM:
+            raise ValueError("SACConfig.shield_deadline needs the time left in the state: a policy that observes it "
+                             f"(env.observation.time_left: true), got state_dim={self.state_dim}")
         for name in ("shield_clearance", "shield_near_land", "shield_onshore", "prior_avoid", "governor_clearance"):
             if getattr(self, name) > 0 and self.grid_channels <= GRID_CHANNELS:
                 raise ValueError(f"SACConfig.{name} needs the chart channel: a policy that observes the chart "
