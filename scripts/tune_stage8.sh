@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Stage 8's rule (docs/generalisation.md): the shipped policy behind the deadline-aware shield (sac.shield_deadline
+# f = 1.0, 0.8, 0.6, 0.4) on stage 6's 210 tuning episodes and 64 upstream legs on the eight strong held-out wakes,
+# against the shipped policy (f = 0, flown again here: its 210 records must equal stage 6's); scripts/tuning_score.py
+# names the winner.
+#   bash scripts/tune_stage8.sh OUT [WORKERS]
+set -euo pipefail
+OUT=${1:?usage: tune_stage8.sh OUT [WORKERS]}
+W=${2:-1}
+PY=${PY:-.venv/bin/python}
+export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
+mkdir -p "$OUT/tune"
+MAP=(--speed 0.4 --floor 0 --gain 1 --avoid 8 --onshore 4 --route 8 --governor 0.8)
+INC=route8_gov0.8
+[ -e "$OUT/$INC.pt" ] || cp src/khalasi_policy/khalasi_policy/policies/khalasi.pt "$OUT/$INC.pt"
+WHO=("$INC")
+for f in 1.0 0.8 0.6 0.4; do
+  $PY scripts/shield_policy.py khalasi "$OUT/deadline$f.pt" "${MAP[@]}" --deadline "$f" >/dev/null
+  WHO+=("deadline$f")
+done
+source scripts/tuning_sets.sh
+UPSTREAM=(wake:1000001 wake:1000002 wake:1000006 wake:1000009 wake:1000013 wake:1000017 wake:1000022 wake:1000023)
+for who in "${WHO[@]}"; do
+  _fly "$OUT" "$who" "$W" upstream --flows "${UPSTREAM[@]}" --layouts upstream --episodes 8 --seed 7100
+  fly_tuning "$OUT" "$who" "$W"
+done
+sets=()
+for who in "${WHO[@]}"; do
+  for set in vertical wakes coast upstream; do sets+=("$OUT/tune/${who}_$set"); done
+done
+$PY scripts/tuning_score.py "${sets[@]}" --against "$OUT/$INC.pt" | tee "$OUT/stage8_tuning.txt"
