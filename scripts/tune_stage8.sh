@@ -28,4 +28,4 @@ sets=()
 for who in "${WHO[@]}"; do
   for set in vertical wakes coast upstream; do sets+=("$OUT/tune/${who}_$set"); done
 done
-$PY scripts/tuning_score.py "${sets[@]}" --against "$OUT/$INC.pt" | tee "$OUT/stage8_tuning.txt"
+$PY scripts/tuning_score.py "${sets[@]}" --against "$OUT/$INC.pt" --cap _vertical=1.05 | tee "$OUT/stage8_tuning.txt"

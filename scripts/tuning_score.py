@@ -6,7 +6,8 @@ Each folder holds an ``evaluate`` CLI ``records.json`` (the 90 vertical episodes
 held-out wakes at seed 7000).  Per controller: episodes reached of all, the mean thrust impulse over the reached
 episodes (episode-weighted over all folders, as every stage's comparison has been written) and per folder.  The
 rule: the highest count reached wins, ties to the lower mean impulse; ``--against`` names the incumbent, which
-keeps the place on a full tie.
+keeps the place on a full tie.  ``--cap SET=RATIO`` (stage 8's rule) puts out of the running every controller
+whose mean impulse over the reached episodes of its folders named ``*SET`` is above RATIO times the incumbent's there.
 """
 from __future__ import annotations
 
@@ -43,6 +44,19 @@ def score(folders: list[Path]) -> dict[str, dict]:
     return dict(per)
 
 
+def set_impulse(s: dict, suffix: str) -> float:
+    """Mean impulse over the reached episodes of a controller's folders whose name ends with ``suffix``."""
+    parts = [(k, imp) for f, k, _, imp in s["parts"] if f.endswith(suffix) and k]
+    return sum(k * imp for k, imp in parts) / sum(k for k, _ in parts) if parts else float("nan")
+
+
+def over_cap(scores: dict[str, dict], incumbent: str, suffix: str, ratio: float) -> dict[str, float]:
+    """Controllers whose impulse on the ``suffix`` folders is above ``ratio`` x the incumbent's: name -> their ratio."""
+    base = set_impulse(scores[incumbent], suffix)
+    ratios = {name: set_impulse(s, suffix) / base for name, s in scores.items()}
+    return {name: r for name, r in ratios.items() if name != incumbent and not r <= ratio}
+
+
 def winner(scores: dict[str, dict], incumbent: str | None = None) -> str:
     """Highest reached, ties to the lower mean impulse; the incumbent keeps a full tie."""
     def key(name):
@@ -55,6 +69,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("folders", nargs="+", type=Path)
     ap.add_argument("--against", default=None, help="the incumbent controller's name (keeps a full tie)")
+    ap.add_argument("--cap", default=None, metavar="SET=RATIO",
+                    help="out: a controller above RATIO x the incumbent's impulse on the folders named *SET")
     a = ap.parse_args(argv)
     scores = score(a.folders)
     if not scores:
@@ -63,10 +79,23 @@ def main(argv=None) -> int:
     if a.against is not None and a.against not in scores:
         print(f"tuning_score: --against {a.against!r} is not among {sorted(scores)}", file=sys.stderr)
         return 1
+    out: dict[str, float] = {}
+    if a.cap is not None:
+        suffix, _, ratio = a.cap.partition("=")
+        try:
+            cap = float(ratio)
+        except ValueError:
+            cap = float("nan")
+        if a.against is None or not suffix or not cap > 0:
+            print(f"tuning_score: --cap {a.cap!r} needs the form SET=RATIO (RATIO > 0) and --against",
+                  file=sys.stderr)
+            return 1
+        out = over_cap(scores, a.against, suffix, cap)
     for name, s in sorted(scores.items(), key=lambda kv: kv[0]):
         parts = " / ".join(f"{f}: {k} of {n} at {imp:.0f}" for f, k, n, imp in s["parts"])
-        print(f"{name}: {s['reached']} of {s['episodes']} at {s['impulse']:.0f} N s ({parts})")
-    print(f"winner: {winner(scores, a.against)}")
+        cut = f" [out: {out[name]:.3f}x the incumbent's impulse on *{suffix}]" if name in out else ""
+        print(f"{name}: {s['reached']} of {s['episodes']} at {s['impulse']:.0f} N s ({parts}){cut}")
+    print(f"winner: {winner({n: s for n, s in scores.items() if n not in out}, a.against)}")
     return 0
 
 

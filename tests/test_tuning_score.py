@@ -37,3 +37,24 @@ def test_a_missing_folder_or_unknown_incumbent_is_a_one_line_error(tmp_path, cap
     v = _run(tmp_path / "v", [("a", True, 1.0)])
     assert script.main([str(v), "--against", "z"]) == 1
     assert capsys.readouterr().err.strip().count("\n") == 0
+
+
+def test_a_cap_on_one_sets_impulse_puts_a_costlier_controller_out_of_the_running(tmp_path, capsys):
+    """--cap SET=RATIO: more reached does not win if the SET folders' impulse is above RATIO x the incumbent's."""
+    script = load_script("tuning_score")
+    folders = [_run(tmp_path / "inc_vertical", [("inc", True, 100.0), ("inc", False, 1.0)]),
+               _run(tmp_path / "inc_upstream", [("inc", False, 1.0)]),
+               _run(tmp_path / "hard_vertical", [("hard", True, 130.0), ("hard", True, 130.0)]),
+               _run(tmp_path / "hard_upstream", [("hard", True, 500.0)]),
+               _run(tmp_path / "mild_vertical", [("mild", True, 104.0), ("mild", False, 1.0)]),
+               _run(tmp_path / "mild_upstream", [("mild", True, 500.0)])]
+    s = script.score(folders)
+    assert script.set_impulse(s["hard"], "_vertical") == 130.0
+    assert script.over_cap(s, "inc", "_vertical", 1.05) == {"hard": 1.3}
+    args = [str(f) for f in folders] + ["--against", "inc"]
+    assert script.main(args) == 0 and capsys.readouterr().out.splitlines()[-1] == "winner: hard"
+    assert script.main(args + ["--cap", "_vertical=1.05"]) == 0
+    out = capsys.readouterr().out
+    assert out.splitlines()[-1] == "winner: mild" and "hard: 3 of 3" in out and "[out: 1.300x" in out
+    assert script.main(args + ["--cap", "_vertical"]) == 1
+    assert "SET=RATIO" in capsys.readouterr().err

@@ -75,8 +75,8 @@ PARAMETERS = {
     "torch_threads": (1, "torch intra-op threads", irange(1, 64)),
     "vrx_thrusters": (False, "also publish each thruster's command as std_msgs/Float64 in N on "
                              "thrusters/left/thrust and thrusters/right/thrust (VRX, motor drivers)", None),
-    "deadline_s": (0.0, "s a goal may take, for a policy that sees the time left (0 = its training budget, "
-                        "max_steps * dt)", frange(0.0, 1e7)),
+    "deadline_s": (0.0, "s a goal may take, for a policy that sees the time left and its deadline-aware shield "
+                        "(0 = its training budget, max_steps * dt)", frange(0.0, 1e7)),
     "diagnostics_period": (1.0, "wall s between two diagnostics messages (when a counter changed)",
                            frange(0.01, 3600.0)),
     STRICT_PARAMETER[0]: (strict_default(), STRICT_PARAMETER[1] + "; also a failing controller", None),
