@@ -599,6 +599,10 @@ def test_a_policy_flies_its_deadline_aware_shield_to_the_pilots_deadline(tmp_pat
     assert back.deadline_s == shipped.env_config.max_steps * shipped.env_config.dt
     Pilot(back, back.env_config, deadline_s=1200.0)
     assert back.deadline_s == 1200.0
+    from flows_for_tests import UniformFlow
+    from khalasi_policy.evaluation import evaluate_controller
+    evaluate_controller(back, UniformFlow(), "vertical", 1, config=replace(back.env_config, max_steps=4))
+    assert back.deadline_s == 4 * back.env_config.dt          # an evaluation's own step budget
     with pytest.raises(ValueError, match="time left"):
         with_shield(load_policy("khalasi_wakes"), 0.4, 0.0, gain=1.0, deadline=1.0)
 

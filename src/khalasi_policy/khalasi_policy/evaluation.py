@@ -37,6 +37,8 @@ def evaluate_controller(controller, flow, layout="vertical", episodes: int = 20,
     core.reset(idx, seeds=[seed + first + int(i) for i in idx], episode_index=idx + first)
     if hasattr(controller, "reset"):
         controller.reset(core, idx)
+    if hasattr(controller, "deadline_s"):     # the state's time left is of this run's step budget (a Policy's shield)
+        controller.deadline_s = float(cfg.max_steps * cfg.dt)
     active = np.ones(episodes, dtype=bool)
     final = [None] * episodes
     traj = [[(float(core.state.x[i]), float(core.state.y[i]), 0.0, 0.0)] for i in idx] if trajectories else None
