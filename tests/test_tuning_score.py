@@ -6,7 +6,8 @@ from khalasi_fixtures import load_script
 
 def _run(folder, recs):
     folder.mkdir()
-    records = [{"controller": c, "success": ok, "thrust_impulse": e} for c, ok, e in recs]
+    records = [{"controller": c, "success": r[1], "thrust_impulse": r[2], "flow": r[3] if len(r) > 3 else "f",
+                "seed": r[4] if len(r) > 4 else i} for i, r in enumerate(recs) for c in [r[0]]]
     (folder / "records.json").write_text(json.dumps({"meta": {}, "timing": {}, "records": records}))
     return folder
 
@@ -58,3 +59,20 @@ def test_a_cap_on_one_sets_impulse_puts_a_costlier_controller_out_of_the_running
     assert out.splitlines()[-1] == "winner: mild" and "hard: 3 of 3" in out and "[out: 1.300x" in out
     assert script.main(args + ["--cap", "_vertical"]) == 1
     assert "SET=RATIO" in capsys.readouterr().err
+
+
+def test_a_per_flow_cap_catches_a_flow_that_a_pooled_mean_hides(tmp_path, capsys):
+    """--cap-per-flow SET=RATIO: 1.2x on one flow and 0.9x on another pass a pooled 1.05 cap but not a per-flow one."""
+    script = load_script("tuning_score")
+    inc = [("inc", True, 100.0, "a", 1), ("inc", True, 100.0, "b", 2), ("inc", False, 1.0, "c", 3)]
+    folders = [_run(tmp_path / "inc_vertical", inc),
+               _run(tmp_path / "x_vertical", [("x", True, 120.0, "a", 1), ("x", True, 90.0, "b", 2),
+                                                     ("x", True, 100.0, "c", 3)]),
+               _run(tmp_path / "y_vertical", [("y", True, 101.0, "a", 1), ("y", False, 1.0, "b", 2)])]
+    assert script.flow_ratios(folders, "inc", "_vertical") == {"x": {"a": 1.2, "b": 0.9}, "y": {"a": 1.01}}
+    args = [str(f) for f in folders] + ["--against", "inc"]
+    assert script.main(args + ["--cap", "_vertical=1.06"]) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == "winner: x"         # pooled: 103.3 against 100
+    assert script.main(args + ["--cap-per-flow", "_vertical=1.05"]) == 0
+    out = capsys.readouterr().out
+    assert out.splitlines()[-1] == "winner: inc" and "[out: 1.200x the incumbent's impulse on a in *_vertical]" in out
