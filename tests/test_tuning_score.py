@@ -76,3 +76,15 @@ def test_a_per_flow_cap_catches_a_flow_that_a_pooled_mean_hides(tmp_path, capsys
     assert script.main(args + ["--cap-per-flow", "_vertical=1.05"]) == 0
     out = capsys.readouterr().out
     assert out.splitlines()[-1] == "winner: inc" and "[out: 1.200x the incumbent's impulse on a in *_vertical]" in out
+
+
+def test_plot_tuning_names_sets_after_the_controller_and_writes_the_figure(tmp_path):
+    plot = load_script("plot_tuning")
+    folders = [_run(tmp_path / "inc_vertical", [("runs/x/inc.pt", True, 100.0), ("runs/x/inc.pt", False, 1.0)]),
+               _run(tmp_path / "inc_upstream", [("runs/x/inc.pt", True, 300.0)]),
+               _run(tmp_path / "f0.8_vertical", [("runs/x/f0.8.pt", True, 110.0)])]
+    ctls, sets, cells = plot.table(folders)
+    assert ctls == ["inc", "f0.8"] and set(sets) == {"vertical", "upstream"}
+    assert cells[("inc", "vertical")] == (1, 2, 100.0) and ("f0.8", "upstream") not in cells
+    plot.plot(folders, tmp_path / "fig.png")
+    assert (tmp_path / "fig.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
