@@ -13,7 +13,8 @@ SNAPS=${SNAPS:-runs/khalasi_general_balanced/snapshots}
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 mkdir -p "$OUT"
 SHIELD=(--speed 0.4 --floor 0 --gain 1 --avoid 8 --onshore 4 --route 8 --governor 0.8)
-[ -e "$OUT/route8_gov0.8.pt" ] || cp src/khalasi_policy/khalasi_policy/policies/khalasi.pt "$OUT/route8_gov0.8.pt"
+# stage 6's shipped policy: khalasi's networks and action map without stage 8's deadline (the same file either side of it)
+[ -e "$OUT/route8_gov0.8.pt" ] || $PY scripts/shield_policy.py khalasi "$OUT/route8_gov0.8.pt" "${SHIELD[@]}" >/dev/null
 WHO=(route8_gov0.8)
 for s in 00600012 00680008 00760004 00840000 00920010 01000006; do
   $PY scripts/shield_policy.py "$SNAPS/policy_$s.pt" "$OUT/bal${s#00}.pt" "${SHIELD[@]}" >/dev/null
