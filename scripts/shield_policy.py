@@ -59,6 +59,8 @@ def main(argv=None) -> int:
     for flag, (text, _) in SETTINGS.items():
         ap.add_argument(flag, type=float, default=0.0, help=text)
     ap.add_argument("--lookahead", type=float, default=30.0, help="m: how far along the route its waypoint lies")
+    ap.add_argument("--deadline-upstream", action="store_true",
+                    help="the --deadline schedule only where the current opposes the goal direction")
     ap.add_argument("--no-shield", action="store_true",
                     help="no progress shield (any policy, e.g. the shipped one with only --route)")
     args = ap.parse_args(argv)
@@ -66,7 +68,7 @@ def main(argv=None) -> int:
         shielded = load_policy(args.policy)
         if not args.no_shield:
             shielded = with_shield(shielded, args.speed, args.floor, args.clearance, args.gain, args.near_land,
-                                   args.onshore, args.deadline)
+                                   args.onshore, args.deadline, args.deadline_upstream)
         if args.avoid:
             shielded = with_prior_avoid(shielded, args.avoid)
         if args.governor or args.governor_clearance:
@@ -81,7 +83,8 @@ def main(argv=None) -> int:
     print(f"wrote {args.out}: {args.policy}"
           + (" unshielded" if args.no_shield else f" behind a shield at {args.speed} m/s, floor {args.floor}")
           + "".join(said.format(value) for value, said in values if value)
-          + (f" ({args.lookahead} m ahead)" if args.route else ""))
+          + (f" ({args.lookahead} m ahead)" if args.route else "")
+          + (" (the deadline against the current only)" if args.deadline_upstream else ""))
     return 0
 
 

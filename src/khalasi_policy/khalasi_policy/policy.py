@@ -87,8 +87,8 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
     if sac_cfg.residual_floor > -1.0:
         floored = np.maximum(residual, np.float32(sac_cfg.residual_floor))
         if sac_cfg.shield_speed > 0:
-            shortfall = shield_speeds(state, sac_cfg, distance_scale=distance_scale,
-                                      deadline_s=deadline_s) - made_good(state, flow_scale)
+            shortfall = shield_speeds(state, sac_cfg, distance_scale=distance_scale, deadline_s=deadline_s,
+                                      flow_scale=flow_scale) - made_good(state, flow_scale)
             stalled = shortfall > 0
             if sac_cfg.shield_gain > 0:
                 raised = sac_cfg.residual_floor + sac_cfg.shield_gain * np.maximum(shortfall, 0.0)
@@ -122,12 +122,14 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
 
 
 def shield_speeds(state, sac_cfg: SACConfig, *, distance_scale: float | None = None,
-                  deadline_s: float | None = None) -> np.ndarray:
+                  deadline_s: float | None = None, flow_scale: float = 1.0) -> np.ndarray:
     """Each row's shield speed (m/s, (B,)): ``sac_cfg.shield_speed``, or with ``sac_cfg.shield_deadline`` f
     the larger of it and distance / (f x time left), the speed that reaches the steer point with 1 - f of the
     remaining time to spare.  Distance = |state 0-1| x ``distance_scale`` (the goal in open water; a routed
     policy's waypoint, nearer, around land); time left = state 10 x ``deadline_s``.  At the deadline the speed
-    is unbounded, so the proportional floor (``shield_gain``) saturates: the last seconds go at full duty."""
+    is unbounded, so the proportional floor (``shield_gain``) saturates: the last seconds go at full duty.
+    With ``sac_cfg.shield_deadline_upstream`` the schedule holds only on rows whose measured current (state 4-5
+    times ``flow_scale``) has a component against the goal direction."""
     s = np.asarray(state, dtype=np.float64)
     base = np.full(len(s), float(sac_cfg.shield_speed))
     if not sac_cfg.shield_deadline > 0:
@@ -137,7 +139,11 @@ def shield_speeds(state, sac_cfg: SACConfig, *, distance_scale: float | None = N
                          "the distance scale and the deadline (s)")
     distance = np.hypot(s[:, 0], s[:, 1]) * distance_scale
     time_left = sac_cfg.shield_deadline * np.clip(s[:, STATE_DIM], 0.0, 1.0) * float(deadline_s)
-    return np.maximum(base, np.where(time_left > 0, distance / np.maximum(time_left, 1e-9), np.inf))
+    scheduled = np.maximum(base, np.where(time_left > 0, distance / np.maximum(time_left, 1e-9), np.inf))
+    if sac_cfg.shield_deadline_upstream:
+        against = (s[:, 4] * s[:, 0] + s[:, 5] * s[:, 1]) * flow_scale < 0    # flow . goal direction < 0
+        scheduled = np.where(against, scheduled, base)
+    return scheduled
 
 
 class Policy:
@@ -187,7 +193,8 @@ class Policy:
 
 
 def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: float = 0.0,
-                gain: float = 0.0, near_land: float = 0.0, onshore: float = 0.0, deadline: float = 0.0) -> Policy:
+                gain: float = 0.0, near_land: float = 0.0, onshore: float = 0.0, deadline: float = 0.0,
+                deadline_upstream: bool = False) -> Policy:
     """The same networks behind a progress shield (``SACConfig.shield_speed``).
 
     Where the velocity made good is below ``speed`` m/s, no thruster runs more
@@ -200,16 +207,19 @@ def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: flo
     onto (``SACConfig.shield_onshore``); these need a policy that observes the
     chart.  ``gain`` > 0 makes it proportional (``SACConfig.shield_gain``),
     ``deadline`` f in (0, 1] deadline-aware (``SACConfig.shield_deadline``; needs
-    a policy that observes the time left).  Needs a residual policy.
+    a policy that observes the time left; ``deadline_upstream``: only against the
+    current, ``SACConfig.shield_deadline_upstream``).  Needs a residual policy.
     """
     if not policy.sac_config.prior_cruise:
         raise ValueError(f"{policy.name}: a progress shield needs a residual policy (sac.prior_cruise > 0)")
     cfg = replace(policy.sac_config, residual_floor=float(floor), shield_speed=float(speed),
                   shield_clearance=float(clearance), shield_gain=float(gain), shield_near_land=float(near_land),
-                  shield_onshore=float(onshore), shield_deadline=float(deadline))
+                  shield_onshore=float(onshore), shield_deadline=float(deadline),
+                  shield_deadline_upstream=bool(deadline_upstream))
     meta = dict(policy.meta, shield={"speed": float(speed), "floor": float(floor), "clearance": float(clearance),
                                      "gain": float(gain), "near_land": float(near_land), "onshore": float(onshore),
-                                     "deadline": float(deadline), "of": policy.name})
+                                     "deadline": float(deadline), "deadline_upstream": bool(deadline_upstream),
+                                     "of": policy.name})
     return Policy(policy.agent, cfg, policy.env_config, meta)
 
 

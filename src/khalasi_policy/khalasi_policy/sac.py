@@ -105,6 +105,11 @@ class SACConfig:
     # on upstream legs and ended 25 m short (docs/generalisation.md, end of stage 7).  The time
     # is the policy's deadline (Policy.deadline_s: its step budget unless a node sets another).
     shield_deadline: float = 0.0
+    # The deadline against the current only (needs shield_deadline): the schedule applies only
+    # where the measured current at the vessel has a component against the goal direction, so a
+    # boat drifting cheaply with a following current keeps its drift (stage 8: the schedule at
+    # f = 0.6 cost the single wake's following-current crossings 11 % more impulse).
+    shield_deadline_upstream: bool = False
     # Governor (0 = off; needs a prior): wherever the speed made good is above this many m/s the
     # residual is capped at 0, so no thruster runs above the (steered) prior's duty.  With a
     # following current a faster boat pays more impulse per metre over ground, and the shielded
@@ -134,6 +139,8 @@ class SACConfig:
         if self.shield_deadline > 1.0:
             raise ValueError("SACConfig.shield_deadline is a fraction of the time left in (0, 1], "
                              f"got {self.shield_deadline!r}")
+        if self.shield_deadline_upstream and not self.shield_deadline > 0:
+            raise ValueError("SACConfig.shield_deadline_upstream needs a shield_deadline above 0")
         if self.shield_deadline > 0 and self.state_dim <= STATE_DIM:
             raise ValueError("SACConfig.shield_deadline needs the time left in the state: a policy that observes it "
                              f"(env.observation.time_left: true), got state_dim={self.state_dim}")
