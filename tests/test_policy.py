@@ -581,6 +581,13 @@ def test_deadline_aware_shield_raises_the_shield_speed_to_the_schedule_left():
         replace(cfg, shield_deadline=1.5)
     with pytest.raises(ValueError, match="shield_speed"):
         SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_deadline=1.0, state_dim=11)
+    # against the current only: rows 0-1 have the current against the goal, rows 2-3 with it
+    upstream = replace(cfg, shield_deadline_upstream=True)
+    state[:, 4] = [-0.3, -0.3, 0.3, 0.3]
+    against = shield_speeds(state, upstream, distance_scale=100.0, deadline_s=750.0, flow_scale=0.8)
+    np.testing.assert_allclose(against, [0.4, 1.0, 0.4, 0.4], rtol=1e-5)   # row 2 behind schedule, but not upstream
+    with pytest.raises(ValueError, match="shield_deadline above 0"):
+        replace(cfg, shield_deadline=0.0, shield_deadline_upstream=True)
 
 
 def test_a_policy_flies_its_deadline_aware_shield_to_the_pilots_deadline(tmp_path):
@@ -596,6 +603,11 @@ def test_a_policy_flies_its_deadline_aware_shield_to_the_pilots_deadline(tmp_pat
     save_policy(timed, tmp_path / "timed.pt")
     back = load_policy(tmp_path / "timed.pt")
     assert back.sac_config.shield_deadline == 0.8 and back.meta["shield"]["deadline"] == 0.8
+    assert not back.sac_config.shield_deadline_upstream
+    up = with_shield(shipped, sc.shield_speed, sc.residual_floor, gain=sc.shield_gain, deadline=0.6,
+                     deadline_upstream=True)
+    save_policy(up, tmp_path / "up.pt")
+    assert load_policy(tmp_path / "up.pt").sac_config.shield_deadline_upstream
     assert back.deadline_s == shipped.env_config.max_steps * shipped.env_config.dt
     Pilot(back, back.env_config, deadline_s=1200.0)
     assert back.deadline_s == 1200.0
