@@ -584,7 +584,7 @@ def test_deadline_aware_shield_raises_the_shield_speed_to_the_schedule_left():
     # against the current only: rows 0-1 have the current against the goal, rows 2-3 with it
     upstream = replace(cfg, shield_deadline_upstream=True)
     state[:, 4] = [-0.3, -0.3, 0.3, 0.3]
-    against = shield_speeds(state, upstream, distance_scale=100.0, deadline_s=750.0, flow_scale=0.8)
+    against = shield_speeds(state, upstream, distance_scale=100.0, deadline_s=750.0)
     np.testing.assert_allclose(against, [0.4, 1.0, 0.4, 0.4], rtol=1e-5)   # row 2 behind schedule, but not upstream
     with pytest.raises(ValueError, match="shield_deadline above 0"):
         replace(cfg, shield_deadline=0.0, shield_deadline_upstream=True)

@@ -87,8 +87,8 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
     if sac_cfg.residual_floor > -1.0:
         floored = np.maximum(residual, np.float32(sac_cfg.residual_floor))
         if sac_cfg.shield_speed > 0:
-            shortfall = shield_speeds(state, sac_cfg, distance_scale=distance_scale, deadline_s=deadline_s,
-                                      flow_scale=flow_scale) - made_good(state, flow_scale)
+            shortfall = shield_speeds(state, sac_cfg, distance_scale=distance_scale,
+                                      deadline_s=deadline_s) - made_good(state, flow_scale)
             stalled = shortfall > 0
             if sac_cfg.shield_gain > 0:
                 raised = sac_cfg.residual_floor + sac_cfg.shield_gain * np.maximum(shortfall, 0.0)
@@ -122,14 +122,14 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
 
 
 def shield_speeds(state, sac_cfg: SACConfig, *, distance_scale: float | None = None,
-                  deadline_s: float | None = None, flow_scale: float = 1.0) -> np.ndarray:
+                  deadline_s: float | None = None) -> np.ndarray:
     """Each row's shield speed (m/s, (B,)): ``sac_cfg.shield_speed``, or with ``sac_cfg.shield_deadline`` f
     the larger of it and distance / (f x time left), the speed that reaches the steer point with 1 - f of the
     remaining time to spare.  Distance = |state 0-1| x ``distance_scale`` (the goal in open water; a routed
     policy's waypoint, nearer, around land); time left = state 10 x ``deadline_s``.  At the deadline the speed
     is unbounded, so the proportional floor (``shield_gain``) saturates: the last seconds go at full duty.
-    With ``sac_cfg.shield_deadline_upstream`` the schedule holds only on rows whose measured current (state 4-5
-    times ``flow_scale``) has a component against the goal direction."""
+    With ``sac_cfg.shield_deadline_upstream`` the schedule holds only on rows whose measured current (state 4-5,
+    body frame like the goal offset) has a component against the goal direction."""
     s = np.asarray(state, dtype=np.float64)
     base = np.full(len(s), float(sac_cfg.shield_speed))
     if not sac_cfg.shield_deadline > 0:
@@ -141,7 +141,7 @@ def shield_speeds(state, sac_cfg: SACConfig, *, distance_scale: float | None = N
     time_left = sac_cfg.shield_deadline * np.clip(s[:, STATE_DIM], 0.0, 1.0) * float(deadline_s)
     scheduled = np.maximum(base, np.where(time_left > 0, distance / np.maximum(time_left, 1e-9), np.inf))
     if sac_cfg.shield_deadline_upstream:
-        against = (s[:, 4] * s[:, 0] + s[:, 5] * s[:, 1]) * flow_scale < 0    # flow . goal direction < 0
+        against = s[:, 4] * s[:, 0] + s[:, 5] * s[:, 1] < 0     # flow . goal offset < 0 (the scales are positive)
         scheduled = np.where(against, scheduled, base)
     return scheduled
 
