@@ -22,23 +22,26 @@ from pathlib import Path
 
 import numpy as np
 
+from khalasi_policy.generalisation import REFERENCE, feasible_episodes, impulse_ratios
 
-def paired(records: list[dict], incumbent: str, candidate: str, reference: str = "astar_los") -> dict[str, dict]:
-    """case -> {feasible, incumbent, candidate (successes on feasible episodes), ratios (paired, list)}."""
-    by: dict[tuple, dict[int, dict]] = defaultdict(dict)
+
+def paired(records: list[dict], incumbent: str, candidate: str, reference: str = REFERENCE) -> dict[str, dict]:
+    """case -> {feasible, incumbent, candidate (successes on feasible episodes), ratios (paired, list)}.
+
+    Feasible and the paired ratios are the benchmark's own definitions (``generalisation.feasible_episodes``,
+    ``impulse_ratios``), here with the incumbent in the reference's place."""
+    by: dict[tuple, list[dict]] = defaultdict(list)
     for r in records:
-        by[(r["case"], r["controller"])][r["episode_index"]] = r
+        by[(r["case"], r["controller"])].append(r)
     out = {}
     for case in sorted({r["case"] for r in records}):
         ref, inc, cand = (by[(case, c)] for c in (reference, incumbent, candidate))
         if not inc or not cand or not ref:
             raise ValueError(f"case {case}: {reference}, {incumbent} and {candidate} must all have flown it")
-        feasible = [i for i, r in ref.items() if r["success"]]
-        ok = lambda side, i: i in side and side[i]["success"]
-        out[case] = {"feasible": len(feasible),
-                     "incumbent": sum(ok(inc, i) for i in feasible), "candidate": sum(ok(cand, i) for i in feasible),
-                     "ratios": [cand[i]["thrust_impulse"] / inc[i]["thrust_impulse"] for i in feasible
-                                if ok(inc, i) and ok(cand, i)]}
+        feasible = feasible_episodes(ref)
+        inc, cand = ([r for r in side if r["episode_index"] in feasible] for side in (inc, cand))
+        out[case] = {"feasible": len(feasible), "incumbent": sum(r["success"] for r in inc),
+                     "candidate": sum(r["success"] for r in cand), "ratios": impulse_ratios(cand, inc)}
     return out
 
 

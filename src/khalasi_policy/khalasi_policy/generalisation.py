@@ -296,6 +296,11 @@ def ratio_stats(ratios) -> dict:
             "median": float(np.median(ratios)) if ratios else float("nan")}
 
 
+def feasible_episodes(ref_recs) -> set[int]:
+    """Episode indices the reference (full knowledge) reached from a valid spawn: the benchmark's feasible ones."""
+    return {r["episode_index"] for r in ref_recs if r["success"] and r.get("spawn_valid", True)}
+
+
 def case_summary(records, controllers, reference: str = REFERENCE) -> dict:
     """Summary of one case's records (all controllers): feasibility from ``reference``, then per controller.
 
@@ -307,7 +312,7 @@ def case_summary(records, controllers, reference: str = REFERENCE) -> dict:
     ref = [r for r in records if r["controller"] == reference]
     if not ref:
         raise ValueError(f"no {reference} records: feasibility is defined by {reference}")
-    feasible = {r["episode_index"] for r in ref if r["success"] and r.get("spawn_valid", True)}
+    feasible = feasible_episodes(ref)
     out = {"episodes": len(ref), "feasible": len(feasible), "infeasible": len(ref) - len(feasible),
            "controllers": {}}
     for c in controllers:
