@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Stage 10's rule (docs/generalisation.md): four variants of stage 9's up0.5 (no astern in open water, a shield
+# speed against the current, both) on stage 8's 274 tuning episodes, scored against up0.5's committed records
+# (docs/training/stage8/tune/up0.5_*); scripts/tuning_score.py gives the counts, impulses and the per-wake cap.
+#   bash scripts/tune_stage10.sh OUT [WORKERS]
+set -euo pipefail
+OUT=${1:?usage: tune_stage10.sh OUT [WORKERS]}
+W=${2:-1}
+PY=${PY:-.venv/bin/python}
+export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
+mkdir -p "$OUT/tune"
+UP05=(--speed 0.4 --floor 0 --gain 1 --avoid 8 --onshore 4 --route 8 --governor 0.8 --deadline 0.5 --deadline-upstream)
+declare -A VARIANT=([ahead8]="--ahead-only 8" [ups0.6]="--upstream-speed 0.6" [ups0.8]="--upstream-speed 0.8"
+                    [ahead8_ups0.6]="--ahead-only 8 --upstream-speed 0.6")
+WHO=(ahead8 ups0.6 ups0.8 ahead8_ups0.6)
+for who in "${WHO[@]}"; do
+  # shellcheck disable=SC2086  # the variant's flags are a word list
+  $PY scripts/shield_policy.py khalasi "$OUT/$who.pt" "${UP05[@]}" ${VARIANT[$who]} >/dev/null
+done
+source scripts/tuning_sets.sh
+UPSTREAM=(wake:1000001 wake:1000002 wake:1000006 wake:1000009 wake:1000013 wake:1000017 wake:1000022 wake:1000023)
+for who in "${WHO[@]}"; do
+  _fly "$OUT" "$who" "$W" upstream --flows "${UPSTREAM[@]}" --layouts upstream --episodes 8 --seed 7100
+  fly_tuning "$OUT" "$who" "$W"
+done
+INC=docs/training/stage8/tune/up0.5
+sets=("${INC}_vertical" "${INC}_wakes" "${INC}_coast" "${INC}_upstream")
+for who in "${WHO[@]}"; do
+  for set in vertical wakes coast upstream; do sets+=("$OUT/tune/${who}_$set"); done
+done
+$PY scripts/tuning_score.py "${sets[@]}" --against runs/stage8/up0.5.pt --cap-per-flow _vertical=1.05 \
+  | tee "$OUT/stage10_tuning.txt"
