@@ -608,13 +608,26 @@ def test_a_policy_flies_its_deadline_aware_shield_to_the_pilots_deadline(tmp_pat
                      deadline_upstream=True)
     save_policy(up, tmp_path / "up.pt")
     assert load_policy(tmp_path / "up.pt").sac_config.shield_deadline_upstream
-    assert back.deadline_s == shipped.env_config.max_steps * shipped.env_config.dt
-    Pilot(back, back.env_config, deadline_s=1200.0)
-    assert back.deadline_s == 1200.0
+    budget = shipped.env_config.max_steps * shipped.env_config.dt
+    assert back.deadline_s == budget
+    # one Policy shared by two pilots with different deadlines: each flies to its own, none is written
+    # into the policy.  A state far from the goal with a tenth of the time left: the schedule binds.
+    from khalasi_policy.env import NavigationCore
     from flows_for_tests import UniformFlow
+    core = NavigationCore([UniformFlow()], 1, back.env_config)
+    core.reset(np.arange(1), seeds=[0])
+    obs = core.observe()
+    obs["state"] = np.array(obs["state"], dtype=np.float32)
+    obs["state"][0, 10] = 0.1
+    long_, short = Pilot(back, back.env_config, deadline_s=4 * budget), Pilot(back, back.env_config, deadline_s=60.0)
+    assert back.deadline_s == budget
+    one = {k: np.asarray(v)[0] for k, v in obs.items()}
+    np.testing.assert_array_equal(short.act(one), back.act(obs, deadline_s=60.0)[0])
+    np.testing.assert_array_equal(long_.act(one), back.act(obs, deadline_s=4 * budget)[0])
+    assert not np.array_equal(short.act(one), long_.act(one))
     from khalasi_policy.evaluation import evaluate_controller
     evaluate_controller(back, UniformFlow(), "vertical", 1, config=replace(back.env_config, max_steps=4))
-    assert back.deadline_s == 4 * back.env_config.dt          # an evaluation's own step budget
+    assert back.deadline_s == budget                           # an evaluation passes its step budget per call
     with pytest.raises(ValueError, match="time left"):
         with_shield(load_policy("khalasi_wakes"), 0.4, 0.0, gain=1.0, deadline=1.0)
 

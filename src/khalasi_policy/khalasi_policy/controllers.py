@@ -10,6 +10,14 @@ import numpy as np
 from .observation import nearest_dry
 
 
+def deadline_kwargs(controller, deadline_s: float) -> dict:
+    """The keyword that hands ``controller.act`` the deadline (s) the state's time left is a fraction of:
+    ``{"deadline_s": ...}`` for a controller that flies to one (a ``Policy``: it has a default
+    ``deadline_s``), nothing for the baselines, whose ``act`` takes none.  Passed per call, never written
+    into the controller, so one policy shared by several pilots serves each its own deadline."""
+    return {"deadline_s": float(deadline_s)} if hasattr(controller, "deadline_s") else {}
+
+
 class DriftController:
     """Zero thrust: the vessel drifts with the current."""
 

@@ -22,6 +22,7 @@ import numpy as np
 
 from khalasi_thrusters import RUNNING, STATUS_NAMES
 
+from .controllers import deadline_kwargs
 from .env import EnvConfig, NavigationCore
 
 
@@ -37,14 +38,13 @@ def evaluate_controller(controller, flow, layout="vertical", episodes: int = 20,
     core.reset(idx, seeds=[seed + first + int(i) for i in idx], episode_index=idx + first)
     if hasattr(controller, "reset"):
         controller.reset(core, idx)
-    if hasattr(controller, "deadline_s"):     # the state's time left is of this run's step budget (a Policy's shield)
-        controller.deadline_s = float(cfg.max_steps * cfg.dt)
+    act_kwargs = deadline_kwargs(controller, cfg.max_steps * cfg.dt)  # time left is of this run's step budget
     active = np.ones(episodes, dtype=bool)
     final = [None] * episodes
     traj = [[(float(core.state.x[i]), float(core.state.y[i]), 0.0, 0.0)] for i in idx] if trajectories else None
     obs = core.observe()
     for _ in range(cfg.max_steps):
-        action = np.asarray(controller.act(obs, deterministic=True), dtype=np.float64)
+        action = np.asarray(controller.act(obs, deterministic=True, **act_kwargs), dtype=np.float64)
         action[~active] = 0.0
         _, status, info = core.step(action)
         if trajectories:

@@ -40,7 +40,7 @@ import numpy as np
 
 from khalasi_thrusters import action_to_thrust, sanitize_thrust
 
-from .controllers import DriftController, GoToGoalController
+from .controllers import DriftController, GoToGoalController, deadline_kwargs
 from .env import EnvConfig
 from .observation import build_observation, centre_flow, grid_gradients
 from .planning.chart_route import ChartRoute
@@ -91,8 +91,7 @@ class Pilot:
         self.chart = None            # khalasi_flow_sim.Chart from the ``map`` topic; None = all water
         self._route = None           # (chart, ChartRoute) of the last chart routed on (observation.route_clearance)
         self.deadline_s = float(deadline_s) if deadline_s else env_config.max_steps * env_config.dt
-        if hasattr(controller, "deadline_s"):    # a Policy's deadline-aware shield reads the same deadline
-            controller.deadline_s = self.deadline_s
+        self._act_kwargs = deadline_kwargs(controller, self.deadline_s)   # a Policy's shield flies to it
         self.centre_tolerance = float(centre_tolerance)
         self.prior_std = np.asarray(env_config.gpr.signal_std, dtype=np.float64)
         self.grid_size = int(env_config.gpr.grid_size)
@@ -168,7 +167,8 @@ class Pilot:
 
     def act(self, obs: dict) -> np.ndarray:
         """Action (2,) in [-1, 1]: the controller's, NaN zeroed and clipped as the env does."""
-        a = np.asarray(self.controller.act(obs, deterministic=True), dtype=np.float64).reshape(-1, 2)[0]
+        a = np.asarray(self.controller.act(obs, deterministic=True, **self._act_kwargs),
+                       dtype=np.float64).reshape(-1, 2)[0]
         return np.clip(np.nan_to_num(a, nan=0.0), -1.0, 1.0)
 
     def thrust(self, inp: StepInputs) -> tuple[float, float, np.ndarray]:

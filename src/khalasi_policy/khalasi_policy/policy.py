@@ -149,9 +149,10 @@ def shield_speeds(state, sac_cfg: SACConfig, *, distance_scale: float | None = N
 class Policy:
     """A SAC actor + encoder with the env configuration it was trained under.
 
-    ``deadline_s`` is the time (s) the state's time left (entry 10, when observed) is a fraction of:
-    the step budget it was trained under (``max_steps * dt``) unless a node sets the deadline it flies to
-    (:class:`khalasi_policy.pilot.Pilot`); the deadline-aware shield reads it.
+    ``deadline_s`` is the time (s) the state's time left (entry 10, when observed) is a fraction of, for
+    the deadline-aware shield: the step budget it was trained under (``max_steps * dt``).  A caller flying
+    to another deadline passes it to :meth:`act` (the pilot its node's ``deadline_s``, an evaluation its
+    step budget), so one Policy shared by several pilots serves each its own deadline.
     """
 
     def __init__(self, agent: SAC, sac_cfg: SACConfig, env_cfg: EnvConfig, meta: dict | None = None):
@@ -163,8 +164,9 @@ class Policy:
         self.deadline_s = float(env_cfg.max_steps * env_cfg.dt)
 
     @torch.no_grad()
-    def act(self, obs, deterministic: bool = True) -> np.ndarray:
-        """Actions (B, 2) in [-1, 1] for a batch {"grid": (B,4,N,N), "state": (B,10)}.
+    def act(self, obs, deterministic: bool = True, deadline_s: float | None = None) -> np.ndarray:
+        """Actions (B, 2) in [-1, 1] for a batch {"grid": (B,4,N,N), "state": (B,10)}; ``deadline_s``
+        (s, default :attr:`deadline_s`) is the deadline the state's time left is a fraction of.
 
         The batch runs through the networks in zero-padded blocks of exactly
         ``ACT_BLOCK`` rows, so each row's action is bit-identical whatever else
@@ -189,7 +191,9 @@ class Policy:
         return apply_prior(np.concatenate(out)[:n], state[:n], self.sac_config,
                            flow_scale=self.env_config.observation.flow_scale, chart=chart_channel(grid[:n]),
                            cell_size=self.env_config.gpr.resolution,
-                           distance_scale=self.env_config.observation.distance_scale, deadline_s=self.deadline_s)
+                           distance_scale=self.env_config.observation.distance_scale,
+                           deadline_s=self.deadline_s if deadline_s is None else float(deadline_s))
+
 
 
 def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: float = 0.0,
