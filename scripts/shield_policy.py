@@ -23,8 +23,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from khalasi_policy.policy import (PolicyLoadError, load_policy, save_policy, with_governor, with_prior_avoid,
-                                   with_route, with_shield)
+from khalasi_policy.policy import (PolicyLoadError, load_policy, save_policy, with_ahead_only, with_governor,
+                                   with_prior_avoid, with_route, with_shield)
 
 
 #: the optional settings (m, m/s or per m/s; 0 = off): flag -> (help, what the summary line says when set)
@@ -45,6 +45,10 @@ SETTINGS = {
                    ", governed above {} m/s made good"),
     "--governor-clearance": ("m: the governor acts only with no dry chart cell this near (needs a chart policy)",
                              " beyond {} m of land"),
+    "--upstream-speed": ("m/s: the shield speed where the current opposes the goal direction",
+                         ", at least {} m/s against the current"),
+    "--ahead-only": ("m: no astern thrust beyond this distance of every dry chart cell (needs a chart policy)",
+                     ", no astern beyond {} m of land"),
     "--route": ("m: steer at a chart route that keeps this clearance where land blocks the goal (any policy)",
                 ", routed around land at {} m"),
 }
@@ -68,11 +72,13 @@ def main(argv=None) -> int:
         shielded = load_policy(args.policy)
         if not args.no_shield:
             shielded = with_shield(shielded, args.speed, args.floor, args.clearance, args.gain, args.near_land,
-                                   args.onshore, args.deadline, args.deadline_upstream)
+                                   args.onshore, args.deadline, args.deadline_upstream, args.upstream_speed)
         if args.avoid:
             shielded = with_prior_avoid(shielded, args.avoid)
         if args.governor or args.governor_clearance:
             shielded = with_governor(shielded, args.governor, args.governor_clearance)
+        if args.ahead_only:
+            shielded = with_ahead_only(shielded, args.ahead_only)
         if args.route:
             shielded = with_route(shielded, args.route, args.lookahead)
     except (PolicyLoadError, ValueError) as e:

@@ -590,6 +590,55 @@ def test_deadline_aware_shield_raises_the_shield_speed_to_the_schedule_left():
         replace(cfg, shield_deadline=0.0, shield_deadline_upstream=True)
 
 
+def test_upstream_shield_speed_holds_only_against_the_current():
+    """sac.shield_upstream_speed: where the measured current opposes the goal direction the shield speed is
+    at least that speed (with or without the deadline); with a following current it is the shield speed."""
+    from khalasi_policy.policy import apply_prior, shield_speeds
+    from khalasi_policy.sac import SACConfig
+
+    state = np.zeros((3, 11), np.float32)
+    state[:, 0], state[:, 8], state[:, 10] = 1.5, 1.0, 1.0          # goal 150 m ahead, all the time left
+    state[:, 4] = [-0.5 / 0.8, 0.5 / 0.8, 0.0]                       # against, with, no current
+    state[:, 2] = [1.0, 0.0, 0.5]                                    # surge 0.8, 0, 0.4 m/s: made good 0.3, 0.5, 0.4
+    cfg = SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_speed=0.4, shield_gain=1.0,
+                    shield_upstream_speed=0.7, state_dim=11)
+    np.testing.assert_allclose(shield_speeds(state, cfg), [0.7, 0.4, 0.4])
+    timed = replace(cfg, shield_deadline=1.0, shield_deadline_upstream=True)
+    np.testing.assert_allclose(shield_speeds(state, timed, distance_scale=100.0, deadline_s=750.0),
+                               [0.7, 0.4, 0.4])                      # 150 m / 750 s = 0.2: below both
+    cancel = np.full((3, 2), -0.35, np.float32)
+    act = apply_prior(cancel, state, cfg, flow_scale=0.8)
+    np.testing.assert_allclose(act[0], [0.35 + 0.4] * 2, atol=1e-5)   # 0.4 m/s short of 0.7 against the current
+    np.testing.assert_allclose(act[1:], np.zeros((2, 2)), atol=1e-6)  # at or above 0.4 elsewhere: free
+    with pytest.raises(ValueError, match="shield_speed"):
+        SACConfig(prior_cruise=0.35, shield_upstream_speed=0.7)
+
+
+def test_ahead_only_clips_astern_thrust_in_open_water_and_keeps_the_brake_near_land():
+    """sac.ahead_only_clearance: beyond that distance of every dry chart cell no thruster runs astern;
+    within it the action is the policy's, astern included."""
+    from khalasi_policy.policy import apply_prior, load_policy, with_ahead_only
+    from khalasi_policy.sac import SACConfig
+
+    cfg = SACConfig(prior_cruise=0.35, ahead_only_clearance=8.0, grid_channels=5, state_dim=11)
+    state = np.zeros((2, 11), np.float32)
+    state[:, 0], state[:, 8] = 1.0, 1.0                                # goal dead ahead: prior (0.35, 0.35)
+    chart = np.ones((2, 8, 8), np.float32)                             # 8 x 8 cells of 4 m
+    chart[1, 4, 5] = 0.0                                               # row 1: a dry cell 6.3 m off
+    astern = np.array([[-1.0, 0.2], [-1.0, 0.2]], np.float32)
+    act = apply_prior(astern, state, cfg, flow_scale=0.8, chart=chart, cell_size=4.0, distance_scale=100.0)
+    np.testing.assert_allclose(act[0], [0.0, 0.55], atol=1e-6)         # open water: astern clipped to 0
+    np.testing.assert_allclose(act[1], [-0.65, 0.55], atol=1e-6)       # near land: the brake stays
+    off = replace(cfg, ahead_only_clearance=0.0)
+    np.testing.assert_allclose(apply_prior(astern, state, off, flow_scale=0.8)[0], [-0.65, 0.55], atol=1e-6)
+    with pytest.raises(ValueError, match="chart channel"):
+        SACConfig(prior_cruise=0.35, ahead_only_clearance=8.0)
+    with pytest.raises(ValueError, match="chart"):
+        apply_prior(astern, state, cfg, flow_scale=0.8)
+    shipped = load_policy("khalasi")
+    assert with_ahead_only(shipped, 8.0).sac_config.ahead_only_clearance == 8.0
+
+
 def test_a_policy_flies_its_deadline_aware_shield_to_the_pilots_deadline(tmp_path):
     """The shipped generalist behind the deadline-aware shield: the file keeps f, Policy.act reads the
     policy's deadline (its step budget) and a pilot with its own deadline_s hands it that one."""

@@ -111,14 +111,24 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
             fast &= ~shore_within(chart, cell_size, sac_cfg.governor_clearance)
         residual = np.where(fast[:, None], np.minimum(residual, np.float32(0.0)), residual)
     if not sac_cfg.prior_cruise:
-        return residual
+        return _ahead_only(residual, sac_cfg, chart, cell_size)
     if sac_cfg.prior_avoid > 0:
         if chart is None or cell_size is None or distance_scale is None:
             raise ValueError("a chart-aware prior (sac.prior_avoid > 0) needs the observation's chart channel, "
                              "its cell size and the distance scale")
         state = steer_around_land(state, chart, cell_size, sac_cfg.prior_avoid, distance_scale)
     prior = GoToGoalController(cruise=sac_cfg.prior_cruise, gain=sac_cfg.prior_gain).act({"state": state})
-    return np.clip(prior + residual, -1.0, 1.0).astype(np.float32)
+    return _ahead_only(np.clip(prior + residual, -1.0, 1.0).astype(np.float32), sac_cfg, chart, cell_size)
+
+
+def _ahead_only(action, sac_cfg: SACConfig, chart, cell_size) -> np.ndarray:
+    """``action`` with astern clipped off (at 0) on the rows with no dry chart cell within
+    ``sac_cfg.ahead_only_clearance`` m (0: unchanged)."""
+    if not sac_cfg.ahead_only_clearance > 0:
+        return action
+    _require_chart(chart, cell_size, "ahead only in open water (sac.ahead_only_clearance > 0)")
+    open_water = ~shore_within(chart, cell_size, sac_cfg.ahead_only_clearance)
+    return np.where(open_water[:, None], np.maximum(action, np.float32(0.0)), action).astype(np.float32)
 
 
 def shield_speeds(state, sac_cfg: SACConfig, *, distance_scale: float | None = None,
@@ -129,9 +139,13 @@ def shield_speeds(state, sac_cfg: SACConfig, *, distance_scale: float | None = N
     policy's waypoint, nearer, around land); time left = state 10 x ``deadline_s``.  At the deadline the speed
     is unbounded, so the proportional floor (``shield_gain``) saturates: the last seconds go at full duty.
     With ``sac_cfg.shield_deadline_upstream`` the schedule holds only on rows whose measured current (state 4-5,
-    body frame like the goal offset) has a component against the goal direction."""
+    body frame like the goal offset) has a component against the goal direction; on those rows the speed is
+    at least ``sac_cfg.shield_upstream_speed``."""
     s = np.asarray(state, dtype=np.float64)
+    against = s[:, 4] * s[:, 0] + s[:, 5] * s[:, 1] < 0     # flow . goal offset < 0 (the scales are positive)
     base = np.full(len(s), float(sac_cfg.shield_speed))
+    if sac_cfg.shield_upstream_speed > 0:
+        base = np.where(against, np.maximum(base, sac_cfg.shield_upstream_speed), base)
     if not sac_cfg.shield_deadline > 0:
         return base
     if distance_scale is None or deadline_s is None or s.shape[1] <= STATE_DIM:
@@ -141,7 +155,6 @@ def shield_speeds(state, sac_cfg: SACConfig, *, distance_scale: float | None = N
     time_left = sac_cfg.shield_deadline * np.clip(s[:, STATE_DIM], 0.0, 1.0) * float(deadline_s)
     scheduled = np.maximum(base, np.where(time_left > 0, distance / np.maximum(time_left, 1e-9), np.inf))
     if sac_cfg.shield_deadline_upstream:
-        against = s[:, 4] * s[:, 0] + s[:, 5] * s[:, 1] < 0     # flow . goal offset < 0 (the scales are positive)
         scheduled = np.where(against, scheduled, base)
     return scheduled
 
@@ -198,7 +211,7 @@ class Policy:
 
 def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: float = 0.0,
                 gain: float = 0.0, near_land: float = 0.0, onshore: float = 0.0, deadline: float = 0.0,
-                deadline_upstream: bool = False) -> Policy:
+                deadline_upstream: bool = False, upstream_speed: float = 0.0) -> Policy:
     """The same networks behind a progress shield (``SACConfig.shield_speed``).
 
     Where the velocity made good is below ``speed`` m/s, no thruster runs more
@@ -212,18 +225,19 @@ def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: flo
     chart.  ``gain`` > 0 makes it proportional (``SACConfig.shield_gain``),
     ``deadline`` f in (0, 1] deadline-aware (``SACConfig.shield_deadline``; needs
     a policy that observes the time left; ``deadline_upstream``: only against the
-    current, ``SACConfig.shield_deadline_upstream``).  Needs a residual policy.
+    current, ``SACConfig.shield_deadline_upstream``); ``upstream_speed`` (m/s) the shield speed against
+    the current (``SACConfig.shield_upstream_speed``).  Needs a residual policy.
     """
     if not policy.sac_config.prior_cruise:
         raise ValueError(f"{policy.name}: a progress shield needs a residual policy (sac.prior_cruise > 0)")
     cfg = replace(policy.sac_config, residual_floor=float(floor), shield_speed=float(speed),
                   shield_clearance=float(clearance), shield_gain=float(gain), shield_near_land=float(near_land),
                   shield_onshore=float(onshore), shield_deadline=float(deadline),
-                  shield_deadline_upstream=bool(deadline_upstream))
+                  shield_deadline_upstream=bool(deadline_upstream), shield_upstream_speed=float(upstream_speed))
     meta = dict(policy.meta, shield={"speed": float(speed), "floor": float(floor), "clearance": float(clearance),
                                      "gain": float(gain), "near_land": float(near_land), "onshore": float(onshore),
                                      "deadline": float(deadline), "deadline_upstream": bool(deadline_upstream),
-                                     "of": policy.name})
+                                     "upstream_speed": float(upstream_speed), "of": policy.name})
     return Policy(policy.agent, cfg, policy.env_config, meta)
 
 
@@ -237,6 +251,14 @@ def with_governor(policy: Policy, speed: float, clearance: float = 0.0) -> Polic
     return Policy(policy.agent, cfg, policy.env_config,
                   dict(policy.meta, governor={"speed": float(speed), "clearance": float(clearance),
                                               "of": policy.name}))
+
+
+def with_ahead_only(policy: Policy, clearance: float) -> Policy:
+    """The same networks with no astern thrust beyond ``clearance`` m of charted land
+    (``SACConfig.ahead_only_clearance``; needs a policy that observes the chart); 0 turns it off."""
+    cfg = replace(policy.sac_config, ahead_only_clearance=float(clearance))
+    return Policy(policy.agent, cfg, policy.env_config,
+                  dict(policy.meta, ahead_only={"clearance": float(clearance), "of": policy.name}))
 
 
 def with_prior_avoid(policy: Policy, radius: float) -> Policy:

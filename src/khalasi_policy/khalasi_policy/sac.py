@@ -110,6 +110,13 @@ class SACConfig:
     # boat drifting cheaply with a following current keeps its drift (stage 8: the schedule at
     # f = 0.6 cost the single wake's following-current crossings 11 % more impulse).
     shield_deadline_upstream: bool = False
+    # Upstream shield speed (0 = off; needs a shield): where the measured current at the vessel has a
+    # component against the goal direction the shield speed is at least this many m/s.  Under the
+    # vessel's linear surge damping the impulse over a leg is c_s x the distance through the water,
+    # which against a current c at water speed u is D u / (u - c): it falls as u rises, so loitering
+    # against a current is what costs (the benchmark's random layouts: 1.7x A*'s time at 0.67x its
+    # thrust, docs/generalisation.md, stage 10).
+    shield_upstream_speed: float = 0.0
     # Governor (0 = off; needs a prior): wherever the speed made good is above this many m/s the
     # residual is capped at 0, so no thruster runs above the (steered) prior's duty.  With a
     # following current a faster boat pays more impulse per metre over ground, and the shielded
@@ -120,6 +127,12 @@ class SACConfig:
     # governor acts only where no dry cell of the chart lies within this many metres (a sprint
     # past a cylinder can outrun a vortex; the governor's extra failures were collisions).
     governor_clearance: float = 0.0
+    # Ahead only in open water (0 = off; needs the chart channel): beyond this many metres of every
+    # dry cell of the chart neither thruster runs astern (the executed action is clipped at 0).
+    # Astern thrust while under way forward pays twice, for the thrust and for the way it takes
+    # off; the shipped policy spent 3-10 % of its impulse astern on the weak wakes' crossings,
+    # where A* spends 0.2 % (stage 10).  Near land astern stays: it is the brake.
+    ahead_only_clearance: float = 0.0
 
     def __post_init__(self):
         if not -1.0 <= self.residual_floor <= 1.0:
@@ -130,7 +143,8 @@ class SACConfig:
         # the shield's refinements need a shield; the chart-aware ones need a policy that observes the chart
         needs = {"shield_clearance": "shield_speed", "shield_near_land": "shield_speed", "shield_gain": "shield_speed",
                  "shield_onshore": "shield_speed", "prior_avoid": "prior_cruise", "governor_speed": "prior_cruise",
-                 "governor_clearance": "governor_speed", "shield_deadline": "shield_speed"}
+                 "governor_clearance": "governor_speed", "shield_deadline": "shield_speed",
+                 "shield_upstream_speed": "shield_speed"}
         for name, base in needs.items():
             value = getattr(self, name)
             if value < 0 or (value > 0 and not getattr(self, base) > 0):
@@ -144,7 +158,10 @@ class SACConfig:
         if self.shield_deadline > 0 and self.state_dim <= STATE_DIM:
             raise ValueError("SACConfig.shield_deadline needs the time left in the state: a policy that observes it "
                              f"(env.observation.time_left: true), got state_dim={self.state_dim}")
-        for name in ("shield_clearance", "shield_near_land", "shield_onshore", "prior_avoid", "governor_clearance"):
+        if self.ahead_only_clearance < 0:
+            raise ValueError(f"SACConfig.ahead_only_clearance must be >= 0, got {self.ahead_only_clearance!r}")
+        for name in ("shield_clearance", "shield_near_land", "shield_onshore", "prior_avoid", "governor_clearance",
+                     "ahead_only_clearance"):
             if getattr(self, name) > 0 and self.grid_channels <= GRID_CHANNELS:
                 raise ValueError(f"SACConfig.{name} needs the chart channel: a policy that observes the chart "
                                  f"(env.observation.chart: true), got grid_channels={self.grid_channels}")
