@@ -18,9 +18,8 @@ for who in "${WHO[@]}"; do
   $PY scripts/shield_policy.py khalasi "$OUT/$who.pt" "${UP05[@]}" ${VARIANT[$who]} >/dev/null
 done
 source scripts/tuning_sets.sh
-UPSTREAM=(wake:1000001 wake:1000002 wake:1000006 wake:1000009 wake:1000013 wake:1000017 wake:1000022 wake:1000023)
 for who in "${WHO[@]}"; do
-  _fly "$OUT" "$who" "$W" upstream --flows "${UPSTREAM[@]}" --layouts upstream --episodes 8 --seed 7100
+  fly_upstream "$OUT" "$who" "$W"
   fly_tuning "$OUT" "$who" "$W"
 done
 INC=docs/training/stage8/tune/up0.5

@@ -20,9 +20,8 @@ for f in 1.0 0.8 0.6 0.4; do
   WHO+=("deadline$f")
 done
 source scripts/tuning_sets.sh
-UPSTREAM=(wake:1000001 wake:1000002 wake:1000006 wake:1000009 wake:1000013 wake:1000017 wake:1000022 wake:1000023)
 for who in "${WHO[@]}"; do
-  _fly "$OUT" "$who" "$W" upstream --flows "${UPSTREAM[@]}" --layouts upstream --episodes 8 --seed 7100
+  fly_upstream "$OUT" "$who" "$W"
   fly_tuning "$OUT" "$who" "$W"
 done
 sets=()

@@ -2,6 +2,7 @@
 # benchmark's or Table I's: 90 vertical on the three wakes (seed 5000), 60 on the held-out wakes
 # wake:1000000-1000011 (random layout, seed 7000), 60 on the coastal family worlds of scripts/coast_worlds.py
 # (random layout, seed 9000).  Needs PY; fly_tuning OUT WHO WORKERS flies OUT/WHO.pt into OUT/tune/WHO_{set}
+# (fly_upstream likewise into WHO_upstream)
 # (a set with records.json is not flown again).
 COAST=$($PY scripts/coast_worlds.py)
 WAKES=$(for i in $(seq 1000000 1000011); do printf 'wake:%s ' "$i"; done)
@@ -14,6 +15,13 @@ fly_tuning() {
   _fly "$out" "$who" "$w" coast --flows $COAST --layouts random --episodes 3 --seed 9000
   # shellcheck disable=SC2086
   _fly "$out" "$who" "$w" wakes --flows $WAKES --layouts random --episodes 5 --seed 7000
+}
+
+# stage 8's 64 upstream legs (layout upstream) on eight strong held-out wakes, seed 7100
+UPSTREAM=(wake:1000001 wake:1000002 wake:1000006 wake:1000009 wake:1000013 wake:1000017 wake:1000022 wake:1000023)
+
+fly_upstream() {
+  _fly "$1" "$2" "$3" upstream --flows "${UPSTREAM[@]}" --layouts upstream --episodes 8 --seed 7100
 }
 
 _fly() {
