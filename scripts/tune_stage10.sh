@@ -2,17 +2,19 @@
 # Stage 10's rule (docs/generalisation.md): four variants of stage 9's up0.5 (no astern in open water, a shield
 # speed against the current, both) on stage 8's 274 tuning episodes, scored against up0.5's committed records
 # (docs/training/stage8/tune/up0.5_*); scripts/tuning_score.py gives the counts, impulses and the per-wake cap.
-#   bash scripts/tune_stage10.sh OUT [WORKERS]
+#   bash scripts/tune_stage10.sh OUT [WORKERS [VARIANT ...]]   (default: stage 10's four; stage 10b's two by name)
 set -euo pipefail
-OUT=${1:?usage: tune_stage10.sh OUT [WORKERS]}
+OUT=${1:?usage: tune_stage10.sh OUT [WORKERS [VARIANT ...]]}
 W=${2:-1}
 PY=${PY:-.venv/bin/python}
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 mkdir -p "$OUT/tune"
 UP05=(--speed 0.4 --floor 0 --gain 1 --avoid 8 --onshore 4 --route 8 --governor 0.8 --deadline 0.5 --deadline-upstream)
 declare -A VARIANT=([ahead8]="--ahead-only 8" [ups0.6]="--upstream-speed 0.6" [ups0.8]="--upstream-speed 0.8"
-                    [ahead8_ups0.6]="--ahead-only 8 --upstream-speed 0.6")
+                    [ahead8_ups0.6]="--ahead-only 8 --upstream-speed 0.6"
+                    [ahead8_ups0.8]="--ahead-only 8 --upstream-speed 0.8" [ahead8_ups1.0]="--ahead-only 8 --upstream-speed 1.0")
 WHO=(ahead8 ups0.6 ups0.8 ahead8_ups0.6)
+[ $# -gt 2 ] && WHO=("${@:3}")
 for who in "${WHO[@]}"; do
   # shellcheck disable=SC2086  # the variant's flags are a word list
   $PY scripts/shield_policy.py khalasi "$OUT/$who.pt" "${UP05[@]}" ${VARIANT[$who]} >/dev/null
