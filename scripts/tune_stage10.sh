@@ -20,14 +20,10 @@ for who in "${WHO[@]}"; do
   $PY scripts/shield_policy.py khalasi "$OUT/$who.pt" "${UP05[@]}" ${VARIANT[$who]} >/dev/null
 done
 source scripts/tuning_sets.sh
+mapfile -t sets < <(stage8_folders docs/training/stage8/tune/up0.5)
 for who in "${WHO[@]}"; do
-  fly_upstream "$OUT" "$who" "$W"
-  fly_tuning "$OUT" "$who" "$W"
-done
-INC=docs/training/stage8/tune/up0.5
-sets=("${INC}_vertical" "${INC}_wakes" "${INC}_coast" "${INC}_upstream")
-for who in "${WHO[@]}"; do
-  for set in vertical wakes coast upstream; do sets+=("$OUT/tune/${who}_$set"); done
+  fly_stage8 "$OUT" "$who" "$W"
+  mapfile -t -O "${#sets[@]}" sets < <(stage8_folders "$OUT/tune/$who")
 done
 $PY scripts/tuning_score.py "${sets[@]}" --against runs/stage8/up0.5.pt --cap-per-flow _vertical=1.05 \
   | tee "$OUT/stage10_tuning.txt"

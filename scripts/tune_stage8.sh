@@ -20,12 +20,9 @@ for f in 1.0 0.8 0.6 0.4; do
   WHO+=("deadline$f")
 done
 source scripts/tuning_sets.sh
-for who in "${WHO[@]}"; do
-  fly_upstream "$OUT" "$who" "$W"
-  fly_tuning "$OUT" "$who" "$W"
-done
 sets=()
 for who in "${WHO[@]}"; do
-  for set in vertical wakes coast upstream; do sets+=("$OUT/tune/${who}_$set"); done
+  fly_stage8 "$OUT" "$who" "$W"
+  mapfile -t -O "${#sets[@]}" sets < <(stage8_folders "$OUT/tune/$who")
 done
 $PY scripts/tuning_score.py "${sets[@]}" --against "$OUT/$INC.pt" --cap _vertical=1.05 | tee "$OUT/stage8_tuning.txt"

@@ -24,6 +24,18 @@ fly_upstream() {
   _fly "$1" "$2" "$3" upstream --flows "${UPSTREAM[@]}" --layouts upstream --episodes 8 --seed 7100
 }
 
+# fly_stage8 OUT WHO WORKERS: stage 8's four tuning sets (stage 6's three and the upstream legs); stage8_folders
+# PREFIX lists their record folders (PREFIX_vertical ... PREFIX_upstream)
+fly_stage8() {
+  fly_upstream "$1" "$2" "$3"
+  fly_tuning "$1" "$2" "$3"
+}
+
+stage8_folders() {
+  local set
+  for set in vertical wakes coast upstream; do printf '%s\n' "${1}_$set"; done
+}
+
 _fly() {
   local out=$1 who=$2 w=$3 set=$4; shift 4
   [ -e "$out/tune/${who}_${set}/records.json" ] || $PY -m khalasi_policy.evaluate --controllers "$out/$who.pt" \

@@ -142,8 +142,9 @@ def shield_speeds(state, sac_cfg: SACConfig, *, distance_scale: float | None = N
     body frame like the goal offset) has a component against the goal direction; on those rows the speed is
     at least ``sac_cfg.shield_upstream_speed``."""
     s = np.asarray(state, dtype=np.float64)
-    against = s[:, 4] * s[:, 0] + s[:, 5] * s[:, 1] < 0     # flow . goal offset < 0 (the scales are positive)
     base = np.full(len(s), float(sac_cfg.shield_speed))
+    if sac_cfg.shield_upstream_speed > 0 or sac_cfg.shield_deadline_upstream:
+        against = s[:, 4] * s[:, 0] + s[:, 5] * s[:, 1] < 0     # flow . goal offset < 0 (the scales are positive)
     if sac_cfg.shield_upstream_speed > 0:
         base = np.where(against, np.maximum(base, sac_cfg.shield_upstream_speed), base)
     if not sac_cfg.shield_deadline > 0:
@@ -206,7 +207,6 @@ class Policy:
                            cell_size=self.env_config.gpr.resolution,
                            distance_scale=self.env_config.observation.distance_scale,
                            deadline_s=self.deadline_s if deadline_s is None else float(deadline_s))
-
 
 
 def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: float = 0.0,

@@ -130,8 +130,9 @@ class SACConfig:
     # Ahead only in open water (0 = off; needs the chart channel): beyond this many metres of every
     # dry cell of the chart neither thruster runs astern (the executed action is clipped at 0).
     # Astern thrust while under way forward pays twice, for the thrust and for the way it takes
-    # off; the shipped policy spent 3-10 % of its impulse astern on the weak wakes' crossings,
-    # where A* spends 0.2 % (stage 10).  Near land astern stays: it is the brake.
+    # off; the shipped policy spent 5.9 % of its impulse astern on the quarter-inflow single wake's
+    # crossings, where A* spends 0.2 % (scripts/impulse_breakdown.py, stage 10).  Near land astern
+    # stays: it is the brake.
     ahead_only_clearance: float = 0.0
 
     def __post_init__(self):
