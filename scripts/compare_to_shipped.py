@@ -51,8 +51,10 @@ def main(argv=None) -> None:
         sa = [s for s in ba if ship[s]["success"]]
         rsa = np.mean([ship[s]["thrust_impulse"] / astar[s]["thrust_impulse"] for s in sa]) if sa else np.nan
         extra = f" (shipped {rsa:.2f}x on {len(sa)})" if sa else ""
+        vs_ship = f"{rs:.2f}x on {len(both)}" if both else "-"
+        vs_astar = f"{ra:.2f}x on {len(ba)}{extra}" if ba else "- (A* flew none)"
         print(f"| {Path(name).name} | {flow} | {layout} | {len(seeds)} | {100 * s_ok:.0f} % | {100 * c_ok:.0f} % | "
-              f"{rs:.2f}x on {len(both)} | {ra:.2f}x on {len(ba)}{extra} |")
+              f"{vs_ship} | {vs_astar} |")
 
 
 if __name__ == "__main__":
