@@ -47,6 +47,8 @@ SETTINGS = {
                              " beyond {} m of land"),
     "--upstream-speed": ("m/s: the shield speed where the current opposes the goal direction",
                          ", at least {} m/s against the current"),
+    "--upstream-clearance": ("m: the upstream speed holds only with no dry chart cell this near (needs a chart policy)",
+                             " beyond {} m of land"),
     "--ahead-only": ("m: no astern thrust beyond this distance of every dry chart cell (needs a chart policy)",
                      ", no astern beyond {} m of land"),
     "--route": ("m: steer at a chart route that keeps this clearance where land blocks the goal (any policy)",
@@ -72,7 +74,8 @@ def main(argv=None) -> int:
         shielded = load_policy(args.policy)
         if not args.no_shield:
             shielded = with_shield(shielded, args.speed, args.floor, args.clearance, args.gain, args.near_land,
-                                   args.onshore, args.deadline, args.deadline_upstream, args.upstream_speed)
+                                   args.onshore, args.deadline, args.deadline_upstream, args.upstream_speed,
+                                   args.upstream_clearance)
         if args.avoid:
             shielded = with_prior_avoid(shielded, args.avoid)
         if args.governor or args.governor_clearance:

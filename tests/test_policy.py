@@ -614,6 +614,40 @@ def test_upstream_shield_speed_holds_only_against_the_current():
         SACConfig(prior_cruise=0.35, shield_upstream_speed=0.7)
 
 
+def test_upstream_clearance_keeps_the_upstream_shield_speed_off_near_land():
+    """sac.shield_upstream_clearance: against the current the shield speed rises to the upstream speed only
+    with no dry chart cell within the clearance; beside land it stays the plain shield speed."""
+    from khalasi_policy.policy import apply_prior, load_policy, shield_speeds, with_shield
+    from khalasi_policy.sac import SACConfig
+
+    state = np.zeros((2, 11), np.float32)
+    state[:, 0], state[:, 8], state[:, 10] = 1.5, 1.0, 1.0
+    state[:, 4] = -0.5 / 0.8                                           # both against the current
+    state[:, 2] = 1.0                                                  # surge 0.8 m/s: made good 0.3
+    chart = np.ones((2, 8, 8), np.float32)
+    chart[1, 4, 5] = 0.0                                               # row 1: a dry cell 6.3 m off
+    cfg = SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_speed=0.4, shield_gain=1.0,
+                    shield_upstream_speed=1.0, shield_upstream_clearance=8.0, grid_channels=5, state_dim=11)
+    np.testing.assert_allclose(shield_speeds(state, cfg, chart=chart, cell_size=4.0), [1.0, 0.4])
+    everywhere = replace(cfg, shield_upstream_clearance=0.0)
+    np.testing.assert_allclose(shield_speeds(state, everywhere), [1.0, 1.0])
+    cancel = np.full((2, 2), -0.35, np.float32)
+    act = apply_prior(cancel, state, cfg, flow_scale=0.8, chart=chart, cell_size=4.0, distance_scale=100.0)
+    np.testing.assert_allclose(act[0], [1.0, 1.0], atol=1e-6)          # 0.7 m/s short in open water: flat out
+    np.testing.assert_allclose(act[1], [0.35 + 0.1] * 2, atol=1e-5)    # beside land: 0.1 m/s short only
+    with pytest.raises(ValueError, match="shield_upstream_speed"):
+        SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_speed=0.4, shield_upstream_clearance=8.0,
+                  grid_channels=5)
+    with pytest.raises(ValueError, match="chart"):
+        shield_speeds(state, cfg)
+    shipped = load_policy("khalasi")
+    sc = shipped.sac_config
+    assert sc.shield_upstream_clearance == 0.0                        # a file written before the option loads
+    near = with_shield(shipped, sc.shield_speed, sc.residual_floor, gain=sc.shield_gain, upstream_speed=1.0,
+                       upstream_clearance=8.0)
+    assert near.sac_config.shield_upstream_clearance == 8.0
+
+
 def test_ahead_only_clips_astern_thrust_in_open_water_and_keeps_the_brake_near_land():
     """sac.ahead_only_clearance: beyond that distance of every dry chart cell no thruster runs astern;
     within it the action is the policy's, astern included."""

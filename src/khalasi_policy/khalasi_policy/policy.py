@@ -87,8 +87,8 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
     if sac_cfg.residual_floor > -1.0:
         floored = np.maximum(residual, np.float32(sac_cfg.residual_floor))
         if sac_cfg.shield_speed > 0:
-            shortfall = shield_speeds(state, sac_cfg, distance_scale=distance_scale,
-                                      deadline_s=deadline_s) - made_good(state, flow_scale)
+            shortfall = shield_speeds(state, sac_cfg, distance_scale=distance_scale, deadline_s=deadline_s,
+                                      chart=chart, cell_size=cell_size) - made_good(state, flow_scale)
             stalled = shortfall > 0
             if sac_cfg.shield_gain > 0:
                 raised = sac_cfg.residual_floor + sac_cfg.shield_gain * np.maximum(shortfall, 0.0)
@@ -132,7 +132,7 @@ def _ahead_only(action, sac_cfg: SACConfig, chart, cell_size) -> np.ndarray:
 
 
 def shield_speeds(state, sac_cfg: SACConfig, *, distance_scale: float | None = None,
-                  deadline_s: float | None = None) -> np.ndarray:
+                  deadline_s: float | None = None, chart=None, cell_size: float | None = None) -> np.ndarray:
     """Each row's shield speed (m/s, (B,)): ``sac_cfg.shield_speed``, or with ``sac_cfg.shield_deadline`` f
     the larger of it and distance / (f x time left), the speed that reaches the steer point with 1 - f of the
     remaining time to spare.  Distance = |state 0-1| x ``distance_scale`` (the goal in open water; a routed
@@ -140,13 +140,19 @@ def shield_speeds(state, sac_cfg: SACConfig, *, distance_scale: float | None = N
     is unbounded, so the proportional floor (``shield_gain``) saturates: the last seconds go at full duty.
     With ``sac_cfg.shield_deadline_upstream`` the schedule holds only on rows whose measured current (state 4-5,
     body frame like the goal offset) has a component against the goal direction; on those rows the speed is
-    at least ``sac_cfg.shield_upstream_speed``."""
+    at least ``sac_cfg.shield_upstream_speed`` (with ``sac_cfg.shield_upstream_clearance`` > 0 only on rows
+    with no dry cell of ``chart`` within that distance)."""
     s = np.asarray(state, dtype=np.float64)
     base = np.full(len(s), float(sac_cfg.shield_speed))
     if sac_cfg.shield_upstream_speed > 0 or sac_cfg.shield_deadline_upstream:
         against = s[:, 4] * s[:, 0] + s[:, 5] * s[:, 1] < 0     # flow . goal offset < 0 (the scales are positive)
     if sac_cfg.shield_upstream_speed > 0:
-        base = np.where(against, np.maximum(base, sac_cfg.shield_upstream_speed), base)
+        raise_up = against
+        if sac_cfg.shield_upstream_clearance > 0:
+            _require_chart(chart, cell_size, "an upstream shield speed in open water only "
+                                             "(sac.shield_upstream_clearance > 0)")
+            raise_up = against & ~shore_within(chart, cell_size, sac_cfg.shield_upstream_clearance)
+        base = np.where(raise_up, np.maximum(base, sac_cfg.shield_upstream_speed), base)
     if not sac_cfg.shield_deadline > 0:
         return base
     if distance_scale is None or deadline_s is None or s.shape[1] <= STATE_DIM:
@@ -211,7 +217,8 @@ class Policy:
 
 def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: float = 0.0,
                 gain: float = 0.0, near_land: float = 0.0, onshore: float = 0.0, deadline: float = 0.0,
-                deadline_upstream: bool = False, upstream_speed: float = 0.0) -> Policy:
+                deadline_upstream: bool = False, upstream_speed: float = 0.0,
+                upstream_clearance: float = 0.0) -> Policy:
     """The same networks behind a progress shield (``SACConfig.shield_speed``).
 
     Where the velocity made good is below ``speed`` m/s, no thruster runs more
@@ -226,18 +233,21 @@ def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: flo
     ``deadline`` f in (0, 1] deadline-aware (``SACConfig.shield_deadline``; needs
     a policy that observes the time left; ``deadline_upstream``: only against the
     current, ``SACConfig.shield_deadline_upstream``); ``upstream_speed`` (m/s) the shield speed against
-    the current (``SACConfig.shield_upstream_speed``).  Needs a residual policy.
+    the current (``SACConfig.shield_upstream_speed``; ``upstream_clearance`` (m): only that far from land,
+    ``SACConfig.shield_upstream_clearance``).  Needs a residual policy.
     """
     if not policy.sac_config.prior_cruise:
         raise ValueError(f"{policy.name}: a progress shield needs a residual policy (sac.prior_cruise > 0)")
     cfg = replace(policy.sac_config, residual_floor=float(floor), shield_speed=float(speed),
                   shield_clearance=float(clearance), shield_gain=float(gain), shield_near_land=float(near_land),
                   shield_onshore=float(onshore), shield_deadline=float(deadline),
-                  shield_deadline_upstream=bool(deadline_upstream), shield_upstream_speed=float(upstream_speed))
+                  shield_deadline_upstream=bool(deadline_upstream), shield_upstream_speed=float(upstream_speed),
+                  shield_upstream_clearance=float(upstream_clearance))
     meta = dict(policy.meta, shield={"speed": float(speed), "floor": float(floor), "clearance": float(clearance),
                                      "gain": float(gain), "near_land": float(near_land), "onshore": float(onshore),
                                      "deadline": float(deadline), "deadline_upstream": bool(deadline_upstream),
-                                     "upstream_speed": float(upstream_speed), "of": policy.name})
+                                     "upstream_speed": float(upstream_speed),
+                                     "upstream_clearance": float(upstream_clearance), "of": policy.name})
     return Policy(policy.agent, cfg, policy.env_config, meta)
 
 

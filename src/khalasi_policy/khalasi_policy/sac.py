@@ -117,6 +117,11 @@ class SACConfig:
     # against a current is what costs (the benchmark's random layouts: 1.7x A*'s time at 0.67x its
     # thrust, docs/generalisation.md, stage 10).
     shield_upstream_speed: float = 0.0
+    # Upstream shield speed in open water only (0 = everywhere; needs an upstream speed and the chart
+    # channel): it holds only where no dry cell of the chart lies within this many metres.  Pushed
+    # toward the goal at full duty beside a coast, a boat spawned there against the current hit it
+    # within seconds (the paper run's MET sample, seeds 55, 58 and 65: docs/generalisation.md, stage 10c).
+    shield_upstream_clearance: float = 0.0
     # Governor (0 = off; needs a prior): wherever the speed made good is above this many m/s the
     # residual is capped at 0, so no thruster runs above the (steered) prior's duty.  With a
     # following current a faster boat pays more impulse per metre over ground, and the shielded
@@ -145,7 +150,7 @@ class SACConfig:
         needs = {"shield_clearance": "shield_speed", "shield_near_land": "shield_speed", "shield_gain": "shield_speed",
                  "shield_onshore": "shield_speed", "prior_avoid": "prior_cruise", "governor_speed": "prior_cruise",
                  "governor_clearance": "governor_speed", "shield_deadline": "shield_speed",
-                 "shield_upstream_speed": "shield_speed"}
+                 "shield_upstream_speed": "shield_speed", "shield_upstream_clearance": "shield_upstream_speed"}
         for name, base in needs.items():
             value = getattr(self, name)
             if value < 0 or (value > 0 and not getattr(self, base) > 0):
@@ -162,7 +167,7 @@ class SACConfig:
         if self.ahead_only_clearance < 0:
             raise ValueError(f"SACConfig.ahead_only_clearance must be >= 0, got {self.ahead_only_clearance!r}")
         for name in ("shield_clearance", "shield_near_land", "shield_onshore", "prior_avoid", "governor_clearance",
-                     "ahead_only_clearance"):
+                     "ahead_only_clearance", "shield_upstream_clearance"):
             if getattr(self, name) > 0 and self.grid_channels <= GRID_CHANNELS:
                 raise ValueError(f"SACConfig.{name} needs the chart channel: a policy that observes the chart "
                                  f"(env.observation.chart: true), got grid_channels={self.grid_channels}")
