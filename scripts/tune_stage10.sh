@@ -10,9 +10,7 @@ W=${2:-1}
 PY=${PY:-.venv/bin/python}
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 mkdir -p "$OUT/tune"
-# the shipped networks' committed file: `khalasi` itself carries the shipped action map, and a setting a flag leaves
-# out (e.g. stage 10's --ahead-only) would be kept from it, so the variants would change with each ship
-BASE=${BASE:-docs/training/khalasi_general_full/candidate_200k.pt}
+source scripts/tuning_sets.sh    # BASE, the tuning sets
 UP05=(--speed 0.4 --floor 0 --gain 1 --avoid 8 --onshore 4 --route 8 --governor 0.8 --deadline 0.5 --deadline-upstream)
 declare -A VARIANT=([ahead8]="--ahead-only 8" [ups0.6]="--upstream-speed 0.6" [ups0.8]="--upstream-speed 0.8"
                     [ahead8_ups0.6]="--ahead-only 8 --upstream-speed 0.6"
@@ -28,7 +26,6 @@ for who in "${WHO[@]}"; do
   # shellcheck disable=SC2086  # the variant's flags are a word list
   $PY scripts/shield_policy.py "$BASE" "$OUT/$who.pt" "${UP05[@]}" ${VARIANT[$who]} >/dev/null
 done
-source scripts/tuning_sets.sh
 mapfile -t sets < <(stage8_folders docs/training/stage8/tune/up0.5)
 for who in "${WHO[@]}"; do
   fly_stage8 "$OUT" "$who" "$W"

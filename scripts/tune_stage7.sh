@@ -12,9 +12,7 @@ PY=${PY:-.venv/bin/python}
 SNAPS=${SNAPS:-runs/khalasi_general_balanced/snapshots}
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 mkdir -p "$OUT"
-# the shipped networks' committed file: `khalasi` itself carries the shipped action map, and a setting a flag leaves
-# out (e.g. stage 10's --ahead-only) would be kept from it, so the variants would change with each ship
-BASE=${BASE:-docs/training/khalasi_general_full/candidate_200k.pt}
+source scripts/tuning_sets.sh    # BASE, the tuning sets
 SHIELD=(--speed 0.4 --floor 0 --gain 1 --avoid 8 --onshore 4 --route 8 --governor 0.8)
 # stage 6's shipped policy: its networks and action map without stage 8's deadline (the same file either side of it)
 [ -e "$OUT/route8_gov0.8.pt" ] || $PY scripts/shield_policy.py "$BASE" "$OUT/route8_gov0.8.pt" "${SHIELD[@]}" >/dev/null
@@ -24,7 +22,6 @@ for s in 00600012 00680008 00760004 00840000 00920010 01000006; do
   WHO+=("bal${s#00}")
 done
 if [ -n "${PICK:-}" ]; then $PY scripts/shield_policy.py "$PICK" "$OUT/route7b.pt" "${SHIELD[@]}" >/dev/null; WHO+=(route7b); fi
-source scripts/tuning_sets.sh
 for who in "${WHO[@]}"; do fly_tuning "$OUT" "$who" "$W"; done
 sets=()
 for who in "${WHO[@]}"; do sets+=("$OUT/tune/${who}_vertical" "$OUT/tune/${who}_wakes" "$OUT/tune/${who}_coast"); done

@@ -10,9 +10,7 @@ W=${2:-1}
 PY=${PY:-.venv/bin/python}
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 mkdir -p "$OUT/tune"
-# the shipped networks' committed file: `khalasi` itself carries the shipped action map, and a setting a flag leaves
-# out (e.g. stage 10's --ahead-only) would be kept from it, so the variants would change with each ship
-BASE=${BASE:-docs/training/khalasi_general_full/candidate_200k.pt}
+source scripts/tuning_sets.sh    # BASE, the tuning sets
 MAP=(--speed 0.4 --floor 0 --gain 1 --avoid 8 --onshore 4 --route 8 --governor 0.8)
 INC=route8_gov0.8
 # stage 6's shipped policy: its networks and action map with no deadline (the shipped file before or after stage 8)
@@ -22,7 +20,6 @@ for f in 1.0 0.8 0.6 0.4; do
   $PY scripts/shield_policy.py "$BASE" "$OUT/deadline$f.pt" "${MAP[@]}" --deadline "$f" >/dev/null
   WHO+=("deadline$f")
 done
-source scripts/tuning_sets.sh
 sets=()
 for who in "${WHO[@]}"; do
   fly_stage8 "$OUT" "$who" "$W"

@@ -1,9 +1,13 @@
-# Sourced by the tune_route*.sh scripts: stage 6's 210 tuning episodes (docs/generalisation.md), never the
+# Sourced by the tune_route*.sh and tune_stage*.sh scripts: stage 6's 210 tuning episodes (docs/generalisation.md), never the
 # benchmark's or Table I's: 90 vertical on the three wakes (seed 5000), 60 on the held-out wakes
 # wake:1000000-1000011 (random layout, seed 7000), 60 on the coastal family worlds of scripts/coast_worlds.py
 # (random layout, seed 9000).  Needs PY; fly_tuning OUT WHO WORKERS flies OUT/WHO.pt into OUT/tune/WHO_{set}
 # (fly_upstream likewise into WHO_upstream)
 # (a set with records.json is not flown again).
+# BASE: the variants' networks, stage 6's committed file.  `khalasi` itself carries the shipped action map, and a
+# setting a variant's flags leave out (e.g. --ahead-only) would be kept from it, so variants built from it would
+# change with each ship.
+BASE=${BASE:-docs/training/khalasi_general_full/candidate_200k.pt}
 COAST=$($PY scripts/coast_worlds.py)
 WAKES=$(for i in $(seq 1000000 1000011); do printf 'wake:%s ' "$i"; done)
 
