@@ -348,8 +348,8 @@ def test_respawn_keeps_the_mission_going_when_the_gpr_and_the_policy_die(tmp_pat
     kill_leftovers, our_processes, runner, wait_stepping = _mission_helpers()
     run = tmp_path / "run"
     with isolated_ros_env(log_dir=tmp_path / "roslog"):
-        # 400 steps (~16 s at the sim's pace): with 160 a loaded machine's recorder lagged so far behind that the
-        # mission had ended before the second kill (the policy node was gone: a CI flake, 2026-12-24)
+        # 400 steps: the second kill waits for the recorder's odometry count, which lags on a loaded machine;
+        # the mission must outlast that wait or the policy node is gone before it is killed
         proc = runner(tmp_path, "--respawn", "--set", "thrusters.max_steps=400")
         try:
             wait_stepping(tmp_path, proc, steps=20)

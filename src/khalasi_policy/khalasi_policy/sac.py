@@ -119,8 +119,8 @@ class SACConfig:
     shield_upstream_speed: float = 0.0
     # Upstream shield speed in open water only (0 = everywhere; needs an upstream speed and the chart
     # channel): it holds only where no dry cell of the chart lies within this many metres.  Pushed
-    # toward the goal at full duty beside a coast, a boat spawned there against the current hit it
-    # within seconds (the paper run's MET sample, seeds 55, 58 and 65: docs/generalisation.md, stage 10c).
+    # toward the goal at full duty beside a coast, a boat starting there against the current is set
+    # onto it within seconds (docs/generalisation.md, stage 10c).
     shield_upstream_clearance: float = 0.0
     # Governor (0 = off; needs a prior): wherever the speed made good is above this many m/s the
     # residual is capped at 0, so no thruster runs above the (steered) prior's duty.  With a
