@@ -12,7 +12,8 @@ elsewhere the policy acts as trained
 steer around charted land within that distance (``SACConfig.prior_avoid``) and ``--near-land`` (m) holds
 the floor within that distance of land whatever the speed (``SACConfig.shield_near_land``), ``--onshore``
 (m) within that distance of land the boat is being set onto (``SACConfig.shield_onshore``); ``--governor``
-(m/s) caps the thrust at the prior's above that speed made good (``SACConfig.governor_speed``);
+(m/s) caps the thrust at the prior's above that speed made good (``SACConfig.governor_speed``); ``--crab``
+(m/s) makes the prior hold the goal bearing over ground in the measured current (``SACConfig.prior_crab``);
 ``--route`` (m) makes the policy steer at a route around charted land that keeps that clearance, its
 waypoint up to ``--lookahead`` m ahead (``ObservationConfig.route_clearance``, ``policy.with_route``);
 ``--no-shield`` leaves the shield out (``khalasi --no-shield --route 8``: the shipped policy, routed).  The networks
@@ -24,7 +25,7 @@ import argparse
 import sys
 
 from khalasi_policy.policy import (PolicyLoadError, load_policy, save_policy, with_ahead_only, with_governor,
-                                   with_prior_avoid, with_route, with_shield)
+                                   with_prior_avoid, with_prior_crab, with_route, with_shield)
 
 
 #: the optional settings (m, m/s or per m/s; 0 = off): flag -> (help, what the summary line says when set)
@@ -51,6 +52,8 @@ SETTINGS = {
                              " beyond {} m of land"),
     "--ahead-only": ("m: no astern thrust beyond this distance of every dry chart cell (needs a chart policy)",
                      ", no astern beyond {} m of land"),
+    "--crab": ("m/s: the prior holds the goal bearing over ground in the measured current, at a water speed of at "
+               "least this", ", prior crabbing at {} m/s or more"),
     "--route": ("m: steer at a chart route that keeps this clearance where land blocks the goal (any policy)",
                 ", routed around land at {} m"),
 }
@@ -80,6 +83,8 @@ def main(argv=None) -> int:
             shielded = with_prior_avoid(shielded, args.avoid)
         if args.governor or args.governor_clearance:
             shielded = with_governor(shielded, args.governor, args.governor_clearance)
+        if args.crab:
+            shielded = with_prior_crab(shielded, args.crab)
         if args.ahead_only:
             shielded = with_ahead_only(shielded, args.ahead_only)
         if args.route:

@@ -673,6 +673,38 @@ def test_ahead_only_clips_astern_thrust_in_open_water_and_keeps_the_brake_near_l
     assert with_ahead_only(shipped, 8.0).sac_config.ahead_only_clearance == 8.0
 
 
+def test_the_crabbing_prior_holds_the_goal_bearing_over_ground_in_a_cross_current(tmp_path):
+    """sac.prior_crab: the prior steers the water heading whose velocity plus the measured current points at
+    the goal (the vessel has no sway), not the bow at the goal; with no current it is the plain prior."""
+    from khalasi_policy.controllers import crab_toward_goal
+    from khalasi_policy.policy import apply_prior, load_policy, save_policy, with_prior_crab
+    from khalasi_policy.sac import SACConfig
+
+    cfg = SACConfig(prior_cruise=0.35, prior_crab=0.4)
+    state = np.zeros((3, 10), np.float32)
+    state[:, 0], state[:, 8] = 2.0, 1.0                                # goal dead ahead, yaw 0
+    state[:, 2] = 0.4 / 0.8                                            # surge 0.4 m/s (flow_scale 0.8)
+    state[0, 5] = 0.2 / 0.8                                            # row 0: 0.2 m/s across, to port
+    state[2, 5] = 2.0 / 0.8                                            # row 2: 2 m/s across, past max speed
+    turned = crab_toward_goal(state, 0.4, 0.8, 1.2)
+    np.testing.assert_allclose(np.hypot(turned[:, 0], turned[:, 1]), 2.0, rtol=1e-6)   # only the direction turns
+    ux, uy = 0.4 * turned[0, 0] / 2.0, 0.4 * turned[0, 1] / 2.0          # the water velocity at 0.4 m/s
+    assert abs(uy + 0.2) < 1e-6 and ux > 0                             # ground velocity (ux, uy + 0.2) on the goal
+    e = np.arctan2(-0.2, np.sqrt(0.4 ** 2 - 0.2 ** 2))                 # 30 degrees to starboard
+    act = apply_prior(np.zeros((3, 2), np.float32), state, cfg, flow_scale=0.8)
+    np.testing.assert_allclose(act[0], [0.35 - e, 0.35 + e], atol=1e-5)
+    np.testing.assert_allclose(act[1], [0.35, 0.35], atol=1e-6)        # no current: the plain prior
+    assert turned[2, 1] < 0 and abs(turned[2, 0]) < 1e-6 + abs(turned[2, 1])   # stemming what it cannot cross
+    plain = apply_prior(np.zeros((3, 2), np.float32), state, replace(cfg, prior_crab=0.0), flow_scale=0.8)
+    np.testing.assert_allclose(plain[0], [0.35, 0.35], atol=1e-6)      # off: bow on the goal
+    with pytest.raises(ValueError, match="prior_cruise"):
+        SACConfig(prior_crab=0.4)
+    crabbed = with_prior_crab(load_policy("khalasi"), 0.4)
+    save_policy(crabbed, tmp_path / "crab.pt")
+    assert load_policy(tmp_path / "crab.pt").sac_config.prior_crab == 0.4
+    assert load_policy("khalasi").sac_config.prior_crab == 0.0         # a file written before the option loads
+
+
 def test_a_policy_flies_its_deadline_aware_shield_to_the_pilots_deadline(tmp_path):
     """The shipped generalist behind the deadline-aware shield: the file keeps f, Policy.act reads the
     policy's deadline (its step budget) and a pilot with its own deadline_s hands it that one."""

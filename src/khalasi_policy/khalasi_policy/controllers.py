@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from .observation import nearest_dry
+from .planning.legs import crab_water_velocity
 
 
 def deadline_kwargs(controller, deadline_s: float) -> dict:
@@ -88,4 +89,32 @@ def steer_around_land(state, chart, cell_size: float, radius: float, distance_sc
     bx, by = c * hx + sn * hy, -sn * hx + c * hy                              # back to the body frame
     s[:, 0] = np.where(steer, bx, gbx)
     s[:, 1] = np.where(steer, by, gby)
+    return s.astype(np.float32)
+
+
+def crab_toward_goal(state, speed: float, flow_scale: float, max_speed: float) -> np.ndarray:
+    """The state with its goal offset turned to the water heading that holds the goal bearing over ground
+    ((B, D) copy, float32).
+
+    The vessel has no sway, so over ground it moves at its surge along the heading plus the current; a
+    controller that points the bow at the goal (:class:`GoToGoalController`) is set off the line by any
+    cross-current and closes on the goal along a curve, paying the damping over the longer path through
+    the water.  Here the goal offset (state 0-1, body frame) is turned to the water velocity that makes
+    good the goal's bearing in the measured current (state 4-5 times ``flow_scale``, m/s, body frame) at
+    water speed max(surge (state 2 times ``flow_scale``), ``speed``) (``planning.legs.crab_water_velocity``,
+    A*'s own path follower: where that speed cannot stem the cross-current it assumes ``max_speed``, and
+    where even that cannot it heads into the current).  Only the offset's direction changes.
+    """
+    s = np.array(state, dtype=np.float64)
+    gx, gy = s[:, 0], s[:, 1]
+    gnorm = np.hypot(gx, gy)
+    safe = np.where(gnorm > 0, gnorm, 1.0)
+    water = np.maximum(flow_scale * s[:, 2], float(speed))
+    ux, uy = crab_water_velocity(gx / safe, gy / safe, flow_scale * s[:, 4], flow_scale * s[:, 5], water,
+                                 float(max_speed))
+    un = np.hypot(ux, uy)
+    turn = (gnorm > 0) & (un > 1e-9)
+    un = np.where(turn, un, 1.0)
+    s[:, 0] = np.where(turn, ux / un * gnorm, gx)
+    s[:, 1] = np.where(turn, uy / un * gnorm, gy)
     return s.astype(np.float32)

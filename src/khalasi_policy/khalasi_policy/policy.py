@@ -18,7 +18,7 @@ import torch
 from khalasi_gpr import GPRConfig
 from khalasi_thrusters import VesselParams
 
-from .controllers import GoToGoalController, steer_around_land
+from .controllers import GoToGoalController, crab_toward_goal, steer_around_land
 from .env import EnvConfig
 from .observation import STATE_DIM, ObservationConfig, chart_channel, made_good, set_onshore, shore_within
 from .sac import SAC, SACConfig
@@ -55,7 +55,7 @@ def _require_chart(chart, cell_size, what: str) -> None:
 
 def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart=None,
                 cell_size: float | None = None, distance_scale: float | None = None,
-                deadline_s: float | None = None) -> np.ndarray:
+                deadline_s: float | None = None, max_speed: float | None = None) -> np.ndarray:
     """The executed action of a residual policy: clip(go-to-goal prior + max(residual, floor), -1, 1).
 
     Without a prior (``sac_cfg.prior_cruise == 0``) the actor's output is the
@@ -79,7 +79,9 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
     With ``sac_cfg.prior_avoid`` > 0
     the prior steers around the chart's land (:func:`steer_around_land`, goal
     offsets scaled by ``distance_scale`` m), and floor and residual are taken
-    from that steered prior.  Training (the env's action) and
+    from that steered prior.  With ``sac_cfg.prior_crab`` > 0 the prior then steers the heading that holds
+    that bearing over ground in the measured current (:func:`crab_toward_goal`; ``max_speed``, m/s, the
+    vessel's, default :class:`VesselParams`').  Training (the env's action) and
     :meth:`Policy.act` both go through here, so a residual policy acts the same
     everywhere.
     """
@@ -117,6 +119,9 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
             raise ValueError("a chart-aware prior (sac.prior_avoid > 0) needs the observation's chart channel, "
                              "its cell size and the distance scale")
         state = steer_around_land(state, chart, cell_size, sac_cfg.prior_avoid, distance_scale)
+    if sac_cfg.prior_crab > 0:
+        state = crab_toward_goal(state, sac_cfg.prior_crab, flow_scale,
+                                 VesselParams().max_speed if max_speed is None else max_speed)
     prior = GoToGoalController(cruise=sac_cfg.prior_cruise, gain=sac_cfg.prior_gain).act({"state": state})
     return _ahead_only(np.clip(prior + residual, -1.0, 1.0).astype(np.float32), sac_cfg, chart, cell_size)
 
@@ -212,7 +217,8 @@ class Policy:
                            flow_scale=self.env_config.observation.flow_scale, chart=chart_channel(grid[:n]),
                            cell_size=self.env_config.gpr.resolution,
                            distance_scale=self.env_config.observation.distance_scale,
-                           deadline_s=self.deadline_s if deadline_s is None else float(deadline_s))
+                           deadline_s=self.deadline_s if deadline_s is None else float(deadline_s),
+                           max_speed=self.env_config.vessel.max_speed)
 
 
 def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: float = 0.0,
@@ -269,6 +275,17 @@ def with_ahead_only(policy: Policy, clearance: float) -> Policy:
     cfg = replace(policy.sac_config, ahead_only_clearance=float(clearance))
     return Policy(policy.agent, cfg, policy.env_config,
                   dict(policy.meta, ahead_only={"clearance": float(clearance), "of": policy.name}))
+
+
+def with_prior_crab(policy: Policy, speed: float) -> Policy:
+    """The same networks with a crabbing prior (``SACConfig.prior_crab``): the prior holds the goal bearing over
+    ground in the measured current, at a water speed of at least ``speed`` m/s.  Needs a residual policy;
+    ``speed`` 0 turns it off."""
+    if not policy.sac_config.prior_cruise:
+        raise ValueError(f"{policy.name}: a crabbing prior needs a residual policy (sac.prior_cruise > 0)")
+    cfg = replace(policy.sac_config, prior_crab=float(speed))
+    return Policy(policy.agent, cfg, policy.env_config,
+                  dict(policy.meta, prior_crab={"speed": float(speed), "of": policy.name}))
 
 
 def with_prior_avoid(policy: Policy, radius: float) -> Policy:

@@ -139,6 +139,13 @@ class SACConfig:
     # crossings, where A* spends 0.2 % (scripts/impulse_breakdown.py, stage 10).  Near land astern
     # stays: it is the brake.
     ahead_only_clearance: float = 0.0
+    # Crabbing prior (0 = off; needs a prior): the prior steers the heading that holds the goal bearing
+    # over ground in the measured current, assuming a water speed of at least this many m/s
+    # (controllers.crab_toward_goal), instead of pointing the bow at the goal.  The vessel has no sway:
+    # bow on the goal in a cross-current, it is set off the line and closes on a curve, and the damping
+    # charges the longer path through the water.  On the single wake's random layouts the shipped
+    # policy flew 1.2x A*'s steps over a 1.05x ground path (scripts/impulse_breakdown.py, stage 13).
+    prior_crab: float = 0.0
 
     def __post_init__(self):
         if not -1.0 <= self.residual_floor <= 1.0:
@@ -150,7 +157,8 @@ class SACConfig:
         needs = {"shield_clearance": "shield_speed", "shield_near_land": "shield_speed", "shield_gain": "shield_speed",
                  "shield_onshore": "shield_speed", "prior_avoid": "prior_cruise", "governor_speed": "prior_cruise",
                  "governor_clearance": "governor_speed", "shield_deadline": "shield_speed",
-                 "shield_upstream_speed": "shield_speed", "shield_upstream_clearance": "shield_upstream_speed"}
+                 "shield_upstream_speed": "shield_speed", "shield_upstream_clearance": "shield_upstream_speed",
+                 "prior_crab": "prior_cruise"}
         for name, base in needs.items():
             value = getattr(self, name)
             if value < 0 or (value > 0 and not getattr(self, base) > 0):
