@@ -13,7 +13,8 @@ steer around charted land within that distance (``SACConfig.prior_avoid``) and `
 the floor within that distance of land whatever the speed (``SACConfig.shield_near_land``), ``--onshore``
 (m) within that distance of land the boat is being set onto (``SACConfig.shield_onshore``); ``--governor``
 (m/s) caps the thrust at the prior's above that speed made good (``SACConfig.governor_speed``); ``--crab``
-(m/s) makes the prior hold the goal bearing over ground in the measured current (``SACConfig.prior_crab``);
+(m/s) makes the prior hold the goal bearing over ground in the measured current (``SACConfig.prior_crab``;
+``--crab-not-upstream``: only where the current does not oppose the goal direction);
 ``--route`` (m) makes the policy steer at a route around charted land that keeps that clearance, its
 waypoint up to ``--lookahead`` m ahead (``ObservationConfig.route_clearance``, ``policy.with_route``);
 ``--no-shield`` leaves the shield out (``khalasi --no-shield --route 8``: the shipped policy, routed).  The networks
@@ -70,6 +71,8 @@ def main(argv=None) -> int:
     ap.add_argument("--lookahead", type=float, default=30.0, help="m: how far along the route its waypoint lies")
     ap.add_argument("--deadline-upstream", action="store_true",
                     help="the --deadline schedule only where the current opposes the goal direction")
+    ap.add_argument("--crab-not-upstream", action="store_true",
+                    help="the --crab only where the current has no component against the goal direction")
     ap.add_argument("--no-shield", action="store_true",
                     help="no progress shield (any policy, e.g. the shipped one with only --route)")
     args = ap.parse_args(argv)
@@ -84,7 +87,7 @@ def main(argv=None) -> int:
         if args.governor or args.governor_clearance:
             shielded = with_governor(shielded, args.governor, args.governor_clearance)
         if args.crab:
-            shielded = with_prior_crab(shielded, args.crab)
+            shielded = with_prior_crab(shielded, args.crab, upstream=not args.crab_not_upstream)
         if args.ahead_only:
             shielded = with_ahead_only(shielded, args.ahead_only)
         if args.route:
@@ -98,7 +101,8 @@ def main(argv=None) -> int:
           + (" unshielded" if args.no_shield else f" behind a shield at {args.speed} m/s, floor {args.floor}")
           + "".join(said.format(value) for value, said in values if value)
           + (f" ({args.lookahead} m ahead)" if args.route else "")
-          + (" (the deadline against the current only)" if args.deadline_upstream else ""))
+          + (" (the deadline against the current only)" if args.deadline_upstream else "")
+          + (" (the crab off upstream)" if args.crab and args.crab_not_upstream else ""))
     return 0
 
 

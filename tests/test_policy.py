@@ -699,6 +699,16 @@ def test_the_crabbing_prior_holds_the_goal_bearing_over_ground_in_a_cross_curren
     np.testing.assert_allclose(plain[0], [0.35, 0.35], atol=1e-6)      # off: bow on the goal
     with pytest.raises(ValueError, match="prior_cruise"):
         SACConfig(prior_crab=0.4)
+    against = state.copy()
+    against[:, 4] = -0.3 / 0.8                                         # and 0.3 m/s against the goal
+    off_up = replace(cfg, prior_crab_upstream=False)
+    got = apply_prior(np.zeros((3, 2), np.float32), against, off_up, flow_scale=0.8)
+    np.testing.assert_allclose(got[0], [0.35, 0.35], atol=1e-6)        # not upstream: bow on the goal
+    assert not np.allclose(apply_prior(np.zeros((3, 2), np.float32), against, cfg, flow_scale=0.8)[0], 0.35)
+    np.testing.assert_allclose(apply_prior(np.zeros((3, 2), np.float32), state, off_up, flow_scale=0.8), act,
+                               atol=1e-6)                              # across: crabbed as before
+    with pytest.raises(ValueError, match="prior_crab"):
+        SACConfig(prior_cruise=0.35, prior_crab_upstream=False)
     crabbed = with_prior_crab(load_policy("khalasi"), 0.4)
     save_policy(crabbed, tmp_path / "crab.pt")
     assert load_policy(tmp_path / "crab.pt").sac_config.prior_crab == 0.4

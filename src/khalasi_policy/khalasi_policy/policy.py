@@ -81,7 +81,8 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
     offsets scaled by ``distance_scale`` m), and floor and residual are taken
     from that steered prior.  With ``sac_cfg.prior_crab`` > 0 the prior then steers the heading that holds
     that bearing over ground in the measured current (:func:`crab_toward_goal`; ``max_speed``, m/s, the
-    vessel's, default :class:`VesselParams`').  Training (the env's action) and
+    vessel's, default :class:`VesselParams`'), with ``sac_cfg.prior_crab_upstream`` false only where the
+    measured current has no component against that bearing.  Training (the env's action) and
     :meth:`Policy.act` both go through here, so a residual policy acts the same
     everywhere.
     """
@@ -120,8 +121,13 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
                              "its cell size and the distance scale")
         state = steer_around_land(state, chart, cell_size, sac_cfg.prior_avoid, distance_scale)
     if sac_cfg.prior_crab > 0:
-        state = crab_toward_goal(state, sac_cfg.prior_crab, flow_scale,
-                                 VesselParams().max_speed if max_speed is None else max_speed)
+        crabbed = crab_toward_goal(state, sac_cfg.prior_crab, flow_scale,
+                                   VesselParams().max_speed if max_speed is None else max_speed)
+        if not sac_cfg.prior_crab_upstream:
+            s = np.asarray(state)
+            against = s[:, 4] * s[:, 0] + s[:, 5] * s[:, 1] < 0      # flow . goal offset < 0, as shield_speeds
+            crabbed = np.where(against[:, None], s, crabbed).astype(np.float32)
+        state = crabbed
     prior = GoToGoalController(cruise=sac_cfg.prior_cruise, gain=sac_cfg.prior_gain).act({"state": state})
     return _ahead_only(np.clip(prior + residual, -1.0, 1.0).astype(np.float32), sac_cfg, chart, cell_size)
 
@@ -277,15 +283,16 @@ def with_ahead_only(policy: Policy, clearance: float) -> Policy:
                   dict(policy.meta, ahead_only={"clearance": float(clearance), "of": policy.name}))
 
 
-def with_prior_crab(policy: Policy, speed: float) -> Policy:
+def with_prior_crab(policy: Policy, speed: float, upstream: bool = True) -> Policy:
     """The same networks with a crabbing prior (``SACConfig.prior_crab``): the prior holds the goal bearing over
-    ground in the measured current, at a water speed of at least ``speed`` m/s.  Needs a residual policy;
-    ``speed`` 0 turns it off."""
+    ground in the measured current, at a water speed of at least ``speed`` m/s (``upstream`` false: only where
+    the current has no component against it).  Needs a residual policy; ``speed`` 0 turns it off."""
     if not policy.sac_config.prior_cruise:
         raise ValueError(f"{policy.name}: a crabbing prior needs a residual policy (sac.prior_cruise > 0)")
-    cfg = replace(policy.sac_config, prior_crab=float(speed))
+    cfg = replace(policy.sac_config, prior_crab=float(speed), prior_crab_upstream=bool(upstream or not speed))
     return Policy(policy.agent, cfg, policy.env_config,
-                  dict(policy.meta, prior_crab={"speed": float(speed), "of": policy.name}))
+                  dict(policy.meta, prior_crab={"speed": float(speed), "upstream": bool(upstream),
+                                                "of": policy.name}))
 
 
 def with_prior_avoid(policy: Policy, radius: float) -> Policy:

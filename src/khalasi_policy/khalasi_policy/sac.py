@@ -146,6 +146,10 @@ class SACConfig:
     # charges the longer path through the water.  On the single wake's random layouts the shipped
     # policy flew 1.2x A*'s steps over a 1.05x ground path (scripts/impulse_breakdown.py, stage 13).
     prior_crab: float = 0.0
+    # The crab against the current too (needs prior_crab): false holds it only where the measured current
+    # has no component against the goal direction.  On stage 13's tuning episodes the crab paid on the
+    # wakes' crossings (4.5 % less impulse) and cost on the upstream legs (1.5 % more).
+    prior_crab_upstream: bool = True
 
     def __post_init__(self):
         if not -1.0 <= self.residual_floor <= 1.0:
@@ -164,6 +168,8 @@ class SACConfig:
             if value < 0 or (value > 0 and not getattr(self, base) > 0):
                 raise ValueError(f"SACConfig.{name} must be >= 0 and needs a {base} above 0, "
                                  f"got {name}={value!r}, {base}={getattr(self, base)!r}")
+        if not self.prior_crab_upstream and not self.prior_crab > 0:
+            raise ValueError("SACConfig.prior_crab_upstream false (the crab off upstream) needs a prior_crab above 0")
         if self.shield_deadline > 1.0:
             raise ValueError("SACConfig.shield_deadline is a fraction of the time left in (0, 1], "
                              f"got {self.shield_deadline!r}")
