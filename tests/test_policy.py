@@ -1,6 +1,7 @@
 """SAC, the policy file format and loader, and the training loop."""
 import json
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +13,8 @@ from khalasi_policy.env import EnvConfig
 from khalasi_policy.policy import Policy
 from khalasi_policy.sac import SAC, ReplayBuffer, SACConfig
 
+#: stage 6's committed networks file, written before the later action-map options (each loads at its default)
+STAGE6_FILE = Path(__file__).resolve().parents[1] / "docs/training/khalasi_general_full/candidate_200k.pt"
 
 def small_policy(seed=0, grid=16):
     torch.manual_seed(seed)
@@ -640,9 +643,10 @@ def test_upstream_clearance_keeps_the_upstream_shield_speed_off_near_land():
                   grid_channels=5)
     with pytest.raises(ValueError, match="chart"):
         shield_speeds(state, cfg)
+    old = load_policy(STAGE6_FILE)
+    assert old.sac_config.shield_upstream_clearance == 0.0            # a file written before the option loads
     shipped = load_policy("khalasi")
     sc = shipped.sac_config
-    assert sc.shield_upstream_clearance == 0.0                        # a file written before the option loads
     near = with_shield(shipped, sc.shield_speed, sc.residual_floor, gain=sc.shield_gain, upstream_speed=1.0,
                        upstream_clearance=8.0)
     assert near.sac_config.shield_upstream_clearance == 8.0
@@ -712,7 +716,7 @@ def test_the_crabbing_prior_holds_the_goal_bearing_over_ground_in_a_cross_curren
     crabbed = with_prior_crab(load_policy("khalasi"), 0.4)
     save_policy(crabbed, tmp_path / "crab.pt")
     assert load_policy(tmp_path / "crab.pt").sac_config.prior_crab == 0.4
-    assert load_policy("khalasi").sac_config.prior_crab == 0.0         # a file written before the option loads
+    assert load_policy(STAGE6_FILE).sac_config.prior_crab == 0.0       # a file written before the option loads
 
 
 def test_a_policy_flies_its_deadline_aware_shield_to_the_pilots_deadline(tmp_path):
