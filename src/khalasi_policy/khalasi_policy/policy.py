@@ -124,9 +124,7 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
         crabbed = crab_toward_goal(state, sac_cfg.prior_crab, flow_scale,
                                    VesselParams().max_speed if max_speed is None else max_speed)
         if not sac_cfg.prior_crab_upstream:
-            s = np.asarray(state)
-            against = s[:, 4] * s[:, 0] + s[:, 5] * s[:, 1] < 0      # flow . goal offset < 0, as shield_speeds
-            crabbed = np.where(against[:, None], s, crabbed).astype(np.float32)
+            crabbed = np.where(against_current(state)[:, None], state, crabbed).astype(np.float32)
         state = crabbed
     prior = GoToGoalController(cruise=sac_cfg.prior_cruise, gain=sac_cfg.prior_gain).act({"state": state})
     return _ahead_only(np.clip(prior + residual, -1.0, 1.0).astype(np.float32), sac_cfg, chart, cell_size)
@@ -140,6 +138,13 @@ def _ahead_only(action, sac_cfg: SACConfig, chart, cell_size) -> np.ndarray:
     _require_chart(chart, cell_size, "ahead only in open water (sac.ahead_only_clearance > 0)")
     open_water = ~shore_within(chart, cell_size, sac_cfg.ahead_only_clearance)
     return np.where(open_water[:, None], np.maximum(action, np.float32(0.0)), action).astype(np.float32)
+
+
+def against_current(state) -> np.ndarray:
+    """Rows (B,) whose measured current (state 4-5) has a component against the goal offset (state 0-1), both
+    in the body frame (their scales are positive, so the sign of the dot product is the world's)."""
+    s = np.asarray(state, dtype=np.float64)
+    return s[:, 4] * s[:, 0] + s[:, 5] * s[:, 1] < 0
 
 
 def shield_speeds(state, sac_cfg: SACConfig, *, distance_scale: float | None = None,
@@ -156,7 +161,7 @@ def shield_speeds(state, sac_cfg: SACConfig, *, distance_scale: float | None = N
     s = np.asarray(state, dtype=np.float64)
     base = np.full(len(s), float(sac_cfg.shield_speed))
     if sac_cfg.shield_upstream_speed > 0 or sac_cfg.shield_deadline_upstream:
-        against = s[:, 4] * s[:, 0] + s[:, 5] * s[:, 1] < 0     # flow . goal offset < 0 (the scales are positive)
+        against = against_current(s)
     if sac_cfg.shield_upstream_speed > 0:
         raise_up = against
         if sac_cfg.shield_upstream_clearance > 0:
