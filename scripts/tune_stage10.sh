@@ -2,7 +2,7 @@
 # Stage 10's rule (docs/generalisation.md): four variants of stage 9's up0.5 (no astern in open water, a shield
 # speed against the current, both) on stage 8's 274 tuning episodes, scored against up0.5's committed records
 # (docs/training/stage8/tune/up0.5_*); scripts/tuning_score.py gives the counts, impulses and the per-wake cap.
-#   bash scripts/tune_stage10.sh OUT [WORKERS [VARIANT ...]]   (default: stage 10's four; 10b's-14's by name)
+#   bash scripts/tune_stage10.sh OUT [WORKERS [VARIANT ...]]   (default: stage 10's four; 10b's-15's by name)
 # TXT names the score file in OUT (default stage10_tuning.txt).  A later flag overrides UP05's (--speed, --governor).
 set -euo pipefail
 OUT=${1:?usage: tune_stage10.sh OUT [WORKERS [VARIANT ...]]}
@@ -24,7 +24,9 @@ declare -A VARIANT=([ahead8]="--ahead-only 8" [ups0.6]="--upstream-speed 0.6" [u
                     [ahead8_ups1.2_uc8_crab0.8]="--ahead-only 8 --upstream-speed 1.2 --upstream-clearance 8 --crab 0.8"
                     [ahead8_ups1.2_uc8_crab1.2]="--ahead-only 8 --upstream-speed 1.2 --upstream-clearance 8 --crab 1.2"
                     [ahead8_ups1.2_uc8_crab0.8_nu]="--ahead-only 8 --upstream-speed 1.2 --upstream-clearance 8 --crab 0.8 --crab-not-upstream"
-                    [ahead8_ups1.2_uc8_crab1.2_nu]="--ahead-only 8 --upstream-speed 1.2 --upstream-clearance 8 --crab 1.2 --crab-not-upstream")
+                    [ahead8_ups1.2_uc8_crab1.2_nu]="--ahead-only 8 --upstream-speed 1.2 --upstream-clearance 8 --crab 1.2 --crab-not-upstream"
+                    [ahead8_ups1.2_uc8_crab1.2_nu_s0.3]="--ahead-only 8 --upstream-speed 1.2 --upstream-clearance 8 --crab 1.2 --crab-not-upstream --speed 0.3"
+                    [ahead8_ups1.2_uc8_crab1.2_nu_s0.35]="--ahead-only 8 --upstream-speed 1.2 --upstream-clearance 8 --crab 1.2 --crab-not-upstream --speed 0.35")
 WHO=(ahead8 ups0.6 ups0.8 ahead8_ups0.6)
 [ $# -gt 2 ] && WHO=("${@:3}")
 for who in "${WHO[@]}"; do
