@@ -16,6 +16,7 @@ from khalasi_policy.sac import SAC, ReplayBuffer, SACConfig
 #: stage 6's committed networks file, written before the later action-map options (each loads at its default)
 STAGE6_FILE = Path(__file__).resolve().parents[1] / "docs/training/khalasi_general_full/candidate_200k.pt"
 
+
 def small_policy(seed=0, grid=16):
     torch.manual_seed(seed)
     cfg = SACConfig(grid_size=grid, buffer_size=512, batch_size=32, hidden=32)
