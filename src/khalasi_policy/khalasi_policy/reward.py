@@ -35,7 +35,7 @@ T_l, T_r the thrust in N and T the max thrust:
 Presets: ``paper`` (the literal paper reward, unit weights, constants of the
 training probe), ``khalasi`` (shipped), ``khalasi_general`` / ``khalasi_brisk``
 (the generalist's: a time-out penalised; brisk at a faster cruise), ``khalasi_timed`` (brisk with
-a time charge), ``khalasi_linear`` (the first shipped
+a time charge), ``khalasi_impulse`` (the generalist's charged on thrust impulse), ``khalasi_linear`` (the first shipped
 policy's), ``naive`` (the RL baseline: khalasi's without the thrust penalty and
 the surfing reward).  Each term is returned
 separately so it can be summed per episode and logged.
@@ -106,6 +106,12 @@ PRESETS = {
     # optimum duty at sqrt(0.1 / 0.8) = 0.35, the prior's cruise.
     "khalasi_timed": RewardConfig(thrust_on="electrical", thrust_weight=0.8, failure_penalty=200.0,
                                   timeout_penalty=200.0, time_weight=0.1),
+    # The generalist's with the thrust charge linear in thrust (stage 16): over an arrived episode the progress
+    # term sums to the start's distance, so the undiscounted return ranks arrivals by thrust impulse, the reported
+    # energy.  0.8 is above the 0.6 break-even, so thrust is a net cost per step in still water (the shield and
+    # the deadline keep the boat moving), and it charges ~160 over an episode of ~2000 N s, about what
+    # khalasi_general's electrical charge does at the same impulse.
+    "khalasi_impulse": RewardConfig(thrust_weight=0.8, failure_penalty=200.0, timeout_penalty=200.0),
     # The first shipped policy's reward (linear thrust charge at 0.5, below the 0.6
     # break-even, so it thrusts at full power; kept to reproduce docs/training/khalasi_v1).
     "khalasi_linear": RewardConfig(thrust_weight=0.5, failure_penalty=200.0),
