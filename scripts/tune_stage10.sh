@@ -2,7 +2,8 @@
 # Stage 10's rule (docs/generalisation.md): four variants of stage 9's up0.5 (no astern in open water, a shield
 # speed against the current, both) on stage 8's 274 tuning episodes, scored against up0.5's committed records
 # (docs/training/stage8/tune/up0.5_*); scripts/tuning_score.py gives the counts, impulses and the per-wake cap.
-#   bash scripts/tune_stage10.sh OUT [WORKERS [VARIANT ...]]   (default: stage 10's four; any other by its name)
+#   bash scripts/tune_stage10.sh OUT [WORKERS [VARIANT ...]]   (default: stage 10's four; any other by its name,
+#   or a policy file by its path)
 # TXT names the score file in OUT (default stage10_tuning.txt).  A later flag overrides UP05's (--speed, --governor).
 set -euo pipefail
 OUT=${1:?usage: tune_stage10.sh OUT [WORKERS [VARIANT ...]]}
@@ -33,13 +34,23 @@ flags_of() {
 }
 WHO=(ahead8 ups0.6 ups0.8 ahead8_ups0.6)
 [ $# -gt 2 ] && WHO=("${@:3}")
+# A VARIANT that is a policy file (PATH.pt, e.g. a trained snapshot, which carries its own action map) flies as
+# it is, under its file name without .pt.
+NAMES=()
 for who in "${WHO[@]}"; do
+  if [[ $who == *.pt ]]; then
+    name=$(basename "${who%.pt}")
+    cmp -s "$who" "$OUT/$name.pt" || cp "$who" "$OUT/$name.pt"
+    NAMES+=("$name")
+    continue
+  fi
   flags=$(flags_of "$who")
   # shellcheck disable=SC2086  # the variant's flags are a word list
   $PY scripts/shield_policy.py "$BASE" "$OUT/$who.pt" "${UP05[@]}" $flags >/dev/null
+  NAMES+=("$who")
 done
 mapfile -t sets < <(stage8_folders docs/training/stage8/tune/up0.5)
-for who in "${WHO[@]}"; do
+for who in "${NAMES[@]}"; do
   fly_stage8 "$OUT" "$who" "$W"
   mapfile -t -O "${#sets[@]}" sets < <(stage8_folders "$OUT/tune/$who")
 done

@@ -131,6 +131,23 @@ def test_electrical_thrust_charge_is_quadratic_in_duty_and_reverse_counts_double
         RewardConfig(thrust_on="watts")
 
 
+def test_impulse_charge_ranks_legs_by_thrust_impulse_not_by_duty():
+    """khalasi_impulse (stage 16): a leg flown at 8 N for 10 steps and at 4 N for 20 steps spend the same
+    impulse and are charged the same; the electrical charge makes the slow leg half as dear."""
+    def charge(preset, thrust, steps):
+        n = np.ones(1)
+        t = reward_terms(PRESETS[preset], d_prev=10 * n, d_now=9 * n, reached=n < 0, failed=n < 0,
+                         action=np.zeros((1, 2)), prev_action=np.zeros((1, 2)), thrust_left=thrust * n,
+                         thrust_right=thrust * n, max_thrust=10.0, ground_speed=0.5 * n, flow_speed=0.4 * n)
+        return steps * t["thrust"][0]
+
+    w = PRESETS["khalasi_impulse"].thrust_weight
+    assert PRESETS["khalasi_impulse"].timeout_penalty == PRESETS["khalasi_general"].timeout_penalty > 0
+    np.testing.assert_allclose(charge("khalasi_impulse", 8.0, 10), charge("khalasi_impulse", 4.0, 20))
+    np.testing.assert_allclose(charge("khalasi_impulse", 8.0, 10), -w * 0.8 * 10)
+    np.testing.assert_allclose(charge("khalasi_general", 4.0, 20) / charge("khalasi_general", 8.0, 10), 0.5)
+
+
 def test_arriving_is_worth_more_than_lingering_under_khalasi_reward():
     """The probe's finding: under the paper's reward, creeping closer forever (discounted at
     0.99, zero thrust, riding the current) is worth more than arriving now. Ours must not be."""
