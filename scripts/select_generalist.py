@@ -6,6 +6,10 @@ Each run's ``eval.csv`` holds, per evaluation, the success on 10 vertical episod
 each of its held-out worlds (rows ``family``, ``calm``, ``wake``: see GROUPS); a snapshot's key is the success
 over all those episodes together, ties to the lower mean impulse (episode-weighted over the rows that reached).
 Prints every snapshot's key and the candidate's ``snapshots/policy_XXXXXXXX.pt``.
+
+``--screen K`` applies stage 18's screen instead (per run): of the evaluations at ``--from`` env steps or later
+whose success is at least the run's best minus ``--slack`` episodes, the K with the lowest mean impulse (ties to
+the later); those go on to the tuning episodes, which decide.
 """
 from __future__ import annotations
 
@@ -45,6 +49,23 @@ def keys(run: Path) -> list[tuple]:
         imp = sum(i * w for i, w in reached) / max(sum(w for _, w in reached), 1e-9)
         out.append((round(succ, 6), -imp, steps, run))
     return out
+
+
+def screen(run: Path, k: int, from_steps: int, slack: int) -> list[tuple]:
+    """Stage 18's screen on one run: the ``k`` lowest-impulse evaluations near the run's best success.
+
+    "Near" is at most ``slack`` episodes below the best success over the evaluations at ``from_steps`` or later
+    (the success key counts every evaluation episode once, so ``slack / episodes`` of it)."""
+    n = episodes_per_row(run)
+    with open(run / "eval.csv") as f:
+        flows = {r["flow"] for r in csv.DictReader(f)}
+    eps = sum(n[fl] for fl in flows)
+    late = [key for key in keys(run) if key[2] >= from_steps]
+    if not late:
+        return []
+    floor = max(key[0] for key in late) - slack / eps - 1e-9
+    near = [key for key in late if key[0] >= floor]
+    return sorted(near, key=lambda key: (-key[1], -key[2]))[:k]
 
 
 def plot(runs: list[Path], path: Path) -> None:
@@ -91,6 +112,12 @@ def main(argv=None) -> int:
     ap.add_argument("runs", nargs="+", type=Path, help="training run folders (eval.csv and config.yaml or "
                                                         "config_as_run.yaml)")
     ap.add_argument("--plot", type=Path, help="write the evaluations against env steps to this image")
+    ap.add_argument("--screen", type=int, metavar="K",
+                    help="stage 18's screen: per run the K lowest-impulse evaluations near its best success")
+    ap.add_argument("--from", dest="from_steps", type=int, default=120000,
+                    help="with --screen: only evaluations at this many env steps or later (default 120000)")
+    ap.add_argument("--slack", type=int, default=2,
+                    help="with --screen: episodes below the run's best success still screened (default 2)")
     args = ap.parse_args(argv)
     for run in args.runs:
         if not (run / "eval.csv").is_file() or not any((run / f).is_file()
@@ -108,6 +135,15 @@ def main(argv=None) -> int:
             allk.append((succ, nimp, steps, run, snap.exists()))
     if not allk:
         ap.error("no evaluations in " + ", ".join(str(r) for r in runs))
+    if args.screen is not None:
+        for run in runs:
+            picked = screen(run, args.screen, args.from_steps, args.slack)
+            if not picked:
+                print(f"screened: {run.name}: no evaluation at {args.from_steps} env steps or later")
+            for succ, nimp, steps, _ in picked:
+                print(f"screened: {run.name} at {steps} env steps (success {succ:.3f}, impulse {-nimp:.1f}): "
+                      f"{run / 'snapshots' / f'policy_{steps:08d}.pt'}")
+        return 0
     # pick among the snapshots kept (a run folder copied without its snapshots: among all evaluations)
     kept = [k for k in allk if k[4]] or allk
     best = max(kept, key=lambda k: (k[0], k[1]))

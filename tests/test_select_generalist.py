@@ -47,3 +47,22 @@ def test_a_folder_that_is_not_a_run_is_a_one_line_error(tmp_path, capsys):
     assert e.value.code == 2
     err = capsys.readouterr().err
     assert "not a training run folder" in err and "Traceback" not in err
+
+
+def test_the_screen_keeps_the_cheapest_evaluations_within_the_slack_of_the_best(tmp_path, capsys):
+    sel = _load()
+    fam = {"eval_worlds": 0, "eval_calm": 0, "eval_wakes": 0}
+    # one flow, 10 episodes: success 1.0 / 0.9 / 0.8 / 1.0 at 120k-210k; 90k is before --from
+    rows = [(90000, "single_cylinder", 1.0, 50), (120000, "single_cylinder", 1.0, 300),
+            (150000, "single_cylinder", 0.9, 200), (180000, "single_cylinder", 0.8, 100),
+            (210000, "single_cylinder", 1.0, 300)]
+    run = _run(tmp_path, "r", rows, fam)
+    got = sel.screen(run, 2, 120000, 1)
+    # 180k is two episodes below the best (out at slack 1); of 120k, 150k, 210k the cheapest, then the later tie
+    assert [k[2] for k in got] == [150000, 210000]
+    assert [k[2] for k in sel.screen(run, 2, 120000, 2)] == [180000, 150000]
+    assert sel.screen(run, 2, 300000, 2) == []
+    sel.main([str(run), "--screen", "2", "--slack", "1"])
+    out = capsys.readouterr().out
+    assert "screened: r at 150000 env steps" in out and "screened: r at 210000 env steps" in out
+    assert "candidate:" not in out
