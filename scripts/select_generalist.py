@@ -34,15 +34,26 @@ def episodes_per_row(run: Path) -> dict:
     return defaultdict(lambda: per_flow, {g: int(fam.get(k, 0)) for g, k in GROUPS.items()})
 
 
-def keys(run: Path) -> list[tuple]:
-    n = episodes_per_row(run)
+def evaluations(run: Path) -> dict[int, list[dict]]:
+    """The run's ``eval.csv`` rows grouped by the env steps of their evaluation."""
     rows = defaultdict(list)
     with open(run / "eval.csv") as f:
         for r in csv.DictReader(f):
             rows[int(r["env_steps"])].append(r)
+    return rows
+
+
+def episodes_in(run: Path, rows: list[dict]) -> int:
+    """How many episodes one evaluation's rows stand for (a held-out group's row counts its worlds)."""
+    n = episodes_per_row(run)
+    return sum(n[r["flow"]] for r in rows)
+
+
+def keys(run: Path) -> list[tuple]:
+    n = episodes_per_row(run)
     out = []
-    for steps, rs in sorted(rows.items()):
-        eps = sum(n[r["flow"]] for r in rs)
+    for steps, rs in sorted(evaluations(run).items()):
+        eps = episodes_in(run, rs)
         succ = sum(float(r["success"]) * n[r["flow"]] for r in rs) / eps
         reached = [(float(r["thrust_impulse_mean"]), float(r["success"]) * n[r["flow"]]) for r in rs
                    if float(r["success"]) > 0]
@@ -56,15 +67,13 @@ def screen(run: Path, k: int, from_steps: int, slack: int) -> list[tuple]:
 
     "Near" is at most ``slack`` episodes below the best success over the evaluations at ``from_steps`` or later
     (the success key counts every evaluation episode once, so ``slack / episodes`` of it)."""
-    n = episodes_per_row(run)
-    with open(run / "eval.csv") as f:
-        flows = {r["flow"] for r in csv.DictReader(f)}
-    eps = sum(n[fl] for fl in flows)
     late = [key for key in keys(run) if key[2] >= from_steps]
     if not late:
         return []
-    floor = max(key[0] for key in late) - slack / eps - 1e-9
-    near = [key for key in late if key[0] >= floor]
+    per_eval = {steps: episodes_in(run, rs) for steps, rs in evaluations(run).items()}
+    best = max(key[0] for key in late)
+    # each evaluation's own episode count: an evaluation short of a group is judged on the episodes it had
+    near = [key for key in late if key[0] >= best - slack / per_eval[key[2]] - 1e-9]
     return sorted(near, key=lambda key: (-key[1], -key[2]))[:k]
 
 
