@@ -9,7 +9,8 @@ Prints every snapshot's key and the candidate's ``snapshots/policy_XXXXXXXX.pt``
 
 ``--screen K`` applies stage 18's screen instead (per run): of the evaluations at ``--from`` env steps or later
 whose success is at least the run's best minus ``--slack`` episodes, the K with the lowest mean impulse (ties to
-the later); those go on to the tuning episodes, which decide.
+the later); those go on to the tuning episodes, which decide.  ``--exclude STEPS`` (repeatable) takes evaluations
+already flown out of the pick after a run goes on; they still count towards the run's best success.
 """
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ import csv
 import sys
 from collections import defaultdict
 from pathlib import Path
+from typing import Iterable
 
 import numpy as np
 import yaml
@@ -62,18 +64,20 @@ def keys(run: Path) -> list[tuple]:
     return out
 
 
-def screen(run: Path, k: int, from_steps: int, slack: int) -> list[tuple]:
+def screen(run: Path, k: int, from_steps: int, slack: int, exclude: Iterable[int] = ()) -> list[tuple]:
     """Stage 18's screen on one run: the ``k`` lowest-impulse evaluations near the run's best success.
 
     "Near" is at most ``slack`` episodes below the best success over the evaluations at ``from_steps`` or later
-    (the success key counts every evaluation episode once, so ``slack / episodes`` of it)."""
+    (the success key counts every evaluation episode once, so ``slack / episodes`` of it).  Evaluations in
+    ``exclude`` (flown already) set the best but are not picked."""
     late = [key for key in keys(run) if key[2] >= from_steps]
     if not late:
         return []
     per_eval = {steps: episodes_in(run, rs) for steps, rs in evaluations(run).items()}
     best = max(key[0] for key in late)
     # each evaluation's own episode count: an evaluation short of a group is judged on the episodes it had
-    near = [key for key in late if key[0] >= best - slack / per_eval[key[2]] - 1e-9]
+    flown = set(exclude)
+    near = [key for key in late if key[0] >= best - slack / per_eval[key[2]] - 1e-9 and key[2] not in flown]
     return sorted(near, key=lambda key: (-key[1], -key[2]))[:k]
 
 
@@ -127,6 +131,8 @@ def main(argv=None) -> int:
                     help="with --screen: only evaluations at this many env steps or later (default 120000)")
     ap.add_argument("--slack", type=int, default=2,
                     help="with --screen: episodes below the run's best success still screened (default 2)")
+    ap.add_argument("--exclude", type=int, action="append", default=[], metavar="STEPS",
+                    help="with --screen: an evaluation (env steps) already flown, not picked again (repeatable)")
     args = ap.parse_args(argv)
     for run in args.runs:
         if not (run / "eval.csv").is_file() or not any((run / f).is_file()
@@ -146,7 +152,7 @@ def main(argv=None) -> int:
         ap.error("no evaluations in " + ", ".join(str(r) for r in runs))
     if args.screen is not None:
         for run in runs:
-            picked = screen(run, args.screen, args.from_steps, args.slack)
+            picked = screen(run, args.screen, args.from_steps, args.slack, args.exclude)
             if not picked:
                 print(f"screened: {run.name}: no evaluation at {args.from_steps} env steps or later")
             for succ, nimp, steps, _ in picked:

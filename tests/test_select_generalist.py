@@ -66,3 +66,16 @@ def test_the_screen_keeps_the_cheapest_evaluations_within_the_slack_of_the_best(
     out = capsys.readouterr().out
     assert "screened: r at 150000 env steps" in out and "screened: r at 210000 env steps" in out
     assert "candidate:" not in out
+
+
+def test_the_screen_excludes_evaluations_already_flown_but_keeps_them_in_the_best(tmp_path, capsys):
+    sel = _load()
+    fam = {"eval_worlds": 0, "eval_calm": 0, "eval_wakes": 0}
+    rows = [(120000, "single_cylinder", 1.0, 300), (150000, "single_cylinder", 1.0, 200),
+            (180000, "single_cylinder", 0.8, 100), (210000, "single_cylinder", 0.9, 250)]
+    run = _run(tmp_path, "r", rows, fam)
+    # 150k flown: out of the pick; its 1.0 still sets the best, so 180k (two below) stays out at slack 1
+    assert [k[2] for k in sel.screen(run, 2, 120000, 1, exclude=[150000])] == [210000, 120000]
+    sel.main([str(run), "--screen", "1", "--slack", "1", "--exclude", "150000", "--exclude", "210000"])
+    out = capsys.readouterr().out
+    assert "screened: r at 120000 env steps" in out and "150000 env steps (" not in out
