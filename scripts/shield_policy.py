@@ -11,7 +11,8 @@ elsewhere the policy acts as trained
 ``--clearance`` (m) lets the shield go within that distance of a dry cell, ``--avoid`` (m) makes the prior
 steer around charted land within that distance (``SACConfig.prior_avoid``) and ``--near-land`` (m) holds
 the floor within that distance of land whatever the speed (``SACConfig.shield_near_land``), ``--onshore``
-(m) within that distance of land the boat is being set onto (``SACConfig.shield_onshore``); ``--governor``
+(m) within that distance of land the boat is being set onto (``SACConfig.shield_onshore``; ``--onshore-full``: there
+the prior at full duty instead of the policy, ``SACConfig.shield_onshore_full``); ``--governor``
 (m/s) caps the thrust at the prior's above that speed made good (``SACConfig.governor_speed``); ``--crab``
 (m/s) makes the prior hold the goal bearing over ground in the measured current (``SACConfig.prior_crab``;
 ``--crab-not-upstream``: only where the current does not oppose the goal direction);
@@ -71,6 +72,8 @@ def main(argv=None) -> int:
     ap.add_argument("--lookahead", type=float, default=30.0, help="m: how far along the route its waypoint lies")
     ap.add_argument("--deadline-upstream", action="store_true",
                     help="the --deadline schedule only where the current opposes the goal direction")
+    ap.add_argument("--onshore-full", action="store_true",
+                    help="within --onshore, where set onto land, the prior at full duty instead of the policy")
     ap.add_argument("--crab-not-upstream", action="store_true",
                     help="the --crab only where the current has no component against the goal direction")
     ap.add_argument("--no-shield", action="store_true",
@@ -81,7 +84,7 @@ def main(argv=None) -> int:
         if not args.no_shield:
             shielded = with_shield(shielded, args.speed, args.floor, args.clearance, args.gain, args.near_land,
                                    args.onshore, args.deadline, args.deadline_upstream, args.upstream_speed,
-                                   args.upstream_clearance)
+                                   args.upstream_clearance, args.onshore_full)
         if args.avoid:
             shielded = with_prior_avoid(shielded, args.avoid)
         if args.governor or args.governor_clearance:
@@ -102,6 +105,7 @@ def main(argv=None) -> int:
           + "".join(said.format(value) for value, said in values if value)
           + (f" ({args.lookahead} m ahead)" if args.route else "")
           + (" (the deadline against the current only)" if args.deadline_upstream else "")
+          + (" (full way on where set onto land)" if args.onshore_full else "")
           + (" (the crab off upstream)" if args.crab and args.crab_not_upstream else ""))
     return 0
 

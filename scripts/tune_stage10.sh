@@ -14,7 +14,8 @@ mkdir -p "$OUT/tune"
 source scripts/tuning_sets.sh    # BASE, the tuning sets
 UP05=(--speed 0.4 --floor 0 --gain 1 --avoid 8 --onshore 4 --route 8 --governor 0.8 --deadline 0.5 --deadline-upstream)
 # A variant's name is its flags, one token per flag joined by "_" (ahead8_ups1.2_uc8_crab1.2_nu: --ahead-only 8
-# --upstream-speed 1.2 --upstream-clearance 8 --crab 1.2 --crab-not-upstream), so a new variant needs no new line here.
+# --upstream-speed 1.2 --upstream-clearance 8 --crab 1.2 --crab-not-upstream; on12_of: --onshore 12 --onshore-full),
+# so a new variant needs no new line here.
 flags_of() {
   local tok toks out=()
   IFS=_ read -ra toks <<< "$1"
@@ -27,6 +28,8 @@ flags_of() {
       nu) out+=(--crab-not-upstream) ;;
       gov*) out+=(--governor "${tok#gov}") ;;
       s[0-9]*) out+=(--speed "${tok#s}") ;;
+      on[0-9]*) out+=(--onshore "${tok#on}") ;;
+      of) out+=(--onshore-full) ;;
       *) echo "tune_stage10: no flag for '$tok' in variant '$1'" >&2; return 2 ;;
     esac
   done

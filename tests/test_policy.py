@@ -517,6 +517,66 @@ def test_onshore_shield_floors_a_boat_set_onto_land_and_frees_one_sliding_along_
     _chart_shield_refused_without_its_prerequisites("shield_onshore", cancel, state, cfg)
 
 
+def test_onshore_speed_is_the_set_along_the_mean_bearing_of_the_land_in_range():
+    """observation.onshore_speed: the velocity over ground's component toward the dry cells within the radius
+    (m/s; negative moving off, 0 with no land in range), turned to the world frame by the yaw."""
+    from khalasi_policy.observation import onshore_speed
+
+    state = np.zeros((4, 10), np.float32)
+    state[:, 8] = 1.0                               # heading east
+    state[:, 4] = 0.75                              # carried east at 0.6 m/s
+    state[1, 5], state[2, 5] = -0.05, 0.05          # 0.04 m/s south (onto the edge) / north (off it)
+    state[3, 8], state[3, 9], state[3, 4] = 0.0, 1.0, 0.0   # heading north, 0.04 m/s to port: west, along it
+    state[3, 5] = 0.05
+    chart = np.ones((4, 16, 16), np.float32)
+    chart[:, :7] = 0.0                              # dry below y = -4 m
+    np.testing.assert_allclose(onshore_speed(state, chart, 4.0, 8.0, 0.8), [0.0, 0.04, -0.04, 0.0], atol=1e-6)
+    np.testing.assert_allclose(onshore_speed(state, np.ones_like(chart), 4.0, 8.0, 0.8), 0.0)
+
+
+def test_onshore_full_flies_the_prior_at_full_duty_where_the_boat_is_set_onto_land():
+    """sac.shield_onshore_full: on a row set onto land within shield_onshore the residual is set aside and the
+    prior is scaled to full duty on its stronger thruster, its heading (the thrusters' ratio) kept; rows
+    sliding along or off the land fly the policy as the plain onshore shield does."""
+    from khalasi_policy.controllers import GoToGoalController
+    from khalasi_policy.policy import apply_prior
+    from khalasi_policy.sac import SACConfig
+
+    state = np.zeros((3, 10), np.float32)
+    state[:, 0], state[:, 1], state[:, 8] = 1.0, 0.2, 1.0   # goal ahead and a little to port; heading east
+    state[:, 4] = 0.75
+    state[1, 5], state[2, 5] = -0.05, 0.05          # row 1 set south onto the edge, row 2 drifting off it
+    chart = np.ones((3, 16, 16), np.float32)
+    chart[:, :7] = 0.0
+    residual = np.array([[-0.35, 0.3], [-0.35, 0.3], [-0.35, 0.3]], np.float32)
+    prior = GoToGoalController(cruise=0.35, gain=1.0).act({"state": state})
+    kw = dict(grid_channels=5, prior_cruise=0.35, residual_floor=0.0, shield_speed=0.4, shield_onshore=8.0)
+    plain = apply_prior(residual, state, SACConfig(**kw), flow_scale=0.8, chart=chart, cell_size=4.0)
+    full = apply_prior(residual, state, SACConfig(**kw, shield_onshore_full=True), flow_scale=0.8, chart=chart,
+                       cell_size=4.0)
+    np.testing.assert_allclose(full[[0, 2]], plain[[0, 2]])            # not set onshore: unchanged
+    np.testing.assert_allclose(plain[1], prior[1] + np.maximum(residual[1], 0.0), atol=1e-6)   # floored
+    np.testing.assert_allclose(full[1], prior[1] / np.abs(prior[1]).max(), atol=1e-6)
+    assert full[1].max() == pytest.approx(1.0) and full[1, 0] < full[1, 1]   # full duty, still turning to port
+    with pytest.raises(ValueError, match="shield_onshore_full"):
+        SACConfig(grid_channels=5, prior_cruise=0.35, residual_floor=0.0, shield_speed=0.4, shield_onshore_full=True)
+
+
+def test_shield_policy_writes_the_onshore_full_lever_and_it_round_trips(tmp_path, capsys):
+    """scripts/shield_policy.py --onshore R --onshore-full: the policy file keeps the lever (load_policy)."""
+    from khalasi_fixtures import load_script
+
+    from khalasi_policy.policy import load_policy
+
+    out = tmp_path / "full.pt"
+    assert load_script("shield_policy").main(["khalasi", str(out), "--speed", "0.4", "--floor", "0", "--avoid", "8",
+                                              "--onshore", "12", "--onshore-full"]) == 0
+    assert "full way on where set onto land" in capsys.readouterr().out
+    cfg = load_policy(str(out)).sac_config
+    assert cfg.shield_onshore == 12.0 and cfg.shield_onshore_full
+    assert not load_policy("khalasi").sac_config.shield_onshore_full          # the shipped file: off by default
+
+
 def test_governor_caps_the_thrust_at_the_prior_above_its_speed_made_good():
     """sac.governor_speed: a boat carried toward the goal above the governor speed cannot add thrust over
     the prior (a residual of +0.5 is cut to 0) but may still take it off; below that speed it may sprint."""

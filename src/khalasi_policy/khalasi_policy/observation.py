@@ -193,15 +193,15 @@ def shore_within(chart, cell_size: float, radius: float) -> np.ndarray:
     return nearest_dry(chart, cell_size)[0] <= radius
 
 
-def set_onshore(state, chart, cell_size: float, radius: float, flow_scale: float) -> np.ndarray:
-    """Whether the boat is being set onto land ((B,) bool): a dry cell of the chart channel lies within
-    ``radius`` m and the velocity over ground points toward the dry cells there.
+def onshore_speed(state, chart, cell_size: float, radius: float, flow_scale: float) -> np.ndarray:
+    """How fast the boat is being set onto land (m/s, (B,)): the velocity over ground's component along the
+    mean bearing of every dry cell of the chart channel within ``radius`` m; 0 where no dry cell lies that near.
 
     The velocity over ground is :func:`made_good`'s (body frame (surge + flow_x, flow_y), state entries 2,
-    4, 5 scaled by ``flow_scale``), turned to the world frame by the yaw (state 8-9); "toward" is a
-    positive component onto the mean bearing of every dry cell within ``radius`` (a straight shore or
-    the domain edge seen through 4 m cells has its nearest cells at a diagonal, so the nearest one alone
-    would call a boat sliding along the edge onshore or offshore by the tie-break).
+    4, 5 scaled by ``flow_scale``), turned to the world frame by the yaw (state 8-9).  The mean bearing, not
+    the nearest cell's: a straight shore or the domain edge seen through 4 m cells has its nearest cells at a
+    diagonal, so the nearest one alone would call a boat sliding along the edge onshore or offshore by the
+    tie-break.  Negative: moving away from that land.
     """
     s = np.asarray(state, dtype=np.float64)
     chart = np.asarray(chart)
@@ -210,10 +210,18 @@ def set_onshore(state, chart, cell_size: float, radius: float, flow_scale: float
     safe = np.where(d > 0, d, 1.0)                                      # an odd grid has a cell at the boat
     mx = (near * (cx / safe)[None]).sum(axis=(1, 2))
     my = (near * (cy / safe)[None]).sum(axis=(1, 2))
+    norm = np.hypot(mx, my)
     vbx, vby = flow_scale * (s[:, 2] + s[:, 4]), flow_scale * s[:, 5]
     cos, sin = s[:, 8], s[:, 9]
     vx, vy = cos * vbx - sin * vby, sin * vbx + cos * vby
-    return near.any(axis=(1, 2)) & (vx * mx + vy * my > 0)
+    # dry cells all round (norm 0 with land near) have no bearing: no set onto it is measured
+    return np.where(norm > 0, (vx * mx + vy * my) / np.where(norm > 0, norm, 1.0), 0.0)
+
+
+def set_onshore(state, chart, cell_size: float, radius: float, flow_scale: float) -> np.ndarray:
+    """Whether the boat is being set onto land ((B,) bool): a dry cell of the chart channel lies within
+    ``radius`` m and the velocity over ground points toward the dry cells there (:func:`onshore_speed` > 0)."""
+    return onshore_speed(state, chart, cell_size, radius, flow_scale) > 0
 
 
 def chart_channel(grid):

@@ -20,7 +20,7 @@ from khalasi_thrusters import VesselParams
 
 from .controllers import GoToGoalController, crab_toward_goal, steer_around_land
 from .env import EnvConfig
-from .observation import STATE_DIM, ObservationConfig, chart_channel, made_good, set_onshore, shore_within
+from .observation import STATE_DIM, ObservationConfig, chart_channel, made_good, onshore_speed, shore_within
 from .sac import SAC, SACConfig
 
 FORMAT = "khalasi-policy-1"
@@ -68,7 +68,8 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
     ``cell_size`` m) within the clearance; ``sac_cfg.shield_near_land`` > 0
     adds the rows with a dry cell within that distance, whatever their speed,
     and ``sac_cfg.shield_onshore`` > 0 those within that distance of dry cells
-    whose velocity over ground points toward them (:func:`set_onshore`);
+    whose velocity over ground points toward them (:func:`onshore_speed` > 0), where
+    ``sac_cfg.shield_onshore_full`` flies the prior at full duty instead (the residual set aside);
     ``sac_cfg.shield_gain`` k > 0 raises a shielded row's floor by k times its
     shortfall (shield speed minus made good, m/s); ``sac_cfg.shield_deadline`` f > 0
     raises each row's shield speed to its distance to the steer point (state 0-1
@@ -87,6 +88,7 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
     everywhere.
     """
     residual = np.asarray(residual, dtype=np.float32)
+    onshore = None                      # rows set onto land within sac_cfg.shield_onshore (when it is on)
     if sac_cfg.residual_floor > -1.0:
         floored = np.maximum(residual, np.float32(sac_cfg.residual_floor))
         if sac_cfg.shield_speed > 0:
@@ -104,7 +106,8 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
             if sac_cfg.shield_near_land > 0:
                 stalled |= shore_within(chart, cell_size, sac_cfg.shield_near_land)
             if sac_cfg.shield_onshore > 0:
-                stalled |= set_onshore(state, chart, cell_size, sac_cfg.shield_onshore, flow_scale)
+                onshore = onshore_speed(state, chart, cell_size, sac_cfg.shield_onshore, flow_scale) > 0
+                stalled |= onshore
             floored = np.where(stalled[:, None], floored, residual)
         residual = floored
     if sac_cfg.governor_speed > 0:
@@ -127,7 +130,15 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
             crabbed = np.where(against_current(state)[:, None], state, crabbed).astype(np.float32)
         state = crabbed
     prior = GoToGoalController(cruise=sac_cfg.prior_cruise, gain=sac_cfg.prior_gain).act({"state": state})
-    return _ahead_only(np.clip(prior + residual, -1.0, 1.0).astype(np.float32), sac_cfg, chart, cell_size)
+    action = _ahead_only(np.clip(prior + residual, -1.0, 1.0).astype(np.float32), sac_cfg, chart, cell_size)
+    if sac_cfg.shield_onshore_full and onshore is not None and onshore.any():
+        # the prior as it would fly (ahead-only applied), scaled to full duty on its stronger thruster:
+        # its heading kept, all the thrust there is (a prior of zero thrust stays zero)
+        flown = _ahead_only(prior, sac_cfg, chart, cell_size)
+        peak = np.abs(flown).max(axis=1, keepdims=True)
+        full = np.where(peak > 1e-6, flown / np.where(peak > 1e-6, peak, 1.0), flown).astype(np.float32)
+        action = np.where(onshore[:, None], full, action).astype(np.float32)
+    return action
 
 
 def _ahead_only(action, sac_cfg: SACConfig, chart, cell_size) -> np.ndarray:
@@ -235,7 +246,7 @@ class Policy:
 def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: float = 0.0,
                 gain: float = 0.0, near_land: float = 0.0, onshore: float = 0.0, deadline: float = 0.0,
                 deadline_upstream: bool = False, upstream_speed: float = 0.0,
-                upstream_clearance: float = 0.0) -> Policy:
+                upstream_clearance: float = 0.0, onshore_full: bool = False) -> Policy:
     """The same networks behind a progress shield (``SACConfig.shield_speed``).
 
     Where the velocity made good is below ``speed`` m/s, no thruster runs more
@@ -245,7 +256,8 @@ def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: flo
     distance of a dry cell, ``near_land`` > 0 (m) holds the floor within that
     distance of one whatever the speed (``SACConfig.shield_near_land``),
     ``onshore`` > 0 (m) within that distance of land the boat is being set
-    onto (``SACConfig.shield_onshore``); these need a policy that observes the
+    onto (``SACConfig.shield_onshore``; ``onshore_full``: there the prior at full duty instead,
+    ``SACConfig.shield_onshore_full``); these need a policy that observes the
     chart.  ``gain`` > 0 makes it proportional (``SACConfig.shield_gain``),
     ``deadline`` f in (0, 1] deadline-aware (``SACConfig.shield_deadline``; needs
     a policy that observes the time left; ``deadline_upstream``: only against the
@@ -259,12 +271,13 @@ def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: flo
                   shield_clearance=float(clearance), shield_gain=float(gain), shield_near_land=float(near_land),
                   shield_onshore=float(onshore), shield_deadline=float(deadline),
                   shield_deadline_upstream=bool(deadline_upstream), shield_upstream_speed=float(upstream_speed),
-                  shield_upstream_clearance=float(upstream_clearance))
+                  shield_upstream_clearance=float(upstream_clearance), shield_onshore_full=bool(onshore_full))
     meta = dict(policy.meta, shield={"speed": float(speed), "floor": float(floor), "clearance": float(clearance),
                                      "gain": float(gain), "near_land": float(near_land), "onshore": float(onshore),
                                      "deadline": float(deadline), "deadline_upstream": bool(deadline_upstream),
                                      "upstream_speed": float(upstream_speed),
-                                     "upstream_clearance": float(upstream_clearance), "of": policy.name})
+                                     "upstream_clearance": float(upstream_clearance),
+                                     "onshore_full": bool(onshore_full), "of": policy.name})
     return Policy(policy.agent, cfg, policy.env_config, meta)
 
 

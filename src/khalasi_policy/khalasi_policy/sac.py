@@ -96,6 +96,13 @@ class SACConfig:
     # stays free (stage 4e's reading of the double wake's exits: astern thrust at 0.4-0.6 m/s
     # made good, 0-1 m inside the edge, sliding out).
     shield_onshore: float = 0.0
+    # Full way on where the boat is set onto land (needs shield_onshore): on those rows the residual is set
+    # aside and the prior's action (steered, crabbed, ahead-only as configured) is scaled until its stronger
+    # thruster runs at full duty, so the prior's heading is kept and the boat gets all the thrust there is to
+    # stem the set.  A raised floor on both thrusters does not: it saturates them and loses the heading
+    # (stage 18's Table I grid exits at the east edge: ~5 N of 20 while the 0.5-0.6 m/s inflow set the boat
+    # 15 m east in 40 steps; docs/generalisation.md, stage 19).
+    shield_onshore_full: bool = False
     # Deadline-aware shield (0 = off; in (0, 1]; needs a shield and the time left in the state):
     # the shield speed rises to the distance to the steer point / (this fraction x the time left,
     # s), the speed that arrives with (1 - fraction) of the remaining time to spare.  A boat
@@ -159,7 +166,8 @@ class SACConfig:
                              f"got shield_speed={self.shield_speed!r}, residual_floor={self.residual_floor!r}")
         # the shield's refinements need a shield; the chart-aware ones need a policy that observes the chart
         needs = {"shield_clearance": "shield_speed", "shield_near_land": "shield_speed", "shield_gain": "shield_speed",
-                 "shield_onshore": "shield_speed", "prior_avoid": "prior_cruise", "governor_speed": "prior_cruise",
+                 "shield_onshore": "shield_speed",
+                 "prior_avoid": "prior_cruise", "governor_speed": "prior_cruise",
                  "governor_clearance": "governor_speed", "shield_deadline": "shield_speed",
                  "shield_upstream_speed": "shield_speed", "shield_upstream_clearance": "shield_upstream_speed",
                  "prior_crab": "prior_cruise"}
@@ -170,6 +178,9 @@ class SACConfig:
                                  f"got {name}={value!r}, {base}={getattr(self, base)!r}")
         if not self.prior_crab_upstream and not self.prior_crab > 0:
             raise ValueError("SACConfig.prior_crab_upstream false (the crab off upstream) needs a prior_crab above 0")
+        if self.shield_onshore_full and not self.shield_onshore > 0:
+            raise ValueError("SACConfig.shield_onshore_full (full way on where set onto land) needs a shield_onshore "
+                             "above 0")
         if self.shield_deadline > 1.0:
             raise ValueError("SACConfig.shield_deadline is a fraction of the time left in (0, 1], "
                              f"got {self.shield_deadline!r}")
