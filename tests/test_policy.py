@@ -574,7 +574,7 @@ def test_shield_policy_writes_the_onshore_full_lever_and_it_round_trips(tmp_path
     assert "full way on where set onto land" in capsys.readouterr().out
     cfg = load_policy(str(out)).sac_config
     assert cfg.shield_onshore == 12.0 and cfg.shield_onshore_full
-    assert not load_policy("khalasi").sac_config.shield_onshore_full          # the shipped file: off by default
+    assert not load_policy(STAGE6_FILE).sac_config.shield_onshore_full        # a file written before it: off
 
 
 def test_governor_caps_the_thrust_at_the_prior_above_its_speed_made_good():
