@@ -20,7 +20,7 @@ from khalasi_thrusters import VesselParams
 
 from .controllers import GoToGoalController, crab_toward_goal, steer_around_land
 from .env import EnvConfig
-from .observation import STATE_DIM, ObservationConfig, chart_channel, made_good, onshore_speed, shore_within
+from .observation import STATE_DIM, ObservationConfig, chart_channel, made_good, set_onshore, shore_within
 from .sac import SAC, SACConfig
 
 FORMAT = "khalasi-policy-1"
@@ -68,7 +68,7 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
     ``cell_size`` m) within the clearance; ``sac_cfg.shield_near_land`` > 0
     adds the rows with a dry cell within that distance, whatever their speed,
     and ``sac_cfg.shield_onshore`` > 0 those within that distance of dry cells
-    whose velocity over ground points toward them (:func:`onshore_speed` > 0), where
+    whose velocity over ground points toward them (:func:`set_onshore`), where
     ``sac_cfg.shield_onshore_full`` flies the prior at full duty instead (the residual set aside);
     ``sac_cfg.shield_gain`` k > 0 raises a shielded row's floor by k times its
     shortfall (shield speed minus made good, m/s); ``sac_cfg.shield_deadline`` f > 0
@@ -106,7 +106,7 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
             if sac_cfg.shield_near_land > 0:
                 stalled |= shore_within(chart, cell_size, sac_cfg.shield_near_land)
             if sac_cfg.shield_onshore > 0:
-                onshore = onshore_speed(state, chart, cell_size, sac_cfg.shield_onshore, flow_scale) > 0
+                onshore = set_onshore(state, chart, cell_size, sac_cfg.shield_onshore, flow_scale)
                 stalled |= onshore
             floored = np.where(stalled[:, None], floored, residual)
         residual = floored
@@ -130,15 +130,18 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
             crabbed = np.where(against_current(state)[:, None], state, crabbed).astype(np.float32)
         state = crabbed
     prior = GoToGoalController(cruise=sac_cfg.prior_cruise, gain=sac_cfg.prior_gain).act({"state": state})
-    action = _ahead_only(np.clip(prior + residual, -1.0, 1.0).astype(np.float32), sac_cfg, chart, cell_size)
-    if sac_cfg.shield_onshore_full and onshore is not None and onshore.any():
-        # the prior as it would fly (ahead-only applied), scaled to full duty on its stronger thruster:
-        # its heading kept, all the thrust there is (a prior of zero thrust stays zero)
-        flown = _ahead_only(prior, sac_cfg, chart, cell_size)
-        peak = np.abs(flown).max(axis=1, keepdims=True)
-        full = np.where(peak > 1e-6, flown / np.where(peak > 1e-6, peak, 1.0), flown).astype(np.float32)
-        action = np.where(onshore[:, None], full, action).astype(np.float32)
-    return action
+    action = np.clip(prior + residual, -1.0, 1.0).astype(np.float32)
+    # shield_onshore_full needs shield_onshore (SACConfig), so ``onshore`` is set whenever it is on
+    full = onshore[:, None] if sac_cfg.shield_onshore_full else None
+    if full is not None:
+        action = np.where(full, prior, action)              # the residual set aside on the rows set onshore
+    action = _ahead_only(action, sac_cfg, chart, cell_size)
+    if full is not None:
+        # the prior as it flies (ahead-only applied) scaled to full duty on its stronger thruster: its heading
+        # kept, all the thrust there is (a prior of zero thrust stays zero)
+        peak = np.abs(action).max(axis=1, keepdims=True)
+        action = np.where(full & (peak > 1e-6), action / np.where(peak > 1e-6, peak, 1.0), action)
+    return action.astype(np.float32)
 
 
 def _ahead_only(action, sac_cfg: SACConfig, chart, cell_size) -> np.ndarray:

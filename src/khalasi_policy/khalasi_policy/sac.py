@@ -166,8 +166,7 @@ class SACConfig:
                              f"got shield_speed={self.shield_speed!r}, residual_floor={self.residual_floor!r}")
         # the shield's refinements need a shield; the chart-aware ones need a policy that observes the chart
         needs = {"shield_clearance": "shield_speed", "shield_near_land": "shield_speed", "shield_gain": "shield_speed",
-                 "shield_onshore": "shield_speed",
-                 "prior_avoid": "prior_cruise", "governor_speed": "prior_cruise",
+                 "shield_onshore": "shield_speed", "prior_avoid": "prior_cruise", "governor_speed": "prior_cruise",
                  "governor_clearance": "governor_speed", "shield_deadline": "shield_speed",
                  "shield_upstream_speed": "shield_speed", "shield_upstream_clearance": "shield_upstream_speed",
                  "prior_crab": "prior_cruise"}
