@@ -1,14 +1,14 @@
 """How low can the impulse go? The energy oracle's value on benchmark episodes, next to A*'s and a policy's.
 
-    python scripts/energy_bound.py --case "single_cylinder@0.25U/vertical" --episodes 5 [--cells 5 2.5]
+    python scripts/energy_bound.py --case "single_cylinder@0.25U/vertical" --episodes 5 [--first 0] [--cells 5 2.5]
         [--policy khalasi] [--store results/generalisation_n100/chunks.jsonl] [--out FILE.json]
     python scripts/energy_bound.py --render FILE.json [FILE.json ...]     (one markdown table of saved runs)
 
 The issue asks for a thrust impulse of at most 0.85x A*'s on every benchmark case.  Whether any controller
 can do that on an episode is what the oracle (:func:`khalasi_policy.oracle.oracle_value`: the minimum impulse
 of the relaxed problem, full knowledge of the future flow, free turning, within the episode's step limit) says.
-For each of the case's first ``--episodes`` episodes that A* reached, the stored benchmark records give the
-start, goal, start time and A*'s and the policy's impulse; the oracle is solved at each ``--cells`` spacing
+For each of the case's ``--episodes`` episodes from ``--first`` on that A* reached, the stored benchmark records
+give the start, goal, start time and A*'s and the policy's impulse; the oracle is solved at each ``--cells`` spacing
 (coarse to fine; the split scheme, monotone interpolation).  A coarse level is an estimate, not yet a bound
 (``results/oracle.md``: 1-28 % between levels); the table prints every level so the trend is visible.
 """
@@ -21,6 +21,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+#: the issue's energy target: a policy's impulse at most this times A*'s
+TARGET = 0.85
 
 
 def stored_records(store: Path, case: str) -> dict[str, dict[int, dict]]:
@@ -38,9 +41,11 @@ def stored_records(store: Path, case: str) -> dict[str, dict[int, dict]]:
 
 def render(paths) -> str:
     """One markdown table of saved ``--out`` runs: per episode A*'s impulse, the oracle at its finest cell and the
-    policy's, each as a ratio to A*'s."""
+    policy's, each as a ratio to A*'s; then per case the median of the oracle's ratio and on how many episodes
+    it exceeds the issue's target (no controller, whatever it knows, can spend less than the oracle there)."""
     lines = ["| case | episode | A* (N s) | oracle, finest cell (x A*) | the cell before (x A*) | policy (x A*) |",
              "|---|---:|---:|---:|---:|---:|"]
+    per_case: dict[str, list[float]] = {}
     for path in paths:
         d = json.loads(Path(path).read_text())
         for r in d["rows"]:
@@ -51,6 +56,12 @@ def render(paths) -> str:
             pol = f"{r['policy'] / a:.2f}" if r["policy"] is not None else "-"
             lines.append(f"| {d['case']} | {r['episode']} | {a:.0f} | {fine / a:.2f} ({cells[0]} m) | {before} "
                          f"| {pol} |")
+            per_case.setdefault(d["case"], []).append(fine / a)
+    lines.append("")
+    for case, ratios in per_case.items():
+        r = np.array(ratios)
+        lines.append(f"{case}: oracle / A* median {np.median(r):.2f} over {len(r)} episodes, above {TARGET:g} on "
+                     f"{int((r > TARGET).sum())}")
     return "\n".join(lines)
 
 
@@ -67,12 +78,16 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--case", required=True, help="a generalisation-benchmark case name")
     ap.add_argument("--episodes", type=int, default=5)
+    ap.add_argument("--first", type=int, default=0, help="the first episode index (default 0): episodes FIRST .. "
+                                                         "FIRST + EPISODES - 1, so runs can split a case")
     ap.add_argument("--cells", type=float, nargs="+", default=[5.0, 2.5], help="oracle cell sizes, m")
     ap.add_argument("--policy", default="khalasi", help="the controller name in the store to set beside A*")
     ap.add_argument("--reference", default="astar_los")
     ap.add_argument("--store", type=Path, default=Path("results/generalisation_n100/chunks.jsonl"))
     ap.add_argument("--out", type=Path, default=None, help="also write the rows as JSON here")
     args = ap.parse_args(argv)
+    if args.episodes < 1 or args.first < 0:
+        ap.error("--episodes must be at least 1 and --first at least 0")
 
     from khalasi_policy.env import EnvConfig
     from khalasi_policy.generalisation import benchmark_cases, build_flow
@@ -92,7 +107,7 @@ def main(argv=None) -> int:
     env = EnvConfig()
     horizon = env.max_steps * env.dt
     rows = []
-    for i in range(args.episodes):
+    for i in range(args.first, args.first + args.episodes):
         ref = recs[args.reference].get(i)
         pol = recs[args.policy].get(i)
         if ref is None or not ref["success"]:
@@ -122,7 +137,7 @@ def main(argv=None) -> int:
     ratio = np.array([r["oracle"][fine]["value"] / r["astar"] for r in rows])
     if len(ratio):
         print(f"\noracle / A* at {fine} m: median {np.median(ratio):.2f}, range {ratio.min():.2f}-{ratio.max():.2f} "
-              f"(n={len(ratio)}; the issue's target is 0.85)")
+              f"(n={len(ratio)}; the issue's target is {TARGET:g})")
     if args.out:
         args.out.write_text(json.dumps({"case": case.name, "horizon_s": horizon, "rows": rows}, indent=1))
     return 0

@@ -53,5 +53,19 @@ def test_render_tables_saved_runs_finest_cell_first(script, tmp_path, capsys):
     out = capsys.readouterr().out.splitlines()
     assert out[2] == "| c/x | 3 | 1000 | 0.80 (0.625 m) | 0.70 (1.25 m) | 1.20 |"
     assert out[3] == "| c/x | 4 | 2000 | 0.25 (5 m) | - | - |"
+    assert out[5] == "c/x: oracle / A* median 0.53 over 2 episodes, above 0.85 on 0"
     assert script.main(["--render", str(tmp_path / "missing.json")]) == 2
     assert capsys.readouterr().err.startswith("energy_bound: cannot render")
+
+
+def test_first_selects_where_a_run_starts_so_runs_can_split_a_case(script, tmp_path, capsys):
+    out = tmp_path / "bound.json"
+    assert script.main(["--case", "double_gyre/random", "--first", "3", "--episodes", "1", "--cells", "25",
+                        "--out", str(out)]) == 0
+    rows = json.loads(out.read_text())["rows"]
+    assert [r["episode"] for r in rows] == [3]
+    ref = script.stored_records(STORE, "double_gyre/random")["astar_los"][3]
+    assert rows[0]["start"] == ref["start"] and rows[0]["astar"] == ref["thrust_impulse"]
+    with pytest.raises(SystemExit) as exc:
+        script.main(["--case", "double_gyre/random", "--first", "-1"])
+    assert exc.value.code == 2 and "--first at least 0" in capsys.readouterr().err
