@@ -1,7 +1,7 @@
 """Where a policy's impulse ratio to A* comes from: the benchmark's episodes split by the current along the leg.
 
     python scripts/impulse_by_current.py [--store results/generalisation_n100/chunks.jsonl] [--policy khalasi]
-        [--case "single_cylinder/random" ...] [--threshold 0.05]
+        [--case "single_cylinder/random" ...] [--threshold 0.05] [--oracle F.json ...]
 
 A case's median impulse / A*'s mixes legs the current helps and legs it opposes, and the two are different
 problems: with a following current the cheapest crossing is a slow drift (under the vessel's linear surge
@@ -12,15 +12,21 @@ start-goal line at its start time (``along_track_current``: the flow sampled at 
 segment, projected on the goal direction): *following* above ``--threshold`` m/s, *opposing* below minus it,
 *cross* between.  Per case and class: the episodes, the median ratio and its quartiles, and A*'s median steps
 against the policy's.  The flows are rebuilt as the benchmark builds them (``generalisation.build_flow``).
+With ``--oracle`` (``scripts/energy_bound.py --out`` files) each class also gets the energy oracle's value over
+A*'s on its episodes the oracle solved (finest cell): the least any controller can spend there, whatever it knows,
+and on how many of them even that is above the issue's 0.85x.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
+#: the issue's energy target: a policy's impulse at most this times A*'s
+TARGET = 0.85
 CLASSES = ("following", "cross", "opposing")
 
 
@@ -50,10 +56,13 @@ def current_class(along: float, threshold: float) -> str:
 
 def split(pairs, threshold: float) -> dict[str, dict]:
     """Per class: n, the ratio quartiles (policy / A*) and the median step ratio, from
-    ``pairs`` = [(along-track current, policy impulse, A* impulse, policy steps, A* steps)]."""
+    ``pairs`` = [(along-track current, policy impulse, A* impulse, policy steps, A* steps[, oracle value])];
+    where a sixth entry is given (NaN: not solved) also the oracle's median over A*'s and how many exceed
+    :data:`TARGET` on the episodes it solved."""
     out = {}
     for name in CLASSES:
-        rows = np.array([p for p in pairs if current_class(p[0], threshold) == name], dtype=float).reshape(-1, 5)
+        sel = [tuple(p) + (float("nan"),) * (6 - len(p)) for p in pairs if current_class(p[0], threshold) == name]
+        rows = np.array(sel, dtype=float).reshape(-1, 6)
         if not len(rows):
             out[name] = {"n": 0}
             continue
@@ -61,20 +70,41 @@ def split(pairs, threshold: float) -> dict[str, dict]:
         q1, med, q3 = np.percentile(ratio, [25, 50, 75])
         out[name] = {"n": len(rows), "median": float(med), "q1": float(q1), "q3": float(q3),
                      "steps": float(np.median(rows[:, 3] / rows[:, 4]))}
+        solved = np.isfinite(rows[:, 5])
+        if solved.any():
+            orc = rows[solved, 5] / rows[solved, 2]
+            out[name].update(oracle_n=int(solved.sum()), oracle_median=float(np.median(orc)),
+                             oracle_above=int((orc > TARGET).sum()))
     return out
 
 
 def markdown(table: dict[str, dict], all_median: dict[str, float]) -> str:
-    lines = ["| case | all: median | " + " | ".join(f"{c}: n, median (quartiles), steps" for c in CLASSES) + " |",
+    oracle = any("oracle_n" in s for cls in table.values() for s in cls.values())
+    what = "n, median (quartiles), steps" + ("; oracle: median, above 0.85 / solved" if oracle else "")
+    lines = ["| case | all: median | " + " | ".join(f"{c}: {what}" for c in CLASSES) + " |",
              "|---|---:|" + "---|" * len(CLASSES)]
     for case, cls in table.items():
         cells = []
         for c in CLASSES:
             s = cls[c]
-            cells.append("–" if not s["n"] else
-                         f"{s['n']}, {s['median']:.2f}x ({s['q1']:.2f}-{s['q3']:.2f}), {s['steps']:.2f}x")
+            cell = ("–" if not s["n"] else
+                    f"{s['n']}, {s['median']:.2f}x ({s['q1']:.2f}-{s['q3']:.2f}), {s['steps']:.2f}x")
+            if "oracle_n" in s:
+                cell += f"; oracle {s['oracle_median']:.2f}x, {s['oracle_above']} / {s['oracle_n']}"
+            cells.append(cell)
         lines.append(f"| {case} | {all_median[case]:.2f}x | " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def oracle_values(paths) -> dict[str, dict[int, float]]:
+    """case -> episode -> the oracle's value at its finest cell (N s), from ``energy_bound.py --out`` files."""
+    out: dict[str, dict[int, float]] = {}
+    for path in paths:
+        d = json.loads(Path(path).read_text())
+        for r in d["rows"]:
+            finest = min(r["oracle"], key=float)
+            out.setdefault(d["case"], {})[int(r["episode"])] = float(r["oracle"][finest]["value"])
+    return out
 
 
 def main(argv=None) -> int:
@@ -86,6 +116,7 @@ def main(argv=None) -> int:
     ap.add_argument("--threshold", type=float, default=0.05, help="m/s along the leg that makes it following "
                                                                    "or opposing (default 0.05)")
     ap.add_argument("--samples", type=int, default=21)
+    ap.add_argument("--oracle", type=Path, nargs="+", default=[], help="energy_bound.py --out files to set beside")
     args = ap.parse_args(argv)
     if not args.threshold >= 0 or args.samples < 2:
         ap.error("--threshold must be >= 0 and --samples at least 2")
@@ -104,6 +135,11 @@ def main(argv=None) -> int:
         return 2
     for name, why in skipped:
         print(f"skipped {name}: {why}", file=sys.stderr)
+    try:
+        oracle = oracle_values(args.oracle)
+    except (OSError, ValueError, KeyError) as e:
+        print(f"impulse_by_current: cannot read the oracle runs: {e}", file=sys.stderr)
+        return 2
     table, all_median = {}, {}
     for case in cases:
         recs = stored_records(args.store, case.name)
@@ -112,8 +148,10 @@ def main(argv=None) -> int:
         if not both:
             continue
         flow = build_flow(case)
+        solved = oracle.get(case.name, {})
         pairs = [(along_track_current(flow, ref[i]["start"], ref[i]["goal"], float(ref[i]["t0"]), args.samples),
-                  pol[i]["thrust_impulse"], ref[i]["thrust_impulse"], pol[i]["steps"], ref[i]["steps"])
+                  pol[i]["thrust_impulse"], ref[i]["thrust_impulse"], pol[i]["steps"], ref[i]["steps"],
+                  solved.get(i, float("nan")))
                  for i in both]
         table[case.name] = split(pairs, args.threshold)
         all_median[case.name] = float(np.median([p[1] / p[2] for p in pairs]))

@@ -1,4 +1,5 @@
 """scripts/impulse_by_current.py: benchmark episodes split by the current along the leg, one-line errors."""
+import json
 import math
 from pathlib import Path
 
@@ -57,3 +58,22 @@ def test_a_user_mistake_is_one_line(script, capsys, args, needle):
     assert script.main(args) == 2
     err = capsys.readouterr().err.strip()
     assert needle in err and "\n" not in err
+
+
+def test_oracle_runs_set_the_least_any_controller_can_spend_beside_each_class(script, tmp_path, capsys):
+    pairs = [(0.3, 50.0, 100.0, 300, 200, 20.0), (-0.3, 110.0, 100.0, 220, 200, 95.0),
+             (-0.3, 105.0, 100.0, 220, 200, 80.0), (-0.3, 108.0, 100.0, 220, 200)]
+    s = script.split(pairs, 0.05)
+    assert s["following"]["oracle_n"] == 1 and s["following"]["oracle_above"] == 0
+    assert s["opposing"]["n"] == 3 and s["opposing"]["oracle_n"] == 2          # the unsolved one left out
+    assert s["opposing"]["oracle_median"] == pytest.approx(0.875) and s["opposing"]["oracle_above"] == 1
+    run = {"case": "double_gyre/random", "horizon_s": 750.0, "rows": [
+        {"episode": 0, "astar": 1.0, "policy": 1.0,
+         "oracle": {"25": {"value": 7.0, "seconds": 1}, "12.5": {"value": 9.0, "seconds": 1}}}]}
+    f = tmp_path / "o.json"
+    f.write_text(json.dumps(run))
+    assert script.oracle_values([f]) == {"double_gyre/random": {0: 9.0}}       # the finest cell's value
+    assert script.main(["--case", "double_gyre/random", "--oracle", str(f)]) == 0
+    assert "; oracle " in capsys.readouterr().out
+    assert script.main(["--case", "double_gyre/random", "--oracle", str(tmp_path / "none.json")]) == 2
+    assert capsys.readouterr().err.startswith("impulse_by_current: cannot read the oracle runs")
