@@ -14,6 +14,12 @@
 * Passive drifter crossing time in each wake: a massless particle advected
   (midpoint rule, control_dt) from x = 10 m at several y and seeded start
   phases until it reaches x = W; reported in control steps.
+* The wake's shelter: the mean streamwise current and the spread of the flow's
+  direction by lateral position, behind the cylinders (x 90-280 m, t 0-600 s).
+  A boat stemming the current at full way on pays c_s u / (u - c) per metre
+  over ground, so the slower water of the wake's centreline is where a route
+  upstream is cheapest, and the direction's spread is what a boat that senses
+  only the current at its position sees of the wake's axis (docs/energy_target.md).
 
 Uses (and if needed builds) the default caches under $KHALASI_CACHE.
 """
@@ -86,6 +92,20 @@ def drift_steps(flow, x0: float, y0: float, t0: float, dt: float, max_steps: int
     return None
 
 
+def wake_profile(flow, ys, xs=np.linspace(90.0, 280.0, 20), ts=np.linspace(0.0, 600.0, 13)):
+    """Per lateral position y: (mean streamwise current u, m/s; std of the flow's direction, degrees) over the
+    points ``xs`` and times ``ts`` (the direction unwrapped about the mean current's, so a wake that turns the
+    flow back and forth reads its spread, not a wrap at +-180)."""
+    out = []
+    for y in ys:
+        u, v = (np.array(a, dtype=float) for a in zip(*(flow.velocity(xs, np.full_like(xs, float(y)), float(t))
+                                                         for t in ts)))
+        mean_dir = np.arctan2(np.nanmean(v), np.nanmean(u))
+        turn = np.angle(np.exp(1j * (np.arctan2(v, u) - mean_dir)))
+        out.append((float(np.nanmean(u)), float(np.degrees(np.nanstd(turn)))))
+    return out
+
+
 def main(argv=None) -> int:
     from khalasi_flow_sim import make_flow
     from khalasi_flow_sim.lbm import CylinderFlowConfig, simulate
@@ -149,6 +169,14 @@ def main(argv=None) -> int:
         s = np.array(steps)
         print(f"{name:22s} {len(s)} drifters: mean {s.mean():.0f} steps, median {np.median(s):.0f}, "
               f"min {s.min()}, max {s.max()}; {stuck} did not cross (hit the cylinder or left)")
+    print("\n## The wake's shelter (x 90-280 m, t 0-600 s): mean streamwise current u, m/s / spread of the "
+          "flow's direction, degrees, by y")
+    ys = (20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0)
+    print("| flow | " + " | ".join(f"y = {y:g} m" for y in ys) + " |")
+    print("|---|" + "---:|" * len(ys))
+    for name in ("single_cylinder", "double_cylinder", "oscillating_cylinder"):
+        prof = wake_profile(make_flow(name), ys)
+        print(f"| {name} | " + " | ".join(f"{u:.2f} / {d:.0f}" for u, d in prof) + " |")
     return 0
 
 

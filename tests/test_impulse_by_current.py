@@ -77,3 +77,12 @@ def test_oracle_runs_set_the_least_any_controller_can_spend_beside_each_class(sc
     assert "; oracle " in capsys.readouterr().out
     assert script.main(["--case", "double_gyre/random", "--oracle", str(tmp_path / "none.json")]) == 2
     assert capsys.readouterr().err.startswith("impulse_by_current: cannot read the oracle runs")
+
+
+def test_the_wake_profile_reads_a_shelter_and_a_turning_flow():
+    from flows_for_tests import VortexStreet
+    physics = load_script("flow_physics")
+    uniform = physics.wake_profile(UniformFlow(u=0.4, v=0.0), (20.0, 50.0))
+    assert uniform == [(pytest.approx(0.4), pytest.approx(0.0, abs=1e-9))] * 2
+    street = physics.wake_profile(VortexStreet(), (50.0,))
+    assert street[0][1] > 1.0                     # the street turns the flow: a spread in its direction
