@@ -92,7 +92,12 @@ def drift_steps(flow, x0: float, y0: float, t0: float, dt: float, max_steps: int
     return None
 
 
-def wake_profile(flow, ys, xs=np.linspace(90.0, 280.0, 20), ts=np.linspace(0.0, 600.0, 13)):
+#: where and when wake_profile samples: behind the cylinders, over more than one shedding period
+SHELTER_XS = np.linspace(90.0, 280.0, 20)
+SHELTER_TS = np.linspace(0.0, 600.0, 13)
+
+
+def wake_profile(flow, ys, xs=SHELTER_XS, ts=SHELTER_TS):
     """Per lateral position y: (mean streamwise current u, m/s; std of the flow's direction, degrees) over the
     points ``xs`` and times ``ts`` (the direction unwrapped about the mean current's, so a wake that turns the
     flow back and forth reads its spread, not a wrap at +-180)."""
