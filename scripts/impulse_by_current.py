@@ -10,8 +10,9 @@ one it is full way on along the weakest water (the same distance through the wat
 Each episode the policy and A* both reached is classed by the mean current component along its straight
 start-goal line at its start time (``along_track_current``: the flow sampled at ``--samples`` points of the
 segment, projected on the goal direction): *following* above ``--threshold`` m/s, *opposing* below minus it,
-*cross* between.  Per case and class: the episodes, the median ratio and its quartiles, and A*'s median steps
-against the policy's.  The flows are rebuilt as the benchmark builds them (``generalisation.build_flow``).
+*cross* between.  Per case and class: the episodes, the median ratio and its quartiles, the policy's median
+steps over A*'s, and on how many episodes the policy spends at most 0.85x A*'s impulse (the issue's target).
+The flows are rebuilt as the benchmark builds them (``generalisation.build_flow``).
 With ``--oracle`` (``scripts/energy_bound.py --out`` files) each class also gets the energy oracle's value over
 A*'s on its episodes the oracle solved (finest cell): the least any controller can spend there, whatever it knows,
 and on how many of them even that is above the issue's 0.85x.
@@ -69,7 +70,7 @@ def split(pairs, threshold: float) -> dict[str, dict]:
         ratio = rows[:, 1] / rows[:, 2]
         q1, med, q3 = np.percentile(ratio, [25, 50, 75])
         out[name] = {"n": len(rows), "median": float(med), "q1": float(q1), "q3": float(q3),
-                     "steps": float(np.median(rows[:, 3] / rows[:, 4]))}
+                     "steps": float(np.median(rows[:, 3] / rows[:, 4])), "at_target": int((ratio <= TARGET).sum())}
         solved = np.isfinite(rows[:, 5])
         if solved.any():
             orc = rows[solved, 5] / rows[solved, 2]
@@ -80,7 +81,7 @@ def split(pairs, threshold: float) -> dict[str, dict]:
 
 def markdown(table: dict[str, dict], all_median: dict[str, float]) -> str:
     oracle = any("oracle_n" in s for cls in table.values() for s in cls.values())
-    what = "n, median (quartiles), steps" + ("; oracle: median, above 0.85 / solved" if oracle else "")
+    what = "n, median (quartiles), steps, at most 0.85x" + ("; oracle: median, above 0.85 / solved" if oracle else "")
     lines = ["| case | all: median | " + " | ".join(f"{c}: {what}" for c in CLASSES) + " |",
              "|---|---:|" + "---|" * len(CLASSES)]
     for case, cls in table.items():
@@ -88,7 +89,7 @@ def markdown(table: dict[str, dict], all_median: dict[str, float]) -> str:
         for c in CLASSES:
             s = cls[c]
             cell = ("–" if not s["n"] else
-                    f"{s['n']}, {s['median']:.2f}x ({s['q1']:.2f}-{s['q3']:.2f}), {s['steps']:.2f}x")
+                    f"{s['n']}, {s['median']:.2f}x ({s['q1']:.2f}-{s['q3']:.2f}), {s['steps']:.2f}x, {s['at_target']}")
             if "oracle_n" in s:
                 cell += f"; oracle {s['oracle_median']:.2f}x, {s['oracle_above']} / {s['oracle_n']}"
             cells.append(cell)

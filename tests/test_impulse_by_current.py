@@ -34,9 +34,10 @@ def test_legs_are_classed_by_the_threshold_and_summarised_per_class(script):
     assert s["following"]["n"] == 2 and s["following"]["median"] == pytest.approx(0.6)
     assert s["following"]["steps"] == pytest.approx(1.5)
     assert s["opposing"] == {"n": 1, "median": pytest.approx(1.1), "q1": pytest.approx(1.1),
-                             "q3": pytest.approx(1.1), "steps": pytest.approx(1.1)}
+                             "q3": pytest.approx(1.1), "steps": pytest.approx(1.1), "at_target": 0}
+    assert s["following"]["at_target"] == 2
     assert s["cross"] == {"n": 0}
-    assert "–" in script.markdown({"c": s}, {"c": 0.7}) and "2, 0.60x (0.55-0.65), 1.50x" in \
+    assert "–" in script.markdown({"c": s}, {"c": 0.7}) and "2, 0.60x (0.55-0.65), 1.50x, 2" in \
         script.markdown({"c": s}, {"c": 0.7})
 
 
