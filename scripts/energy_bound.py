@@ -45,7 +45,6 @@ def render(paths) -> str:
     it exceeds the issue's target (no controller, whatever it knows, can spend less than the oracle there)."""
     lines = ["| case | episode | A* (N s) | oracle, finest cell (x A*) | the cell before (x A*) | policy (x A*) |",
              "|---|---:|---:|---:|---:|---:|"]
-    per_case: dict[str, list[float]] = {}
     for path in paths:
         d = json.loads(Path(path).read_text())
         for r in d["rows"]:
@@ -56,13 +55,27 @@ def render(paths) -> str:
             pol = f"{r['policy'] / a:.2f}" if r["policy"] is not None else "-"
             lines.append(f"| {d['case']} | {r['episode']} | {a:.0f} | {fine / a:.2f} ({cells[0]} m) | {before} "
                          f"| {pol} |")
-            per_case.setdefault(d["case"], []).append(fine / a)
     lines.append("")
-    for case, ratios in per_case.items():
-        r = np.array(ratios)
+    for case, episodes in finest_values(paths).items():
+        r = np.array([value / astar for _, value, astar in episodes.values()])
         lines.append(f"{case}: oracle / A* median {np.median(r):.2f} over {len(r)} episodes, above {TARGET:g} on "
                      f"{int((r > TARGET).sum())}")
     return "\n".join(lines)
+
+
+def finest_values(paths) -> dict[str, dict[int, tuple[float, float, float]]]:
+    """case -> episode -> (cell m, the oracle's value N s, A*'s impulse N s) at the finest cell any of the saved
+    ``--out`` runs ``paths`` solved that episode at, so a run that refines a few episodes overrides the coarser
+    one whatever the order of the files."""
+    out: dict[str, dict[int, tuple[float, float, float]]] = {}
+    for path in paths:
+        d = json.loads(Path(path).read_text())
+        for r in d["rows"]:
+            cell = min(r["oracle"], key=float)
+            have = out.setdefault(d["case"], {}).get(int(r["episode"]))
+            if have is None or float(cell) < have[0]:
+                out[d["case"]][int(r["episode"])] = (float(cell), float(r["oracle"][cell]["value"]), float(r["astar"]))
+    return out
 
 
 def main(argv=None) -> int:

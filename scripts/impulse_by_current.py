@@ -20,11 +20,13 @@ and on how many of them even that is above the issue's 0.85x.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
+
+# the sibling script energy_bound (the chunk store's records by controller, the oracle runs' values)
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 #: the issue's energy target: a policy's impulse at most this times A*'s
 TARGET = 0.85
@@ -98,14 +100,10 @@ def markdown(table: dict[str, dict], all_median: dict[str, float]) -> str:
 
 
 def oracle_values(paths) -> dict[str, dict[int, float]]:
-    """case -> episode -> the oracle's value at its finest cell (N s), from ``energy_bound.py --out`` files."""
-    out: dict[str, dict[int, float]] = {}
-    for path in paths:
-        d = json.loads(Path(path).read_text())
-        for r in d["rows"]:
-            finest = min(r["oracle"], key=float)
-            out.setdefault(d["case"], {})[int(r["episode"])] = float(r["oracle"][finest]["value"])
-    return out
+    """case -> episode -> the oracle's value (N s) at the finest cell the ``energy_bound.py --out`` files solved."""
+    from energy_bound import finest_values
+
+    return {case: {e: value for e, (_, value, _) in eps.items()} for case, eps in finest_values(paths).items()}
 
 
 def main(argv=None) -> int:
@@ -123,7 +121,6 @@ def main(argv=None) -> int:
         ap.error("--threshold must be >= 0 and --samples at least 2")
     from khalasi_policy.generalisation import benchmark_cases, build_flow
 
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
     from energy_bound import stored_records
 
     if not args.store.exists():

@@ -69,3 +69,18 @@ def test_first_selects_where_a_run_starts_so_runs_can_split_a_case(script, tmp_p
     with pytest.raises(SystemExit) as exc:
         script.main(["--case", "double_gyre/random", "--first", "-1"])
     assert exc.value.code == 2 and "--first at least 0" in capsys.readouterr().err
+
+
+def test_finest_values_keep_each_episodes_finest_cell_whatever_the_file_order(script, tmp_path):
+    coarse = {"case": "c/x", "rows": [{"episode": 1, "astar": 100.0, "policy": None,
+                                       "oracle": {"1.25": {"value": 80.0, "seconds": 1}}},
+                                      {"episode": 2, "astar": 100.0, "policy": None,
+                                       "oracle": {"1.25": {"value": 90.0, "seconds": 1}}}]}
+    fine = {"case": "c/x", "rows": [{"episode": 1, "astar": 100.0, "policy": None,
+                                     "oracle": {"0.625": {"value": 86.0, "seconds": 1}}}]}
+    (tmp_path / "a.json").write_text(json.dumps(fine))
+    (tmp_path / "b.json").write_text(json.dumps(coarse))
+    got = script.finest_values([tmp_path / "a.json", tmp_path / "b.json"])
+    assert got == {"c/x": {1: (0.625, 86.0, 100.0), 2: (1.25, 90.0, 100.0)}}
+    text = script.render([tmp_path / "a.json", tmp_path / "b.json"])
+    assert "c/x: oracle / A* median 0.88 over 2 episodes, above 0.85 on 2" in text
