@@ -16,7 +16,9 @@ the prior at full duty instead of the policy, ``SACConfig.shield_onshore_full``)
 (m/s) caps the thrust at the prior's above that speed made good (``SACConfig.governor_speed``); ``--crab``
 (m/s) makes the prior hold the goal bearing over ground in the measured current (``SACConfig.prior_crab``;
 ``--crab-not-upstream``: only where the current does not oppose the goal direction);
-``--route`` (m) makes the policy steer at a route around charted land that keeps that clearance, its
+``--pace`` f paces a weak current behind (``SACConfig.shield_pace``: below ``--pace-current`` m/s, the shield
+speed at least the pace that arrives in f of the time left, and ahead of it steering only; ``--pace-clearance``
+(m): the steering only that far from land); ``--route`` (m) makes the policy steer at a route around charted land that keeps that clearance, its
 waypoint up to ``--lookahead`` m ahead (``ObservationConfig.route_clearance``, ``policy.with_route``);
 ``--no-shield`` leaves the shield out (``khalasi --no-shield --route 8``: the shipped policy, routed).  The networks
 are the input file's; the output loads with ``load_policy(path)`` wherever a policy does.
@@ -27,7 +29,7 @@ import argparse
 import sys
 
 from khalasi_policy.policy import (PolicyLoadError, load_policy, save_policy, with_ahead_only, with_governor,
-                                   with_prior_avoid, with_prior_crab, with_route, with_shield)
+                                   with_pace, with_prior_avoid, with_prior_crab, with_route, with_shield)
 
 
 #: the optional settings (m, m/s or per m/s; 0 = off): flag -> (help, what the summary line says when set)
@@ -58,6 +60,10 @@ SETTINGS = {
                "least this", ", prior crabbing at {} m/s or more"),
     "--route": ("m: steer at a chart route that keeps this clearance where land blocks the goal (any policy)",
                 ", routed around land at {} m"),
+    "--pace": ("fraction in (0, 1]: in a weak current behind, the pace that arrives in this x the time left, and "
+               "ahead of it steer only", ", pacing a weak current behind at {} of the time left"),
+    "--pace-clearance": ("m: the pace's steer-only holds only with no dry chart cell this near (needs a chart policy)",
+                         " beyond {} m of land"),
 }
 
 
@@ -70,6 +76,8 @@ def main(argv=None) -> int:
     for flag, (text, _) in SETTINGS.items():
         ap.add_argument(flag, type=float, default=0.0, help=text)
     ap.add_argument("--lookahead", type=float, default=30.0, help="m: how far along the route its waypoint lies")
+    ap.add_argument("--pace-current", type=float, default=0.3,
+                    help="m/s: the --pace holds where the measured current is weaker than this (default 0.3)")
     ap.add_argument("--deadline-upstream", action="store_true",
                     help="the --deadline schedule only where the current opposes the goal direction")
     ap.add_argument("--onshore-full", action="store_true",
@@ -93,6 +101,8 @@ def main(argv=None) -> int:
             shielded = with_prior_crab(shielded, args.crab, upstream=not args.crab_not_upstream)
         if args.ahead_only:
             shielded = with_ahead_only(shielded, args.ahead_only)
+        if args.pace or args.pace_clearance:
+            shielded = with_pace(shielded, args.pace, args.pace_current, args.pace_clearance)
         if args.route:
             shielded = with_route(shielded, args.route, args.lookahead)
     except (PolicyLoadError, ValueError) as e:
@@ -106,7 +116,8 @@ def main(argv=None) -> int:
           + (f" ({args.lookahead} m ahead)" if args.route else "")
           + (" (the deadline against the current only)" if args.deadline_upstream else "")
           + (" (full way on where set onto land)" if args.onshore_full else "")
-          + (" (the crab off upstream)" if args.crab and args.crab_not_upstream else ""))
+          + (" (the crab off upstream)" if args.crab and args.crab_not_upstream else "")
+          + (f" (in currents below {args.pace_current} m/s)" if args.pace else ""))
     return 0
 
 

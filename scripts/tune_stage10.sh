@@ -30,6 +30,9 @@ flags_of() {
       s[0-9]*) out+=(--speed "${tok#s}") ;;
       on[0-9]*) out+=(--onshore "${tok#on}") ;;
       of) out+=(--onshore-full) ;;
+      pace[0-9]*) out+=(--pace "${tok#pace}") ;;
+      pc[0-9]*) out+=(--pace-current "${tok#pc}") ;;
+      pcl[0-9]*) out+=(--pace-clearance "${tok#pcl}") ;;
       *) echo "tune_stage10: no flag for '$tok' in variant '$1'" >&2; return 2 ;;
     esac
   done

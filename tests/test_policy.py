@@ -577,6 +577,78 @@ def test_shield_policy_writes_the_onshore_full_lever_and_it_round_trips(tmp_path
     assert not load_policy(STAGE6_FILE).sac_config.shield_onshore_full        # a file written before it: off
 
 
+def test_pace_paces_a_weak_following_current_and_steers_only_ahead_of_it():
+    """sac.shield_pace f: where the measured current is weaker than shield_pace_current and does not oppose the
+    goal, the shield speed is at least distance / (f x time left); a boat made good above that pace only steers
+    (zero cruise, ahead only); behind it the floor applies; strong or opposing currents fly as before."""
+    from khalasi_policy.policy import apply_prior, pace_rows, pace_speed, shield_speeds
+    from khalasi_policy.sac import SACConfig
+
+    state = np.zeros((5, 11), np.float32)
+    state[:, 0], state[:, 1], state[:, 8] = 1.5, 0.3, 1.0      # goal 153 m ahead, a little to port
+    state[:, 10] = 1.0                                          # all of a 750 s deadline left
+    state[:, 4] = np.array([0.2, 0.2, 0.5, -0.2, 0.2]) / 0.8     # with (weak, weak, strong), against, with
+    state[:, 2] = np.array([0.3, 0.0, 0.0, 0.6, 0.3]) / 0.8     # surge: made good ~0.49, ~0.2, ~0.49, ~0.39, ~0.49
+    state[4, 10] = 0.2                                          # row 4: 150 s left, pace 1.02 m/s
+    cfg = SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_speed=0.1, shield_gain=1.0, shield_pace=0.8,
+                    state_dim=11)
+    pace = pace_speed(state, 0.8, 100.0, 750.0)
+    np.testing.assert_allclose(pace[:4], np.hypot(150, 30) / 600.0, rtol=1e-5)
+    np.testing.assert_array_equal(pace_rows(state, cfg, 0.8), [True, True, False, False, True])
+    speeds = shield_speeds(state, cfg, distance_scale=100.0, deadline_s=750.0, flow_scale=0.8)
+    np.testing.assert_allclose(speeds, [pace[0], pace[1], 0.1, 0.1, pace[4]], rtol=1e-5)
+    cancel = np.full((5, 2), -0.35, np.float32)
+    act = apply_prior(cancel, state, cfg, flow_scale=0.8, distance_scale=100.0, deadline_s=750.0)
+    e = np.arctan2(0.3, 1.5)
+    np.testing.assert_allclose(act[0], [0.0, e], atol=1e-5)                 # ahead of the pace: steer only
+    short = pace[1] - 0.2 * 1.5 / np.hypot(1.5, 0.3)                        # behind the pace by ~0.06 m/s
+    np.testing.assert_allclose(act[1], [0.35 - e + short, 0.35 + e + short], atol=1e-5)   # floored: the prior + it
+    np.testing.assert_allclose(act[2], [-e, e], atol=1e-5)                  # strong current: free, as before
+    np.testing.assert_allclose(act[3], [-e, e], atol=1e-5)                  # against the current: as before
+    np.testing.assert_allclose(act[4], np.clip([0.35 - e + pace[4] - 0.49, 0.35 + e + pace[4] - 0.49], 0, 1),
+                               atol=0.02)                                   # time running out: pushed harder
+    off = replace(cfg, shield_pace=0.0)
+    np.testing.assert_allclose(apply_prior(cancel, state, off, flow_scale=0.8, distance_scale=100.0,
+                                           deadline_s=750.0)[0], [-e, e], atol=1e-5)
+    chart = np.ones((5, 8, 8), np.float32)
+    chart[0, 4, 5] = 0.0                                                    # row 0: a dry cell 6.3 m off
+    near = SACConfig(**{**cfg.as_dict(), "channels": (16, 32), "grid_channels": 5, "shield_pace_clearance": 8.0})
+    kept = apply_prior(cancel, state, near, flow_scale=0.8, chart=chart, cell_size=4.0, distance_scale=100.0,
+                       deadline_s=750.0)
+    np.testing.assert_allclose(kept[0], [-e, e], atol=1e-5)                 # beside land: not steer-only
+    with pytest.raises(ValueError, match="chart"):
+        apply_prior(cancel, state, near, flow_scale=0.8, distance_scale=100.0, deadline_s=750.0)
+    with pytest.raises(ValueError, match="deadline"):
+        apply_prior(cancel, state, cfg, flow_scale=0.8)
+    with pytest.raises(ValueError, match="shield_pace"):
+        replace(cfg, shield_pace=1.5)
+    with pytest.raises(ValueError, match="shield_speed"):
+        SACConfig(prior_cruise=0.35, shield_pace=0.8, state_dim=11)
+    with pytest.raises(ValueError, match="time left"):
+        SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_speed=0.1, shield_pace=0.8)
+    with pytest.raises(ValueError, match="shield_pace_current"):
+        replace(cfg, shield_pace_current=0.0)
+
+
+def test_shield_policy_writes_the_pace_and_it_round_trips(tmp_path, capsys):
+    """scripts/shield_policy.py --no-shield --pace f --pace-clearance M: the shipped map plus the pace, kept in
+    the file; files written before the option load with it off."""
+    from khalasi_fixtures import load_script
+
+    from khalasi_policy.policy import load_policy
+
+    out = tmp_path / "pace.pt"
+    assert load_script("shield_policy").main(["khalasi", str(out), "--no-shield", "--pace", "0.8",
+                                              "--pace-current", "0.25", "--pace-clearance", "8"]) == 0
+    said = capsys.readouterr().out
+    assert "pacing a weak current behind at 0.8 of the time left beyond 8.0 m of land" in said
+    assert "(in currents below 0.25 m/s)" in said
+    cfg, shipped = load_policy(str(out)).sac_config, load_policy("khalasi").sac_config
+    assert (cfg.shield_pace, cfg.shield_pace_current, cfg.shield_pace_clearance) == (0.8, 0.25, 8.0)
+    assert replace(cfg, shield_pace=0.0, shield_pace_current=0.3, shield_pace_clearance=0.0) == shipped
+    assert shipped.shield_pace == 0.0 and load_policy(STAGE6_FILE).sac_config.shield_pace == 0.0
+
+
 def test_governor_caps_the_thrust_at_the_prior_above_its_speed_made_good():
     """sac.governor_speed: a boat carried toward the goal above the governor speed cannot add thrust over
     the prior (a residual of +0.5 is cut to 0) but may still take it off; below that speed it may sprint."""

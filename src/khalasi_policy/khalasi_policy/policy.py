@@ -88,12 +88,14 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
     everywhere.
     """
     residual = np.asarray(residual, dtype=np.float32)
+    raw_state = state                   # the observation's state; ``state`` below becomes the steered prior's
     onshore = None                      # rows set onto land within sac_cfg.shield_onshore (when it is on)
     if sac_cfg.residual_floor > -1.0:
         floored = np.maximum(residual, np.float32(sac_cfg.residual_floor))
         if sac_cfg.shield_speed > 0:
             shortfall = shield_speeds(state, sac_cfg, distance_scale=distance_scale, deadline_s=deadline_s,
-                                      chart=chart, cell_size=cell_size) - made_good(state, flow_scale)
+                                      chart=chart, cell_size=cell_size,
+                                      flow_scale=flow_scale) - made_good(state, flow_scale)
             stalled = shortfall > 0
             if sac_cfg.shield_gain > 0:
                 raised = sac_cfg.residual_floor + sac_cfg.shield_gain * np.maximum(shortfall, 0.0)
@@ -131,6 +133,15 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
         state = crabbed
     prior = GoToGoalController(cruise=sac_cfg.prior_cruise, gain=sac_cfg.prior_gain).act({"state": state})
     action = np.clip(prior + residual, -1.0, 1.0).astype(np.float32)
+    if sac_cfg.shield_pace > 0:
+        # ahead of the pace in a weak current behind: steer only (zero cruise, ahead only), the current carries it
+        ahead = pace_rows(raw_state, sac_cfg, flow_scale) & (made_good(raw_state, flow_scale) > pace_speed(
+            raw_state, sac_cfg.shield_pace, distance_scale, deadline_s))
+        if sac_cfg.shield_pace_clearance > 0:
+            _require_chart(chart, cell_size, "a pace in open water only (sac.shield_pace_clearance > 0)")
+            ahead &= ~shore_within(chart, cell_size, sac_cfg.shield_pace_clearance)
+        steer = np.maximum(GoToGoalController(cruise=0.0, gain=sac_cfg.prior_gain).act({"state": state}), 0.0)
+        action = np.where(ahead[:, None], steer, action).astype(np.float32)
     # shield_onshore_full needs shield_onshore (SACConfig), so ``onshore`` is set whenever it is on
     full = onshore[:, None] if sac_cfg.shield_onshore_full else None
     if full is not None:
@@ -162,7 +173,8 @@ def against_current(state) -> np.ndarray:
 
 
 def shield_speeds(state, sac_cfg: SACConfig, *, distance_scale: float | None = None,
-                  deadline_s: float | None = None, chart=None, cell_size: float | None = None) -> np.ndarray:
+                  deadline_s: float | None = None, chart=None, cell_size: float | None = None,
+                  flow_scale: float | None = None) -> np.ndarray:
     """Each row's shield speed (m/s, (B,)): ``sac_cfg.shield_speed``, or with ``sac_cfg.shield_deadline`` f
     the larger of it and distance / (f x time left), the speed that reaches the steer point with 1 - f of the
     remaining time to spare.  Distance = |state 0-1| x ``distance_scale`` (the goal in open water; a routed
@@ -171,7 +183,8 @@ def shield_speeds(state, sac_cfg: SACConfig, *, distance_scale: float | None = N
     With ``sac_cfg.shield_deadline_upstream`` the schedule holds only on rows whose measured current (state 4-5,
     body frame like the goal offset) has a component against the goal direction; on those rows the speed is
     at least ``sac_cfg.shield_upstream_speed`` (with ``sac_cfg.shield_upstream_clearance`` > 0 only on rows
-    with no dry cell of ``chart`` within that distance)."""
+    with no dry cell of ``chart`` within that distance).  With ``sac_cfg.shield_pace`` f the speed is at least
+    the distance / (f x time left) on the rows of :func:`pace_rows` (``flow_scale``: the observation's)."""
     s = np.asarray(state, dtype=np.float64)
     base = np.full(len(s), float(sac_cfg.shield_speed))
     if sac_cfg.shield_upstream_speed > 0 or sac_cfg.shield_deadline_upstream:
@@ -183,17 +196,36 @@ def shield_speeds(state, sac_cfg: SACConfig, *, distance_scale: float | None = N
                                              "(sac.shield_upstream_clearance > 0)")
             raise_up = against & ~shore_within(chart, cell_size, sac_cfg.shield_upstream_clearance)
         base = np.where(raise_up, np.maximum(base, sac_cfg.shield_upstream_speed), base)
+    if sac_cfg.shield_pace > 0:
+        rows = pace_rows(s, sac_cfg, flow_scale)
+        base = np.where(rows, np.maximum(base, pace_speed(s, sac_cfg.shield_pace, distance_scale, deadline_s)), base)
     if not sac_cfg.shield_deadline > 0:
         return base
-    if distance_scale is None or deadline_s is None or s.shape[1] <= STATE_DIM:
-        raise ValueError("a deadline-aware shield (sac.shield_deadline > 0) needs the state's time left, "
-                         "the distance scale and the deadline (s)")
-    distance = np.hypot(s[:, 0], s[:, 1]) * distance_scale
-    time_left = sac_cfg.shield_deadline * np.clip(s[:, STATE_DIM], 0.0, 1.0) * float(deadline_s)
-    scheduled = np.maximum(base, np.where(time_left > 0, distance / np.maximum(time_left, 1e-9), np.inf))
+    scheduled = np.maximum(base, pace_speed(s, sac_cfg.shield_deadline, distance_scale, deadline_s))
     if sac_cfg.shield_deadline_upstream:
         scheduled = np.where(against, scheduled, base)
     return scheduled
+
+
+def pace_speed(state, fraction: float, distance_scale: float | None, deadline_s: float | None) -> np.ndarray:
+    """The speed (m/s, (B,)) that reaches the steer point in ``fraction`` of the time left: |state 0-1| x
+    ``distance_scale`` / (fraction x state 10 x ``deadline_s``); unbounded where no time is left."""
+    s = np.asarray(state, dtype=np.float64)
+    if distance_scale is None or deadline_s is None or s.shape[1] <= STATE_DIM:
+        raise ValueError("a deadline-aware shield or pace (sac.shield_deadline or shield_pace > 0) needs the "
+                         "state's time left, the distance scale and the deadline (s)")
+    distance = np.hypot(s[:, 0], s[:, 1]) * distance_scale
+    time_left = fraction * np.clip(s[:, STATE_DIM], 0.0, 1.0) * float(deadline_s)
+    return np.where(time_left > 0, distance / np.maximum(time_left, 1e-9), np.inf)
+
+
+def pace_rows(state, sac_cfg: SACConfig, flow_scale: float | None) -> np.ndarray:
+    """Rows (B,) the pace (``sac_cfg.shield_pace``) applies to: a measured current (state 4-5 x ``flow_scale``)
+    weaker than ``sac_cfg.shield_pace_current`` m/s with no component against the goal direction."""
+    if flow_scale is None:
+        raise ValueError("a pace (sac.shield_pace > 0) needs the observation's flow scale")
+    s = np.asarray(state, dtype=np.float64)
+    return ~against_current(s) & (float(flow_scale) * np.hypot(s[:, 4], s[:, 5]) < sac_cfg.shield_pace_current)
 
 
 class Policy:
@@ -294,6 +326,19 @@ def with_governor(policy: Policy, speed: float, clearance: float = 0.0) -> Polic
     return Policy(policy.agent, cfg, policy.env_config,
                   dict(policy.meta, governor={"speed": float(speed), "clearance": float(clearance),
                                               "of": policy.name}))
+
+
+def with_pace(policy: Policy, fraction: float, current: float = 0.3, clearance: float = 0.0) -> Policy:
+    """The same networks pacing a weak current behind (``SACConfig.shield_pace``): where the measured current is
+    weaker than ``current`` m/s and does not oppose the goal direction, the shield speed is at least the pace that
+    arrives in ``fraction`` of the time left, and ahead of it the boat only steers (``clearance`` > 0 m: only with
+    no dry cell that near, which needs a policy that observes the chart).  Needs a shielded residual policy that
+    observes the time left; ``fraction`` 0 turns it off."""
+    cfg = replace(policy.sac_config, shield_pace=float(fraction), shield_pace_current=float(current),
+                  shield_pace_clearance=float(clearance))
+    return Policy(policy.agent, cfg, policy.env_config,
+                  dict(policy.meta, pace={"fraction": float(fraction), "current": float(current),
+                                          "clearance": float(clearance), "of": policy.name}))
 
 
 def with_ahead_only(policy: Policy, clearance: float) -> Policy:

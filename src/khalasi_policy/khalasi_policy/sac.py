@@ -157,6 +157,20 @@ class SACConfig:
     # has no component against the goal direction.  On stage 13's tuning episodes the crab paid on the
     # wakes' crossings (4.5 % less impulse) and cost on the upstream legs (1.5 % more).
     prior_crab_upstream: bool = True
+    # Pace with a weak current behind (0 = off; a fraction in (0, 1]; needs a shield and the time left in the
+    # state): on rows whose measured current is weaker than shield_pace_current m/s and has no component against
+    # the goal direction, the shield speed is at least the distance to the steer point / (this fraction x the
+    # time left), and where the speed made good is already above that pace (and, with shield_pace_clearance > 0,
+    # no dry chart cell lies within that many metres) the residual and the prior's cruise are set aside: the
+    # boat only steers (the prior at zero cruise, ahead only) and the current carries it.  A fixed shield speed
+    # holds a boat in a weak following current at about A*'s pace, and under the linear surge damping the
+    # impulse is c_s x the distance through the water, which a slower crossing shortens: the half- and
+    # quarter-inflow wakes' legs cost 0.79-1.05x A*'s where the oracle needs 0.05-0.83x
+    # (docs/training/stage7/energy_bound.md, docs/energy_target.md).  The pace keeps the deadline: a boat behind
+    # it is shielded, and the pace rises as the time runs out.
+    shield_pace: float = 0.0
+    shield_pace_current: float = 0.3
+    shield_pace_clearance: float = 0.0
 
     def __post_init__(self):
         if not -1.0 <= self.residual_floor <= 1.0:
@@ -188,10 +202,19 @@ class SACConfig:
         if self.shield_deadline > 0 and self.state_dim <= STATE_DIM:
             raise ValueError("SACConfig.shield_deadline needs the time left in the state: a policy that observes it "
                              f"(env.observation.time_left: true), got state_dim={self.state_dim}")
+        if not 0.0 <= self.shield_pace <= 1.0 or (self.shield_pace > 0 and not self.shield_speed > 0):
+            raise ValueError("SACConfig.shield_pace is a fraction of the time left in [0, 1] and needs a shield_speed "
+                             f"above 0, got shield_pace={self.shield_pace!r}, shield_speed={self.shield_speed!r}")
+        if self.shield_pace > 0 and self.state_dim <= STATE_DIM:
+            raise ValueError("SACConfig.shield_pace needs the time left in the state: a policy that observes it "
+                             f"(env.observation.time_left: true), got state_dim={self.state_dim}")
+        if not self.shield_pace_current > 0 or self.shield_pace_clearance < 0:
+            raise ValueError("SACConfig.shield_pace_current must be > 0 m/s and shield_pace_clearance >= 0 m, got "
+                             f"{self.shield_pace_current!r}, {self.shield_pace_clearance!r}")
         if self.ahead_only_clearance < 0:
             raise ValueError(f"SACConfig.ahead_only_clearance must be >= 0, got {self.ahead_only_clearance!r}")
         for name in ("shield_clearance", "shield_near_land", "shield_onshore", "prior_avoid", "governor_clearance",
-                     "ahead_only_clearance", "shield_upstream_clearance"):
+                     "ahead_only_clearance", "shield_upstream_clearance", "shield_pace_clearance"):
             if getattr(self, name) > 0 and self.grid_channels <= GRID_CHANNELS:
                 raise ValueError(f"SACConfig.{name} needs the chart channel: a policy that observes the chart "
                                  f"(env.observation.chart: true), got grid_channels={self.grid_channels}")
