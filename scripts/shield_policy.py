@@ -19,7 +19,8 @@ the prior at full duty instead of the policy, ``SACConfig.shield_onshore_full``)
 ``--pace`` f paces a weak current behind (``SACConfig.shield_pace``: below ``--pace-current`` m/s, the shield
 speed at least the pace that arrives in f of the time left, and ahead of it steering only; ``--pace-clearance``
 (m): the steering only that far from land); ``--route`` (m) makes the policy steer at a route around charted
-land that keeps that clearance, its waypoint up to ``--lookahead`` m ahead (``ObservationConfig.route_clearance``, ``policy.with_route``);
+land that keeps that clearance, its waypoint up to ``--lookahead`` m ahead (``ObservationConfig.route_clearance``,
+``policy.with_route``);
 ``--no-shield`` leaves the shield out (``khalasi --no-shield --route 8``: the shipped policy, routed).  The networks
 are the input file's; the output loads with ``load_policy(path)`` wherever a policy does.
 """
