@@ -25,11 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-# the sibling script energy_bound (the chunk store's records by controller, the oracle runs' values)
+# the sibling script energy_bound: the chunk store's records by controller, the oracle runs' values, the target
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from energy_bound import TARGET, finest_values, stored_records
 
-#: the issue's energy target: a policy's impulse at most this times A*'s
-TARGET = 0.85
 CLASSES = ("following", "cross", "opposing")
 
 
@@ -83,7 +82,8 @@ def split(pairs, threshold: float) -> dict[str, dict]:
 
 def markdown(table: dict[str, dict], all_median: dict[str, float]) -> str:
     oracle = any("oracle_n" in s for cls in table.values() for s in cls.values())
-    what = "n, median (quartiles), steps, at most 0.85x" + ("; oracle: median, above 0.85 / solved" if oracle else "")
+    what = f"n, median (quartiles), steps, at most {TARGET:g}x" + (f"; oracle: median, above {TARGET:g} / solved"
+                                                                    if oracle else "")
     lines = ["| case | all: median | " + " | ".join(f"{c}: {what}" for c in CLASSES) + " |",
              "|---|---:|" + "---|" * len(CLASSES)]
     for case, cls in table.items():
@@ -101,8 +101,6 @@ def markdown(table: dict[str, dict], all_median: dict[str, float]) -> str:
 
 def oracle_values(paths) -> dict[str, dict[int, float]]:
     """case -> episode -> the oracle's value (N s) at the finest cell the ``energy_bound.py --out`` files solved."""
-    from energy_bound import finest_values
-
     return {case: {e: value for e, (_, value, _) in eps.items()} for case, eps in finest_values(paths).items()}
 
 
@@ -120,8 +118,6 @@ def main(argv=None) -> int:
     if not args.threshold >= 0 or args.samples < 2:
         ap.error("--threshold must be >= 0 and --samples at least 2")
     from khalasi_policy.generalisation import benchmark_cases, build_flow
-
-    from energy_bound import stored_records
 
     if not args.store.exists():
         print(f"impulse_by_current: no chunk store at {args.store}", file=sys.stderr)
