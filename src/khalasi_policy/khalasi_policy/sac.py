@@ -183,7 +183,7 @@ class SACConfig:
                  "shield_onshore": "shield_speed", "prior_avoid": "prior_cruise", "governor_speed": "prior_cruise",
                  "governor_clearance": "governor_speed", "shield_deadline": "shield_speed",
                  "shield_upstream_speed": "shield_speed", "shield_upstream_clearance": "shield_upstream_speed",
-                 "prior_crab": "prior_cruise"}
+                 "prior_crab": "prior_cruise", "shield_pace": "shield_speed", "shield_pace_clearance": "shield_pace"}
         for name, base in needs.items():
             value = getattr(self, name)
             if value < 0 or (value > 0 and not getattr(self, base) > 0):
@@ -202,15 +202,14 @@ class SACConfig:
         if self.shield_deadline > 0 and self.state_dim <= STATE_DIM:
             raise ValueError("SACConfig.shield_deadline needs the time left in the state: a policy that observes it "
                              f"(env.observation.time_left: true), got state_dim={self.state_dim}")
-        if not 0.0 <= self.shield_pace <= 1.0 or (self.shield_pace > 0 and not self.shield_speed > 0):
-            raise ValueError("SACConfig.shield_pace is a fraction of the time left in [0, 1] and needs a shield_speed "
-                             f"above 0, got shield_pace={self.shield_pace!r}, shield_speed={self.shield_speed!r}")
+        if self.shield_pace > 1.0:
+            raise ValueError("SACConfig.shield_pace is a fraction of the time left in (0, 1], "
+                             f"got {self.shield_pace!r}")
         if self.shield_pace > 0 and self.state_dim <= STATE_DIM:
             raise ValueError("SACConfig.shield_pace needs the time left in the state: a policy that observes it "
                              f"(env.observation.time_left: true), got state_dim={self.state_dim}")
-        if not self.shield_pace_current > 0 or self.shield_pace_clearance < 0:
-            raise ValueError("SACConfig.shield_pace_current must be > 0 m/s and shield_pace_clearance >= 0 m, got "
-                             f"{self.shield_pace_current!r}, {self.shield_pace_clearance!r}")
+        if not self.shield_pace_current > 0:
+            raise ValueError(f"SACConfig.shield_pace_current must be > 0 m/s, got {self.shield_pace_current!r}")
         if self.ahead_only_clearance < 0:
             raise ValueError(f"SACConfig.ahead_only_clearance must be >= 0, got {self.ahead_only_clearance!r}")
         for name in ("shield_clearance", "shield_near_land", "shield_onshore", "prior_avoid", "governor_clearance",
