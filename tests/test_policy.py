@@ -645,8 +645,11 @@ def test_shield_policy_writes_the_pace_and_it_round_trips(tmp_path, capsys):
     assert "(in currents below 0.25 m/s)" in said
     cfg, shipped = load_policy(str(out)).sac_config, load_policy("khalasi").sac_config
     assert (cfg.shield_pace, cfg.shield_pace_current, cfg.shield_pace_clearance) == (0.8, 0.25, 8.0)
-    assert replace(cfg, shield_pace=0.0, shield_pace_current=0.3, shield_pace_clearance=0.0) == shipped
-    assert shipped.shield_pace == 0.0 and load_policy(STAGE6_FILE).sac_config.shield_pace == 0.0
+    # everything else is the source file's; the shipped policy paces since stage 20 (0.9 of the time left, 8 m)
+    assert replace(cfg, shield_pace=shipped.shield_pace, shield_pace_current=shipped.shield_pace_current,
+                   shield_pace_clearance=shipped.shield_pace_clearance) == shipped
+    assert (shipped.shield_pace, shipped.shield_pace_current, shipped.shield_pace_clearance) == (0.9, 0.3, 8.0)
+    assert load_policy(STAGE6_FILE).sac_config.shield_pace == 0.0
 
 
 def test_governor_caps_the_thrust_at_the_prior_above_its_speed_made_good():
