@@ -18,9 +18,10 @@ the prior at full duty instead of the policy, ``SACConfig.shield_onshore_full``)
 ``--crab-not-upstream``: only where the current does not oppose the goal direction);
 ``--pace`` f paces a weak current behind (``SACConfig.shield_pace``: below ``--pace-current`` m/s, the shield
 speed at least the pace that arrives in f of the time left, and ahead of it steering only; ``--pace-clearance``
-(m): the steering only that far from land); ``--route`` (m) makes the policy steer at a route around charted
-land that keeps that clearance, its waypoint up to ``--lookahead`` m ahead (``ObservationConfig.route_clearance``,
-``policy.with_route``);
+(m): the steering only that far from land; ``--pace-route``: the pace's distance is the chart route's remaining
+length, not the next waypoint's, ``SACConfig.shield_pace_route``, for a routed policy); ``--route`` (m) makes the
+policy steer at a route around charted land that keeps that clearance, its waypoint up to ``--lookahead`` m ahead
+(``ObservationConfig.route_clearance``, ``policy.with_route``);
 ``--no-shield`` leaves the shield out (``khalasi --no-shield --route 8``: the shipped policy, routed).  The networks
 are the input file's; the output loads with ``load_policy(path)`` wherever a policy does.
 """
@@ -79,6 +80,9 @@ def main(argv=None) -> int:
     ap.add_argument("--lookahead", type=float, default=30.0, help="m: how far along the route its waypoint lies")
     ap.add_argument("--pace-current", type=float, default=0.3,
                     help="m/s: the --pace holds where the measured current is weaker than this (default 0.3)")
+    ap.add_argument("--pace-route", action="store_true",
+                    help="the --pace measures the chart route's remaining length, not the distance to its next "
+                         "waypoint (a routed policy: the input's route or --route)")
     ap.add_argument("--deadline-upstream", action="store_true",
                     help="the --deadline schedule only where the current opposes the goal direction")
     ap.add_argument("--onshore-full", action="store_true",
@@ -102,10 +106,10 @@ def main(argv=None) -> int:
             shielded = with_prior_crab(shielded, args.crab, upstream=not args.crab_not_upstream)
         if args.ahead_only:
             shielded = with_ahead_only(shielded, args.ahead_only)
-        if args.pace or args.pace_clearance:
-            shielded = with_pace(shielded, args.pace, args.pace_current, args.pace_clearance)
-        if args.route:
+        if args.route:          # before the pace, which may read the route's length
             shielded = with_route(shielded, args.route, args.lookahead)
+        if args.pace or args.pace_clearance or args.pace_route:
+            shielded = with_pace(shielded, args.pace, args.pace_current, args.pace_clearance, args.pace_route)
     except (PolicyLoadError, ValueError) as e:
         print(f"shield_policy: {e}", file=sys.stderr)
         return 2
@@ -118,7 +122,8 @@ def main(argv=None) -> int:
           + (" (the deadline against the current only)" if args.deadline_upstream else "")
           + (" (full way on where set onto land)" if args.onshore_full else "")
           + (" (the crab off upstream)" if args.crab and args.crab_not_upstream else "")
-          + (f" (in currents below {args.pace_current} m/s)" if args.pace else ""))
+          + (f" (in currents below {args.pace_current} m/s)" if args.pace else "")
+          + (" (on the route's remaining length)" if args.pace_route else ""))
     return 0
 
 

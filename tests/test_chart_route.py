@@ -64,6 +64,30 @@ def test_open_water_all_water_and_unreachable_goals_give_the_goal():
     assert wall.waypoint(*START, *GOAL, 30.0) == GOAL                # no water path: the policy's own goal
 
 
+def test_the_route_length_is_the_water_still_to_cross():
+    """ChartRoute.plan's remaining length: around the headland about the length a boat following the
+    waypoints sails (the 8-connected planning grid's path is up to ~8 % longer than one that cuts its corners in
+    sight, measured 153 against 143 m here), shrinking as it goes; the straight distance
+    where the goal is in sight, on an all-water chart and toward a goal the water does not reach."""
+    route = ChartRoute(Chart.of_flow(Headland(), 1.0), clearance=4.0)
+    track = _follow(route, START, GOAL)
+    sailed = np.hypot(*np.diff(track, axis=0).T)
+    wx, wy, remaining = route.plan(*START, *GOAL, 30.0)
+    assert (wx, wy) == route.waypoint(*START, *GOAL, 30.0)
+    straight = np.hypot(GOAL[0] - START[0], GOAL[1] - START[1])
+    assert remaining > straight + 20.0                                # over the headland's top, not through it
+    assert sailed.sum() <= remaining < 1.08 * sailed.sum(), (remaining, sailed.sum())
+    left = [route.plan(*p, *GOAL, 30.0)[2] for p in track[::20]]
+    assert np.all(np.diff(left) < 0)                                  # the water still to cross shrinks
+    for k in range(0, len(track) - 1, 40):                            # the waypoint is never farther than the goal
+        assert route.plan(*track[k], *GOAL, 30.0)[2] >= np.hypot(*(track[k] - GOAL)) - 1e-9
+    assert route.plan(20.0, 80.0, 180.0, 80.0, 30.0) == (180.0, 80.0, 160.0)         # in sight: straight
+    calm = ChartRoute(Chart.of_flow(UniformFlow(bounds=(0.0, 200.0, 0.0, 100.0)), 1.0), clearance=4.0)
+    assert calm.plan(*START, *GOAL, 30.0) == (*GOAL, straight)
+    wall = ChartRoute(Chart.of_flow(Headland(box=(90.0, 110.0, 0.0, 100.0)), 1.0), clearance=4.0)
+    assert wall.plan(*START, *GOAL, 30.0) == (*GOAL, straight)
+
+
 def test_a_boat_closer_to_land_than_the_clearance_is_still_routed():
     route = ChartRoute(Chart.of_flow(Headland(), 1.0), clearance=8.0)
     track = _follow(route, (87.0, 30.0), GOAL)                        # 3 m off the headland's face
@@ -76,17 +100,21 @@ def test_a_route_needs_sane_settings():
         ObservationConfig(chart=True, route_clearance=4.0, route_lookahead=0.0)
     with pytest.raises(ValueError, match="positive"):
         ChartRoute(Chart.of_flow(Headland(), 1.0), clearance=0.0)
+    with pytest.raises(ValueError, match="route_remaining needs a route"):
+        ObservationConfig(route_remaining=True)
 
 
 def test_env_and_pilot_steer_at_the_same_waypoint():
+    """... and observe the same remaining route length (observation.route_remaining), longer than the straight
+    line while the headland is in the way."""
     flow = Headland(u=0.1)
-    cfg = replace(EnvConfig(), observation=ObservationConfig(route_clearance=4.0))     # no chart channel needed
+    cfg = replace(EnvConfig(), observation=ObservationConfig(route_clearance=4.0, route_remaining=True))
     core = NavigationCore([flow], 1, cfg)
     core.reset([0], seeds=[0], start=[START], goal=[GOAL], yaw=[0.0])
     pilot = Pilot(GoToGoalController(), cfg)
     pilot.chart = Chart.of_flow(flow, cfg.chart_resolution)
     plain = EnvConfig()
-    routed = 0
+    routed = longer = 0
     for k in range(120):
         ref = core.observe()
         mean, std = core.gpr.predict(core.state.x, core.state.y)
@@ -99,12 +127,19 @@ def test_env_and_pilot_steer_at_the_same_waypoint():
         mine = pilot.observation(inp)
         np.testing.assert_array_equal(mine["state"], ref["state"])
         np.testing.assert_array_equal(mine["grid"], ref["grid"])
+        np.testing.assert_array_equal(mine["route_remaining"], ref["route_remaining"])
+        longer += bool(ref["route_remaining"][0] > np.hypot(GOAL[0] - x, GOAL[1] - y) + 1.0)
         unrouted = Pilot(GoToGoalController(), plain).observation(inp)["state"]
         routed += not np.array_equal(unrouted[:, :2], ref["state"][:, :2])
         _, _, info = core.step(np.clip(GoToGoalController().act(ref), -1, 1))
         if info["status"][0] != 0:
             break
     assert routed > 50                                               # the headland was in the way
+    assert longer > 50
+    assert set(core.observe()) == {"grid", "state", "route_remaining"}
+    bare = NavigationCore([flow], 1, replace(cfg, observation=ObservationConfig(route_clearance=4.0)))
+    bare.reset([0], seeds=[0], start=[START], goal=[GOAL], yaw=[0.0])
+    assert set(bare.observe()) == {"grid", "state"}                  # off by default: the key is not there
 
 
 def test_shield_policy_routes_the_shipped_policy_without_a_shield(tmp_path, capsys):

@@ -630,6 +630,53 @@ def test_pace_paces_a_weak_following_current_and_steers_only_ahead_of_it():
         replace(cfg, shield_pace_current=0.0)
 
 
+def test_pace_on_the_route_length_keeps_the_pace_where_the_waypoint_is_near():
+    """sac.shield_pace_route: the pace's distance is the observation's route_remaining (the chart route's length)
+    where it exceeds the steer point's distance: a boat 30 m from a waypoint with 400 m of route left is behind
+    the pace and shielded, not steering only; without the key it is a one-line error, and the option needs a
+    pace and, in a Policy, an observation that carries the length."""
+    from khalasi_policy.env import EnvConfig
+    from khalasi_policy.observation import ObservationConfig
+    from khalasi_policy.policy import Policy, apply_prior, pace_distance, shield_speeds, with_pace, with_route
+    from khalasi_policy.sac import SAC, SACConfig
+
+    state = np.zeros((2, 11), np.float32)
+    state[:, 0], state[:, 8], state[:, 10] = 0.3, 1.0, 0.5       # waypoint 30 m dead ahead, 375 s of 750 left
+    state[:, 4], state[:, 2] = 0.2 / 0.8, 0.0                     # a weak current behind: made good 0.2 m/s
+    remaining = np.array([400.0, 10.0])                           # row 1: shorter than the offset (clipped)
+    cfg = SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_speed=0.1, shield_pace=0.8, state_dim=11,
+                    shield_pace_route=True)
+    np.testing.assert_allclose(pace_distance(state, cfg, 100.0, remaining), [400.0, 30.0], rtol=1e-6)
+    assert pace_distance(state, replace(cfg, shield_pace_route=False), 100.0, remaining) is None
+    speeds = shield_speeds(state, cfg, distance_scale=100.0, deadline_s=750.0, flow_scale=0.8,
+                           route_remaining=remaining)
+    np.testing.assert_allclose(speeds, [400.0 / 300.0, 30.0 / 300.0], rtol=1e-5)
+    cancel = np.full((2, 2), -0.35, np.float32)
+    act = apply_prior(cancel, state, cfg, flow_scale=0.8, distance_scale=100.0, deadline_s=750.0,
+                      route_remaining=remaining)
+    np.testing.assert_allclose(act[0], [0.35, 0.35], atol=1e-5)                    # behind the route's pace: floored
+    np.testing.assert_allclose(act[1], [0.0, 0.0], atol=1e-5)                      # ahead of it: steer only
+    steer_only = apply_prior(cancel, state, replace(cfg, shield_pace_route=False), flow_scale=0.8,
+                             distance_scale=100.0, deadline_s=750.0, route_remaining=remaining)
+    np.testing.assert_allclose(steer_only, 0.0, atol=1e-5)        # the steer point's pace: both rows drift
+    with pytest.raises(ValueError, match="route_remaining"):
+        apply_prior(cancel, state, cfg, flow_scale=0.8, distance_scale=100.0, deadline_s=750.0)
+    with pytest.raises(ValueError, match="shield_pace_route"):
+        SACConfig(prior_cruise=0.35, residual_floor=0.0, shield_speed=0.1, state_dim=11, shield_pace_route=True)
+    obs_cfg = ObservationConfig(time_left=True, route_clearance=8.0)
+    env_cfg = replace(EnvConfig(), observation=obs_cfg)
+    net = SACConfig(grid_size=env_cfg.gpr.grid_size, state_dim=11, prior_cruise=0.35, residual_floor=0.0,
+                    shield_speed=0.1)
+    with pytest.raises(ValueError, match="route_remaining: true"):
+        Policy(SAC(net), replace(net, shield_pace=0.8, shield_pace_route=True), env_cfg)
+    plain = Policy(SAC(net), net, replace(env_cfg, observation=replace(obs_cfg, route_clearance=0.0)))
+    with pytest.raises(ValueError, match="routed policy"):
+        with_pace(plain, 0.8, route=True)
+    paced = with_pace(with_route(plain, 8.0), 0.8, route=True)
+    assert paced.sac_config.shield_pace_route and paced.env_config.observation.route_remaining
+    assert paced.meta["pace"]["route"] is True
+
+
 def test_shield_policy_writes_the_pace_and_it_round_trips(tmp_path, capsys):
     """scripts/shield_policy.py --no-shield --pace f --pace-clearance M: the shipped map plus the pace, kept in
     the file; files written before the option load with it off."""
@@ -650,6 +697,17 @@ def test_shield_policy_writes_the_pace_and_it_round_trips(tmp_path, capsys):
                    shield_pace_clearance=shipped.shield_pace_clearance) == shipped
     assert (shipped.shield_pace, shipped.shield_pace_current, shipped.shield_pace_clearance) == (0.9, 0.3, 8.0)
     assert load_policy(STAGE6_FILE).sac_config.shield_pace == 0.0
+    assert not cfg.shield_pace_route and not shipped.shield_pace_route
+    routed = tmp_path / "pace_route.pt"
+    assert load_script("shield_policy").main(["khalasi", str(routed), "--no-shield", "--pace", "0.9",
+                                              "--pace-clearance", "8", "--pace-route"]) == 0
+    assert "(on the route's remaining length)" in capsys.readouterr().out
+    back = load_policy(str(routed))
+    assert back.sac_config == replace(shipped, shield_pace_route=True)
+    assert back.env_config.observation == replace(load_policy("khalasi").env_config.observation,
+                                                  route_remaining=True)
+    assert load_script("shield_policy").main([str(STAGE6_FILE), str(tmp_path / "x.pt"), "--pace", "0.9",
+                                              "--pace-route"]) == 2        # no route, no time left: one line
 
 
 def test_governor_caps_the_thrust_at_the_prior_above_its_speed_made_good():

@@ -32,7 +32,7 @@ from khalasi_thrusters import step as vessel_step
 
 from .layouts import make_layout
 from .observation import ObservationConfig, build_observation, centre_flow, grid_gradients
-from .planning.chart_route import ChartRoute, route_goals
+from .planning.chart_route import ChartRoute, route_plans
 from .reward import TERMS, make_reward, reward_terms
 
 # The policy's GPR grid: the map is smooth at its ~9.5 m length scale, so the
@@ -126,8 +126,9 @@ class NavigationCore:
             ch = self._charts[f_i] = Chart.of_flow(self.flows[f_i], self.cfg.chart_resolution)
         return ch
 
-    def route_goals(self) -> np.ndarray:
-        """(n, 2) the waypoint each slot steers at: its goal, or the chart route's (``observation.route_clearance``)."""
+    def route_plans(self) -> tuple[np.ndarray, np.ndarray]:
+        """(n, 2) the waypoint each slot steers at and (n,) its route's remaining length (m): the chart
+        route's (``observation.route_clearance``), the goal and the straight distance where it is in sight."""
         ocfg = self.cfg.observation
         routes = []
         for f_i in self.flow_index:
@@ -135,7 +136,7 @@ class NavigationCore:
             if r is None:
                 r = self._routes[f_i] = ChartRoute(self.flow_chart(f_i), ocfg.route_clearance, ocfg.route_cell)
             routes.append(r)
-        return route_goals(routes, self.state.x, self.state.y, self.goal, ocfg.route_lookahead)
+        return route_plans(routes, self.state.x, self.state.y, self.goal, ocfg.route_lookahead)
 
     def chart(self):
         """Navigable water (B, N, N) on each slot's observation grid (rows y, columns x)."""
@@ -179,7 +180,7 @@ class NavigationCore:
         flow = self.flow_measured
         if self.cfg.sensor_dropout > 0:     # a lost sample reads the reconstruction at the vessel (the node's rule)
             flow = np.where(np.isfinite(flow), flow, centre_flow(mean))
-        goal = self.route_goals() if ocfg.route_clearance > 0 else self.goal
+        goal, remaining = self.route_plans() if ocfg.route_clearance > 0 else (self.goal, None)
         return build_observation(ocfg, mean=mean, std=std, prior_std=self.gpr.signal_std,
                                  water=self.chart() if ocfg.chart else None,
                                  time_left=1.0 - self.steps / self.cfg.max_steps if ocfg.time_left else None,
@@ -187,7 +188,7 @@ class NavigationCore:
                                  surge=self.state.surge, yaw_rate=self.state.yaw_rate,
                                  goal_x=goal[:, 0], goal_y=goal[:, 1],
                                  flow_u=np.nan_to_num(flow[:, 0]),
-                                 flow_v=np.nan_to_num(flow[:, 1]))
+                                 flow_v=np.nan_to_num(flow[:, 1]), route_remaining=remaining)
 
     # ---- episode control ------------------------------------------------------------
     def reset(self, idx, seeds=None, episode_index=None, start=None, goal=None, t0=None, yaw=None):
@@ -291,6 +292,7 @@ def _spaces(cfg: EnvConfig):
     obs = gym.spaces.Dict({
         "grid": gym.spaces.Box(-np.inf, np.inf, (cfg.observation.grid_channels, N, N), np.float32),
         "state": gym.spaces.Box(-np.inf, np.inf, (cfg.observation.state_dim,), np.float32),
+        **({"route_remaining": gym.spaces.Box(0.0, np.inf, (), np.float32)} if cfg.observation.route_remaining else {}),
     })
     act = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
     return obs, act
@@ -322,7 +324,7 @@ class NavigationEnv(gym.Env):
 
     def _obs(self):
         o = self.core.observe()
-        return {"grid": o["grid"][0], "state": o["state"][0]}
+        return {k: v[0] for k, v in o.items()}
 
     def _info(self, status=RUNNING):
         c = self.core

@@ -31,6 +31,12 @@ Optional extensions (off in the shipped policies; chart and time left on in the 
   straight line to it is clear), so prior, shield and residual all steer at it.
   It reads the chart (the ``map`` topic) whether or not the grid has the chart
   channel: a policy trained without a chart can be routed too.
+* ``route_remaining=True`` (needs ``route_clearance``) adds the key
+  ``"route_remaining"`` (B,), the chart route's remaining length to the goal
+  (m; the straight distance where the goal is in sight).  It feeds no
+  network: a pace (``SACConfig.shield_pace_route``) measures the water still
+  to cross with it, where the goal offset says only how far the next waypoint
+  is (at most ``route_lookahead`` m).
 * ``time_left=True`` appends state entry 10, the fraction of the mission's step
   budget still left (1 at the start, 0 at the deadline).  With a hard step
   limit, an observation without it is not Markov: the same pose is worth less
@@ -64,11 +70,14 @@ class ObservationConfig:
     route_clearance: float = 0.0     # m; > 0: the goal offset is the chart route's waypoint
     route_lookahead: float = 30.0    # m, how far along the route the waypoint may lie
     route_cell: float = 2.0          # m, the route planner's grid
+    route_remaining: bool = False    # key "route_remaining": the route's length to the goal (m)
 
     def __post_init__(self):
         if self.route_clearance < 0 or not self.route_lookahead > 0 or not self.route_cell > 0:
             raise ValueError(f"observation route: clearance must be >= 0, lookahead and cell > 0, got "
                              f"{self.route_clearance}, {self.route_lookahead}, {self.route_cell}")
+        if self.route_remaining and not self.route_clearance > 0:
+            raise ValueError("observation route_remaining needs a route (route_clearance > 0)")
 
     def as_dict(self):
         return asdict(self)
@@ -108,8 +117,9 @@ def centre_flow(mean):
 
 
 def build_observation(cfg: ObservationConfig, *, mean, std, prior_std, gradients, x, y, yaw, surge, yaw_rate,
-                      goal_x, goal_y, flow_u, flow_v, water=None, time_left=None):
-    """Batched observation dict: grid (B, C, N, N), state (B, D), float32 (C, D: the config's).
+                      goal_x, goal_y, flow_u, flow_v, water=None, time_left=None, route_remaining=None):
+    """Batched observation dict: grid (B, C, N, N), state (B, D), float32 (C, D: the config's), and with
+    ``cfg.route_remaining`` route_remaining (B,) float32 m (``route_remaining`` (B,) needed then).
 
     ``mean``, ``std`` (B, 2, N, N) in m/s; ``prior_std`` (2,); ``gradients``
     (B, 2, 2) with ``g[:, c, axis] = d v_c / d axis``; ``water`` (B, N, N) bool
@@ -139,7 +149,12 @@ def build_observation(cfg: ObservationConfig, *, mean, std, prior_std, gradients
         c, s,
     ] + ([np.clip(np.broadcast_to(np.asarray(1.0 if time_left is None else time_left, dtype=np.float64), (B,)), 0, 1)]
          if cfg.time_left else []), axis=-1).astype(np.float32)
-    return {"grid": grid, "state": np.nan_to_num(state, nan=0.0, posinf=3.0, neginf=-3.0)}
+    obs = {"grid": grid, "state": np.nan_to_num(state, nan=0.0, posinf=3.0, neginf=-3.0)}
+    if cfg.route_remaining:
+        if route_remaining is None:
+            raise ValueError("observation route_remaining needs the route's remaining lengths")
+        obs["route_remaining"] = np.broadcast_to(np.asarray(route_remaining, dtype=np.float32), (B,)).copy()
+    return obs
 
 
 def made_good(state, flow_scale: float) -> np.ndarray:

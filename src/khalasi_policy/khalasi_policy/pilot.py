@@ -135,21 +135,23 @@ class Pilot:
         grads = grid_gradients(mean, self.resolution)
         u, v = self.flow_at_vessel(inp)
         a = lambda val: np.array([float(val)], dtype=np.float64)
-        gx, gy = self.steer_point(inp)
+        gx, gy, remaining = self.route_plan(inp)
         return build_observation(self.cfg.observation, mean=mean, std=std, prior_std=self.prior_std,
                                  water=self.water(inp), time_left=a(self.time_left(inp)),
                                  gradients=grads, x=a(inp.x), y=a(inp.y), yaw=a(inp.yaw), surge=a(inp.surge),
                                  yaw_rate=a(inp.yaw_rate), goal_x=a(gx), goal_y=a(gy),
-                                 flow_u=a(u), flow_v=a(v))
+                                 flow_u=a(u), flow_v=a(v), route_remaining=a(remaining))
 
-    def steer_point(self, inp: StepInputs) -> tuple[float, float]:
-        """The goal, or with ``observation.route_clearance`` and a chart the chart route's waypoint (the env's rule)."""
+    def route_plan(self, inp: StepInputs) -> tuple[float, float, float]:
+        """(steer point x, y, remaining length) m: the goal and the straight distance, or with
+        ``observation.route_clearance`` and a chart the chart route's waypoint and length (the env's rule)."""
         ocfg = self.cfg.observation
+        gx, gy = float(inp.goal[0]), float(inp.goal[1])
         if self.chart is None or not ocfg.route_clearance > 0:
-            return float(inp.goal[0]), float(inp.goal[1])
+            return gx, gy, float(np.hypot(gx - inp.x, gy - inp.y))
         if self._route is None or self._route[0] is not self.chart:     # a new map: plan on it
             self._route = (self.chart, ChartRoute(self.chart, ocfg.route_clearance, ocfg.route_cell))
-        return self._route[1].waypoint(inp.x, inp.y, inp.goal[0], inp.goal[1], ocfg.route_lookahead)
+        return self._route[1].plan(inp.x, inp.y, gx, gy, ocfg.route_lookahead)
 
     def water(self, inp: StepInputs):
         """Navigable water (1, N, N) at the grid's cell centres from the chart; None = no chart (all water)."""

@@ -55,7 +55,8 @@ def _require_chart(chart, cell_size, what: str) -> None:
 
 def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart=None,
                 cell_size: float | None = None, distance_scale: float | None = None,
-                deadline_s: float | None = None, max_speed: float | None = None) -> np.ndarray:
+                deadline_s: float | None = None, max_speed: float | None = None,
+                route_remaining=None) -> np.ndarray:
     """The executed action of a residual policy: clip(go-to-goal prior + max(residual, floor), -1, 1).
 
     Without a prior (``sac_cfg.prior_cruise == 0``) the actor's output is the
@@ -83,9 +84,10 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
     from that steered prior.  With ``sac_cfg.prior_crab`` > 0 the prior then steers the heading that holds
     that bearing over ground in the measured current (:func:`crab_toward_goal`; ``max_speed``, m/s, the
     vessel's, default :class:`VesselParams`'), with ``sac_cfg.prior_crab_upstream`` false only where the
-    measured current has no component against that bearing.  Training (the env's action) and
-    :meth:`Policy.act` both go through here, so a residual policy acts the same
-    everywhere.
+    measured current has no component against that bearing.  ``route_remaining`` (B,) m, the observation's
+    key of that name, is the pace's distance with ``sac_cfg.shield_pace_route`` (:func:`pace_distance`).
+    Training (the env's action) and :meth:`Policy.act` both go through here, so a residual policy acts the
+    same everywhere.
     """
     residual = np.asarray(residual, dtype=np.float32)
     raw_state = state                   # the observation's state; ``state`` below becomes the steered prior's
@@ -94,8 +96,8 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
         floored = np.maximum(residual, np.float32(sac_cfg.residual_floor))
         if sac_cfg.shield_speed > 0:
             shortfall = shield_speeds(state, sac_cfg, distance_scale=distance_scale, deadline_s=deadline_s,
-                                      chart=chart, cell_size=cell_size,
-                                      flow_scale=flow_scale) - made_good(state, flow_scale)
+                                      chart=chart, cell_size=cell_size, flow_scale=flow_scale,
+                                      route_remaining=route_remaining) - made_good(state, flow_scale)
             stalled = shortfall > 0
             if sac_cfg.shield_gain > 0:
                 raised = sac_cfg.residual_floor + sac_cfg.shield_gain * np.maximum(shortfall, 0.0)
@@ -136,7 +138,8 @@ def apply_prior(residual, state, sac_cfg: SACConfig, *, flow_scale: float, chart
     if sac_cfg.shield_pace > 0:
         # ahead of the pace in a weak current behind: steer only (zero cruise, ahead only), the current carries it
         ahead = pace_rows(raw_state, sac_cfg, flow_scale) & (made_good(raw_state, flow_scale) > pace_speed(
-            raw_state, sac_cfg.shield_pace, distance_scale, deadline_s))
+            raw_state, sac_cfg.shield_pace, distance_scale, deadline_s,
+            pace_distance(raw_state, sac_cfg, distance_scale, route_remaining)))
         if sac_cfg.shield_pace_clearance > 0:
             _require_chart(chart, cell_size, "a pace in open water only (sac.shield_pace_clearance > 0)")
             ahead &= ~shore_within(chart, cell_size, sac_cfg.shield_pace_clearance)
@@ -174,7 +177,7 @@ def against_current(state) -> np.ndarray:
 
 def shield_speeds(state, sac_cfg: SACConfig, *, distance_scale: float | None = None,
                   deadline_s: float | None = None, chart=None, cell_size: float | None = None,
-                  flow_scale: float | None = None) -> np.ndarray:
+                  flow_scale: float | None = None, route_remaining=None) -> np.ndarray:
     """Each row's shield speed (m/s, (B,)): ``sac_cfg.shield_speed``, or with ``sac_cfg.shield_deadline`` f
     the larger of it and distance / (f x time left), the speed that reaches the steer point with 1 - f of the
     remaining time to spare.  Distance = |state 0-1| x ``distance_scale`` (the goal in open water; a routed
@@ -184,7 +187,8 @@ def shield_speeds(state, sac_cfg: SACConfig, *, distance_scale: float | None = N
     body frame like the goal offset) has a component against the goal direction; on those rows the speed is
     at least ``sac_cfg.shield_upstream_speed`` (with ``sac_cfg.shield_upstream_clearance`` > 0 only on rows
     with no dry cell of ``chart`` within that distance).  With ``sac_cfg.shield_pace`` f the speed is at least
-    the distance / (f x time left) on the rows of :func:`pace_rows` (``flow_scale``: the observation's)."""
+    the distance / (f x time left) on the rows of :func:`pace_rows` (``flow_scale``: the observation's; the
+    distance :func:`pace_distance`'s, ``route_remaining`` with ``sac_cfg.shield_pace_route``)."""
     s = np.asarray(state, dtype=np.float64)
     base = np.full(len(s), float(sac_cfg.shield_speed))
     if sac_cfg.shield_upstream_speed > 0 or sac_cfg.shield_deadline_upstream:
@@ -198,7 +202,9 @@ def shield_speeds(state, sac_cfg: SACConfig, *, distance_scale: float | None = N
         base = np.where(raise_up, np.maximum(base, sac_cfg.shield_upstream_speed), base)
     if sac_cfg.shield_pace > 0:
         rows = pace_rows(s, sac_cfg, flow_scale)
-        base = np.where(rows, np.maximum(base, pace_speed(s, sac_cfg.shield_pace, distance_scale, deadline_s)), base)
+        pace = pace_speed(s, sac_cfg.shield_pace, distance_scale, deadline_s,
+                          pace_distance(s, sac_cfg, distance_scale, route_remaining))
+        base = np.where(rows, np.maximum(base, pace), base)
     if not sac_cfg.shield_deadline > 0:
         return base
     scheduled = np.maximum(base, pace_speed(s, sac_cfg.shield_deadline, distance_scale, deadline_s))
@@ -207,16 +213,35 @@ def shield_speeds(state, sac_cfg: SACConfig, *, distance_scale: float | None = N
     return scheduled
 
 
-def pace_speed(state, fraction: float, distance_scale: float | None, deadline_s: float | None) -> np.ndarray:
-    """The speed (m/s, (B,)) that reaches the steer point in ``fraction`` of the time left: |state 0-1| x
-    ``distance_scale`` / (fraction x state 10 x ``deadline_s``); unbounded where no time is left."""
+def pace_speed(state, fraction: float, distance_scale: float | None, deadline_s: float | None,
+               distance=None) -> np.ndarray:
+    """The speed (m/s, (B,)) that covers ``distance`` (m, (B,); default the steer point's, |state 0-1| x
+    ``distance_scale``) in ``fraction`` of the time left (state 10 x ``deadline_s``); unbounded where no time
+    is left."""
     s = np.asarray(state, dtype=np.float64)
     if distance_scale is None or deadline_s is None or s.shape[1] <= STATE_DIM:
         raise ValueError("a deadline-aware shield or pace (sac.shield_deadline or shield_pace > 0) needs the "
                          "state's time left, the distance scale and the deadline (s)")
-    distance = np.hypot(s[:, 0], s[:, 1]) * distance_scale
+    if distance is None:
+        distance = np.hypot(s[:, 0], s[:, 1]) * distance_scale
     time_left = fraction * np.clip(s[:, STATE_DIM], 0.0, 1.0) * float(deadline_s)
     return np.where(time_left > 0, distance / np.maximum(time_left, 1e-9), np.inf)
+
+
+def pace_distance(state, sac_cfg: SACConfig, distance_scale: float | None, route_remaining=None):
+    """The pace's distance (m, (B,)): with ``sac_cfg.shield_pace_route`` the larger of the route's remaining
+    length (``route_remaining``, the observation's key) and the steer point's distance (the state's offset
+    is clipped at 3 distance scales per axis); else None (:func:`pace_speed`'s steer point)."""
+    if not sac_cfg.shield_pace_route:
+        return None
+    if route_remaining is None:
+        raise ValueError("a pace on the route's remaining length (sac.shield_pace_route) needs the observation's "
+                         "route_remaining (env.observation.route_remaining: true)")
+    s = np.asarray(state, dtype=np.float64)
+    remaining = np.asarray(route_remaining, dtype=np.float64).reshape(-1)
+    if remaining.shape != (len(s),):
+        raise ValueError(f"route_remaining has {remaining.shape} rows, the state {len(s)}")
+    return np.maximum(np.nan_to_num(remaining, nan=0.0), np.hypot(s[:, 0], s[:, 1]) * float(distance_scale))
 
 
 def pace_rows(state, sac_cfg: SACConfig, flow_scale: float | None) -> np.ndarray:
@@ -244,6 +269,9 @@ class Policy:
         self.meta = dict(meta or {})
         self.name = self.meta.get("name", "policy")
         self.deadline_s = float(env_cfg.max_steps * env_cfg.dt)
+        if sac_cfg.shield_pace_route and not env_cfg.observation.route_remaining:
+            raise ValueError("a pace on the route's remaining length (sac.shield_pace_route) needs an observation "
+                             "with the route's remaining length (env.observation.route_remaining: true)")
 
     @torch.no_grad()
     def act(self, obs, deterministic: bool = True, deadline_s: float | None = None) -> np.ndarray:
@@ -275,7 +303,9 @@ class Policy:
                            cell_size=self.env_config.gpr.resolution,
                            distance_scale=self.env_config.observation.distance_scale,
                            deadline_s=self.deadline_s if deadline_s is None else float(deadline_s),
-                           max_speed=self.env_config.vessel.max_speed)
+                           max_speed=self.env_config.vessel.max_speed,
+                           route_remaining=(np.asarray(obs["route_remaining"], np.float64).reshape(-1)
+                                            if "route_remaining" in obs else None))
 
 
 def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: float = 0.0,
@@ -328,17 +358,27 @@ def with_governor(policy: Policy, speed: float, clearance: float = 0.0) -> Polic
                                               "of": policy.name}))
 
 
-def with_pace(policy: Policy, fraction: float, current: float = 0.3, clearance: float = 0.0) -> Policy:
+def with_pace(policy: Policy, fraction: float, current: float = 0.3, clearance: float = 0.0,
+              route: bool = False) -> Policy:
     """The same networks pacing a weak current behind (``SACConfig.shield_pace``): where the measured current is
     weaker than ``current`` m/s and does not oppose the goal direction, the shield speed is at least the pace that
     arrives in ``fraction`` of the time left, and ahead of it the boat only steers (``clearance`` > 0 m: only with
-    no dry cell that near, which needs a policy that observes the chart).  Needs a shielded residual policy that
-    observes the time left; ``fraction`` 0 turns it off."""
+    no dry cell that near, which needs a policy that observes the chart).  ``route``: the distance is the chart
+    route's remaining length (``SACConfig.shield_pace_route``; the observation gains ``route_remaining``, which
+    needs a routed policy, ``with_route``).  Needs a shielded residual policy that observes the time left;
+    ``fraction`` 0 turns it off."""
     cfg = replace(policy.sac_config, shield_pace=float(fraction), shield_pace_current=float(current),
-                  shield_pace_clearance=float(clearance))
-    return Policy(policy.agent, cfg, policy.env_config,
-                  dict(policy.meta, pace={"fraction": float(fraction), "current": float(current),
-                                          "clearance": float(clearance), "of": policy.name}))
+                  shield_pace_clearance=float(clearance), shield_pace_route=bool(route))
+    env_cfg = policy.env_config
+    if route:
+        if not env_cfg.observation.route_clearance > 0:
+            raise ValueError("a pace on the route's remaining length needs a routed policy "
+                             "(observation.route_clearance > 0: with_route / --route)")
+        env_cfg = replace(env_cfg, observation=replace(env_cfg.observation, route_remaining=True))
+    pace = {"fraction": float(fraction), "current": float(current), "clearance": float(clearance), "of": policy.name}
+    if route:
+        pace["route"] = True
+    return Policy(policy.agent, cfg, env_cfg, dict(policy.meta, pace=pace))
 
 
 def with_ahead_only(policy: Policy, clearance: float) -> Policy:

@@ -171,6 +171,12 @@ class SACConfig:
     shield_pace: float = 0.0
     shield_pace_current: float = 0.3
     shield_pace_clearance: float = 0.0
+    # The pace's distance is the chart route's remaining length (the observation's "route_remaining": a policy
+    # whose env.observation.route_remaining is on) instead of the distance to the steer point.  Around land the
+    # steer point is the route's next waypoint, at most route_lookahead m away, so the pace read a crossing as
+    # nearly done and the boat drifted on a weak current (stage 20's MET time-out,
+    # docs/training/stage20/met_failures/).  Only the pace reads it; the deadline shield keeps the steer point.
+    shield_pace_route: bool = False
 
     def __post_init__(self):
         if not -1.0 <= self.residual_floor <= 1.0:
@@ -208,6 +214,9 @@ class SACConfig:
         if self.shield_pace > 0 and self.state_dim <= STATE_DIM:
             raise ValueError("SACConfig.shield_pace needs the time left in the state: a policy that observes it "
                              f"(env.observation.time_left: true), got state_dim={self.state_dim}")
+        if self.shield_pace_route and not self.shield_pace > 0:
+            raise ValueError("SACConfig.shield_pace_route (the pace on the route's remaining length) needs a "
+                             "shield_pace above 0")
         if not self.shield_pace_current > 0:
             raise ValueError(f"SACConfig.shield_pace_current must be > 0 m/s, got {self.shield_pace_current!r}")
         if self.ahead_only_clearance < 0:

@@ -253,7 +253,8 @@ def train(cfg: dict, out: Path, resume: bool = False, command: str = ""):
         executed = apply_prior(action, obs["state"], sac_cfg, flow_scale=env_cfg.observation.flow_scale,
                                chart=chart_channel(obs["grid"]), cell_size=env_cfg.gpr.resolution,
                                distance_scale=env_cfg.observation.distance_scale,
-                               deadline_s=env_cfg.max_steps * env_cfg.dt, max_speed=env_cfg.vessel.max_speed)
+                               deadline_s=env_cfg.max_steps * env_cfg.dt, max_speed=env_cfg.vessel.max_speed,
+                               route_remaining=obs.get("route_remaining"))
         next_obs, reward, terminated, truncated, infos = venv.step(executed)
         real_next = {k: v.copy() for k, v in next_obs.items()}
         if "done_idx" in infos:

@@ -26,11 +26,11 @@ baseline: it plans on the chart alone (no flow), what a boat knows, and gives a
 policy's observation the waypoint around charted land (``observation.route_clearance``).
 """
 from .astar import AStarConfig, AStarController, Clearance, GridGraph, astar, choose_waypoint, shortest_path_csgraph
-from .chart_route import ChartRoute, route_goals
+from .chart_route import ChartRoute, route_plans
 from .legs import crab_water_velocity, ground_speed_along, leg_energy
 from .tracker import active_slots, track_water_velocity
 
 __all__ = ["AStarConfig", "AStarController", "ChartRoute", "Clearance", "GridGraph", "active_slots", "astar",
-           "choose_waypoint", "crab_water_velocity", "ground_speed_along", "leg_energy", "route_goals",
+           "choose_waypoint", "crab_water_velocity", "ground_speed_along", "leg_energy", "route_plans",
            "shortest_path_csgraph", "track_water_velocity"]
 

@@ -7,7 +7,10 @@ every dry cell of the chart and from the chart's edge, and :meth:`ChartRoute.way
 to steer at: the goal itself wherever the straight line to it keeps that clearance (so in open water a
 policy flies exactly as without a route), else the farthest point of the path within ``lookahead`` m that
 the boat sees over clear water (:func:`~khalasi_policy.planning.astar.choose_waypoint`, the A* baseline's
-rule).
+rule).  :meth:`ChartRoute.plan` also returns the route's remaining length (m): the straight distance where
+the goal is in sight, else boat -> its node + the tree's path length + the goal's node -> goal (the 8-connected
+grid's path, a few % longer than one that cuts corners in sight), so a pace can measure the water still to cross
+rather than the distance to a waypoint at most ``lookahead`` m away.
 
 It is a pure function of (chart, position, goal): the env (``NavigationCore.observe``) and the policy node
 (:class:`~khalasi_policy.pilot.Pilot`, from the ``map`` topic) compute the same waypoint from the same
@@ -69,7 +72,7 @@ class ChartRoute:
             length.append(np.full(keep.sum(), self.cell * np.hypot(di, dj)))
         src, dst, length = np.concatenate(src), np.concatenate(dst), np.concatenate(length)
         self._graph = csr_matrix((length, (src, dst)), shape=(nx * ny, nx * ny))
-        self._trees: dict[int, np.ndarray] = {}                          # goal node -> predecessors
+        self._trees: dict[int, tuple[np.ndarray, np.ndarray]] = {}        # goal node -> (lengths, predecessors)
 
     # ---- the chart ----------------------------------------------------------------------------------
     def clear_at(self, x, y) -> np.ndarray:
@@ -100,30 +103,42 @@ class ChartRoute:
             return i * nx + j
         return self._nearest_usable(x, y)
 
-    def _tree(self, goal_node: int) -> np.ndarray:
-        pred = self._trees.get(goal_node)
-        if pred is None:
+    def _tree(self, goal_node: int) -> tuple[np.ndarray, np.ndarray]:
+        """(path length (m) to ``goal_node``, predecessor toward it) of every node; inf / -9999 unreachable."""
+        tree = self._trees.get(goal_node)
+        if tree is None:
             if len(self._trees) >= self.max_trees:
                 self._trees.pop(next(iter(self._trees)))
-            _, pred = dijkstra(self._graph, directed=False, indices=goal_node, return_predecessors=True)
-            self._trees[goal_node] = pred
-        return pred
+            tree = dijkstra(self._graph, directed=False, indices=goal_node, return_predecessors=True)
+            self._trees[goal_node] = tree
+        return tree
 
     def waypoint(self, x: float, y: float, gx: float, gy: float, lookahead: float) -> tuple[float, float]:
         """The point (m) a boat at (x, y) bound for (gx, gy) steers at (the module docstring's rule)."""
+        wx, wy, _ = self.plan(x, y, gx, gy, lookahead)
+        return wx, wy
+
+    def plan(self, x: float, y: float, gx: float, gy: float, lookahead: float) -> tuple[float, float, float]:
+        """(waypoint x, y (m), the route's remaining length (m)) for a boat at (x, y) bound for (gx, gy).
+
+        The length is the straight distance wherever the waypoint is the goal (in sight, all water, or no
+        water connecting them), so it is never below it and equals it in open water."""
         x, y, gx, gy = float(x), float(y), float(gx), float(gy)
+        straight = float(np.hypot(gx - x, gy - y))
         if self.all_water:
-            return gx, gy
+            return gx, gy, straight
         c_here = float(self.clear_at(x, y))
         need = min(self.clearance, c_here, float(self.clear_at(gx, gy)))
         if self.line_clear(x, y, gx, gy, need):
-            return gx, gy
+            return gx, gy, straight
         start, goal = self._node(x, y), self._node(gx, gy)
         if start < 0 or goal < 0:
-            return gx, gy
-        pred = self._tree(goal)
+            return gx, gy, straight
+        length, pred = self._tree(goal)
         if start != goal and pred[start] < 0:
-            return gx, gy                                                  # not connected by clear water
+            return gx, gy, straight                                        # not connected by clear water
+        remaining = max(straight, float(np.hypot(*(self._nodes[start] - (x, y)))) + float(length[start])
+                        + float(np.hypot(*(self._nodes[goal] - (gx, gy)))))
         pts, k = [], start
         while k != goal:                                       # the path's next nodes, to the first past lookahead
             k = int(pred[k])
@@ -135,16 +150,19 @@ class ChartRoute:
         leg_need = min(self.clearance, c_here)
         i = choose_waypoint((x, y), np.asarray(pts), lookahead,
                             in_water=lambda xs, ys: self.clear_at(xs, ys) >= leg_need, step=0.5 * self._res)
-        return float(pts[i][0]), float(pts[i][1])
+        return float(pts[i][0]), float(pts[i][1]), remaining
 
 
-def route_goals(routes, x, y, goal, lookahead: float) -> np.ndarray:
-    """(B, 2) waypoints for a batch: ``routes`` a sequence of :class:`ChartRoute` or None (no chart: the goal)."""
+def route_plans(routes, x, y, goal, lookahead: float) -> tuple[np.ndarray, np.ndarray]:
+    """(B, 2) waypoints and (B,) remaining route lengths (m) for a batch: ``routes`` a sequence of
+    :class:`ChartRoute` or None (no chart: the goal and the straight distance to it)."""
     out = np.array(goal, dtype=np.float64, copy=True).reshape(-1, 2)
+    x, y = np.asarray(x, dtype=np.float64).reshape(-1), np.asarray(y, dtype=np.float64).reshape(-1)
+    remaining = np.hypot(out[:, 0] - x, out[:, 1] - y)
     for b, r in enumerate(routes):
         if r is not None:
-            out[b] = r.waypoint(x[b], y[b], out[b, 0], out[b, 1], lookahead)
-    return out
+            out[b, 0], out[b, 1], remaining[b] = r.plan(x[b], y[b], out[b, 0], out[b, 1], lookahead)
+    return out, remaining
 
 
-__all__ = ["ChartRoute", "route_goals"]
+__all__ = ["ChartRoute", "route_plans"]
