@@ -70,6 +70,15 @@ class Probe:
         self.pub.publish(c.odom_to_msg(c.step_time(k, 0.5), x, y, yaw))
         return k * 500_000_000
 
+    def handshake(self, proc, x, y, tries=20):
+        """Send one pose at a time (steps 1000, 1001, ...) until the node answers one: its stamp.  The first
+        sample can be lost while the node's subscription is still matching our publisher."""
+        for k in range(1000, 1000 + tries):
+            stamp = self.send(k, x, y)
+            if self.session.spin_until(lambda s=stamp: s in self.true, 0.5):
+                return stamp
+        raise AssertionError(f"no answer to {tries} poses\n{proc.log_text()}")
+
     def wait_true(self, stamps, proc, timeout=10.0):
         ok = self.session.spin_until(lambda: all(s in self.true for s in stamps), timeout)
         assert ok, proc.log_text()
@@ -148,12 +157,13 @@ def test_node_survives_a_failing_user_flow(ros_session):
     probe = Probe(ros_session)
     with spawn_node("khalasi_flow_sim.node", {"flow": "flow_fixtures:FragileFlow"}, env=FIXTURE_ENV) as proc:
         probe.connect(proc)
-        broken = probe.send(0, 95.0, 20.0)
-        fine = probe.send(1, 20.0, 20.0)
-        probe.wait_true([fine], proc)
-        assert ros_session.spin_until(lambda: broken in probe.measured, 5.0)
+        fine = probe.handshake(proc, 20.0, 20.0)
+        broken = probe.send(2000, 95.0, 20.0)
+        assert ros_session.spin_until(lambda: broken in probe.measured, 5.0), proc.log_text()
+        after = probe.send(2001, 20.0, 20.0)                          # and it goes on answering
+        probe.wait_true([fine, after], proc)
         assert proc.alive and broken not in probe.true and probe.measured[broken] is None
-        assert "flow evaluation failed" in proc.log_text()
+        assert ros_session.spin_until(lambda: "flow evaluation failed" in proc.log_text(), 5.0), proc.log_text()
 
 
 @pytest.mark.ros
