@@ -304,8 +304,7 @@ class Policy:
                            distance_scale=self.env_config.observation.distance_scale,
                            deadline_s=self.deadline_s if deadline_s is None else float(deadline_s),
                            max_speed=self.env_config.vessel.max_speed,
-                           route_remaining=(np.asarray(obs["route_remaining"], np.float64).reshape(-1)
-                                            if "route_remaining" in obs else None))
+                           route_remaining=obs.get("route_remaining"))    # pace_distance checks it
 
 
 def with_shield(policy: Policy, speed: float, floor: float = 0.0, clearance: float = 0.0,
