@@ -41,9 +41,11 @@ def golden_observations(grid: int, n: int = 8, seed: int = 20261217) -> dict:
     return {"grid": g, "state": state.astype(np.float32)}
 
 
-def widened(obs: dict, channels: int, state_dim: int, seed: int = 20261218) -> dict:
+def widened(obs: dict, channels: int, state_dim: int, seed: int = 20261218, route_remaining: bool = False) -> dict:
     """``obs`` with what a chart-aware policy also reads: grid channel 4 the chart (water, with a dry
-    patch in some rows), state entry 10 the time left; the base observation is left as it was."""
+    patch in some rows), state entry 10 the time left, and with ``route_remaining`` the chart route's remaining
+    length (m, 20-300: shorter than the steer point's distance in some rows, longer in others); the base
+    observation is left as it was."""
     rng = np.random.default_rng(seed)
     n, _, grid, _ = obs["grid"].shape
     g, st = obs["grid"], obs["state"]
@@ -55,13 +57,17 @@ def widened(obs: dict, channels: int, state_dim: int, seed: int = 20261218) -> d
         g = np.concatenate([g, chart], axis=1)
     if state_dim > st.shape[1]:
         st = np.concatenate([st, rng.uniform(0.1, 1.0, (n, 1)).astype(np.float32)], axis=1)
-    return {"grid": g, "state": st}
+    out = {"grid": g, "state": st}
+    if route_remaining:                   # drawn last, so the keys above are those of files written before it
+        out["route_remaining"] = rng.uniform(20.0, 300.0, n).astype(np.float32)
+    return out
 
 
 def _actions(name: str) -> np.ndarray:
     pol = load_policy(name)
     cfg = pol.sac_config
-    obs = widened(golden_observations(cfg.grid_size), cfg.grid_channels, cfg.state_dim)
+    obs = widened(golden_observations(cfg.grid_size), cfg.grid_channels, cfg.state_dim,
+                  route_remaining=pol.env_config.observation.route_remaining)
     return pol.act(obs, deterministic=True)
 
 

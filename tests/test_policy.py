@@ -15,6 +15,8 @@ from khalasi_policy.sac import SAC, ReplayBuffer, SACConfig
 
 #: stage 6's committed networks file, written before the later action-map options (each loads at its default)
 STAGE6_FILE = Path(__file__).resolve().parents[1] / "docs/training/khalasi_general_full/candidate_200k.pt"
+# the policy shipped 2026-12-25 before stage 21 (the pace on the steer point's distance)
+STAGE20_FILE = Path(__file__).resolve().parents[1] / "docs/training/stage20/khalasi_pace0.9_pcl8.pt"
 
 
 def small_policy(seed=0, grid=16):
@@ -30,9 +32,13 @@ def obs_batch(n=3, grid=16, seed=0, channels=4, state_dim=10):
 
 
 def policy_obs_batch(pol, n=3, seed=0):
-    """obs_batch in the shape ``pol`` reads (its grid, channels and state)."""
+    """obs_batch in the shape ``pol`` reads (its grid, channels and state, and the chart route's remaining
+    length, 20-300 m, for a policy that paces on it)."""
     c = pol.sac_config
-    return obs_batch(n, c.grid_size, seed, c.grid_channels, c.state_dim)
+    obs = obs_batch(n, c.grid_size, seed, c.grid_channels, c.state_dim)
+    if pol.env_config.observation.route_remaining:
+        obs["route_remaining"] = np.random.default_rng(seed + 1).uniform(20.0, 300.0, n).astype(np.float32)
+    return obs
 
 
 def test_save_load_roundtrip_acts_identically(tmp_path):
@@ -160,9 +166,9 @@ def test_an_update_moves_encoder_critic_actor_and_temperature_and_the_targets_sl
 def test_policy_actions_do_not_depend_on_the_rest_of_the_batch():
     pol = load_policy("khalasi")
     o = policy_obs_batch(pol, 40, seed=3)
-    alone = np.concatenate([pol.act({"grid": o["grid"][i], "state": o["state"][i]}) for i in range(40)])
+    alone = np.concatenate([pol.act({k: v[i] for k, v in o.items()}) for i in range(40)])
     for idx in (np.arange(3), np.arange(17), np.random.default_rng(0).permutation(40)):
-        np.testing.assert_array_equal(pol.act({"grid": o["grid"][idx], "state": o["state"][idx]}), alone[idx])
+        np.testing.assert_array_equal(pol.act({k: v[idx] for k, v in o.items()}), alone[idx])
 
 
 def test_residual_policy_acts_as_prior_plus_actor_output_everywhere():
@@ -678,8 +684,9 @@ def test_pace_on_the_route_length_keeps_the_pace_where_the_waypoint_is_near():
 
 
 def test_shield_policy_writes_the_pace_and_it_round_trips(tmp_path, capsys):
-    """scripts/shield_policy.py --no-shield --pace f --pace-clearance M: the shipped map plus the pace, kept in
-    the file; files written before the option load with it off."""
+    """scripts/shield_policy.py --no-shield --pace f --pace-clearance M [--pace-route]: the shipped map plus the
+    pace, kept in the file; files written before the option load with it off.  The shipped policy (stage 21) is
+    the stage 20 file with the pace measured on the route's remaining length."""
     from khalasi_fixtures import load_script
 
     from khalasi_policy.policy import load_policy
@@ -690,22 +697,27 @@ def test_shield_policy_writes_the_pace_and_it_round_trips(tmp_path, capsys):
     said = capsys.readouterr().out
     assert "pacing a weak current behind at 0.8 of the time left beyond 8.0 m of land" in said
     assert "(in currents below 0.25 m/s)" in said
-    cfg, shipped = load_policy(str(out)).sac_config, load_policy("khalasi").sac_config
+    shipped_policy = load_policy("khalasi")
+    cfg, shipped = load_policy(str(out)).sac_config, shipped_policy.sac_config
     assert (cfg.shield_pace, cfg.shield_pace_current, cfg.shield_pace_clearance) == (0.8, 0.25, 8.0)
-    # everything else is the source file's; the shipped policy paces since stage 20 (0.9 of the time left, 8 m)
+    assert not cfg.shield_pace_route                 # no --pace-route: the steer point's distance
+    # everything else is the source file's; the shipped policy paces since stage 20 (0.9 of the time left, 8 m),
+    # on the route's remaining length since stage 21
     assert replace(cfg, shield_pace=shipped.shield_pace, shield_pace_current=shipped.shield_pace_current,
-                   shield_pace_clearance=shipped.shield_pace_clearance) == shipped
+                   shield_pace_clearance=shipped.shield_pace_clearance, shield_pace_route=True) == shipped
     assert (shipped.shield_pace, shipped.shield_pace_current, shipped.shield_pace_clearance) == (0.9, 0.3, 8.0)
+    assert shipped.shield_pace_route and shipped_policy.env_config.observation.route_remaining
     assert load_policy(STAGE6_FILE).sac_config.shield_pace == 0.0
-    assert not cfg.shield_pace_route and not shipped.shield_pace_route
+    stage20 = load_policy(str(STAGE20_FILE))
+    assert not stage20.sac_config.shield_pace_route and not stage20.env_config.observation.route_remaining
     routed = tmp_path / "pace_route.pt"
-    assert load_script("shield_policy").main(["khalasi", str(routed), "--no-shield", "--pace", "0.9",
+    assert load_script("shield_policy").main([str(STAGE20_FILE), str(routed), "--no-shield", "--pace", "0.9",
                                               "--pace-clearance", "8", "--pace-route"]) == 0
     assert "(on the route's remaining length)" in capsys.readouterr().out
     back = load_policy(str(routed))
-    assert back.sac_config == replace(shipped, shield_pace_route=True)
-    assert back.env_config.observation == replace(load_policy("khalasi").env_config.observation,
-                                                  route_remaining=True)
+    assert back.sac_config == shipped                 # the shipped file, rebuilt from the one it replaced
+    assert back.env_config.observation == shipped_policy.env_config.observation
+    assert back.env_config.observation == replace(stage20.env_config.observation, route_remaining=True)
     assert load_script("shield_policy").main([str(STAGE6_FILE), str(tmp_path / "x.pt"), "--pace", "0.9",
                                               "--pace-route"]) == 2        # no route, no time left: one line
 
