@@ -33,22 +33,10 @@ case $PHASE in
       --seed 2500 --workers "$W" --out "$OUT/screen_coast" ;;
   tune)
     source scripts/tuning_sets.sh
-    cmp -s "$CAND" "$OUT/khalasi_pace0.9_pcl8_route.pt" || cp "$CAND" "$OUT/khalasi_pace0.9_pcl8_route.pt"
-    fly_stage8 "$OUT" khalasi_pace0.9_pcl8_route "$W"
-    mapfile -t sets < <(stage8_folders docs/training/stage20/tune/khalasi_pace0.9_pcl8; \
-                        stage8_folders "$OUT/tune/khalasi_pace0.9_pcl8_route")
-    $PY scripts/tuning_score.py "${sets[@]}" --against runs/s22/tune20/khalasi_pace0.9_pcl8.pt \
-      --cap-per-flow _vertical=1.05 | tee "$OUT/stage21_tuning.txt" ;;
-  table1)
-    [ -e "$OUT/table1/records.json" ] || $PY -m khalasi_policy.evaluate --controllers "$CAND" \
-      --flows single_cylinder double_cylinder oscillating_cylinder --layouts vertical l_shaped --episodes 100 \
-      --workers "$W" --out "$OUT/table1" ;;
-  grid)
-    [ -e "$OUT/table1_grid/records.json" ] || $PY -m khalasi_policy.evaluate --controllers "$CAND" \
-      --flows single_cylinder double_cylinder oscillating_cylinder --layouts grid --episodes 500 \
-      --workers "$W" --out "$OUT/table1_grid" ;;
-  confirm)
-    $PY -m khalasi_policy.generalisation --part benchmark --policy khalasi --policy "$CAND" --episodes 30 \
-      --seed 4050 --chunk 5 --workers "$W" --out "$OUT/confirm" ;;
+    score_stage8 "$OUT" khalasi_pace0.9_pcl8_route "$CAND" docs/training/stage20/tune/khalasi_pace0.9_pcl8 \
+      runs/s22/tune20/khalasi_pace0.9_pcl8.pt "$OUT/stage21_tuning.txt" "$W" ;;
+  table1) source scripts/tuning_sets.sh; fly_table1 "$OUT" "$CAND" "$W" ;;
+  grid) source scripts/tuning_sets.sh; fly_grid "$OUT" "$CAND" "$W" ;;
+  confirm) source scripts/tuning_sets.sh; fly_confirm "$OUT" "$CAND" 4050 "$W" ;;
   *) echo "stage21: no phase '$PHASE'" >&2; exit 2 ;;
 esac

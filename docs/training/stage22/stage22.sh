@@ -51,24 +51,12 @@ print(' '.join(out))")
       --flows $($PY scripts/coast_worlds.py --count 40 --first 2600000) --layouts random --episodes 3 \
       --seed 2600 --workers "$W" --out "$OUT/screen_coast" ;;
   tune)
-    source scripts/tuning_sets.sh
-    cmp -s "$CAND" "$OUT/$NAME.pt" || cp "$CAND" "$OUT/$NAME.pt"
-    fly_stage8 "$OUT" "$NAME" "$W"
-    mapfile -t sets < <(stage8_folders docs/training/stage21/tune/khalasi_pace0.9_pcl8_route; \
-                        stage8_folders "$OUT/tune/$NAME")
     # the incumbent: the shipped policy's stage 21 records, under the name they were flown as
-    $PY scripts/tuning_score.py "${sets[@]}" --against runs/s24/stage21/khalasi_pace0.9_pcl8_route.pt \
-      --cap-per-flow _vertical=1.05 | tee "$OUT/stage22_tuning_$NAME.txt" ;;
-  table1)
-    [ -e "$OUT/table1/records.json" ] || $PY -m khalasi_policy.evaluate --controllers "$CAND" \
-      --flows single_cylinder double_cylinder oscillating_cylinder --layouts vertical l_shaped --episodes 100 \
-      --workers "$W" --out "$OUT/table1" ;;
-  grid)
-    [ -e "$OUT/table1_grid/records.json" ] || $PY -m khalasi_policy.evaluate --controllers "$CAND" \
-      --flows single_cylinder double_cylinder oscillating_cylinder --layouts grid --episodes 500 \
-      --workers "$W" --out "$OUT/table1_grid" ;;
-  confirm)
-    $PY -m khalasi_policy.generalisation --part benchmark --policy khalasi --policy "$CAND" --episodes 30 \
-      --seed 4150 --chunk 5 --workers "$W" --out "$OUT/confirm" ;;
+    source scripts/tuning_sets.sh
+    score_stage8 "$OUT" "$NAME" "$CAND" docs/training/stage21/tune/khalasi_pace0.9_pcl8_route \
+      runs/s24/stage21/khalasi_pace0.9_pcl8_route.pt "$OUT/stage22_tuning_$NAME.txt" "$W" ;;
+  table1) source scripts/tuning_sets.sh; fly_table1 "$OUT" "$CAND" "$W" ;;
+  grid) source scripts/tuning_sets.sh; fly_grid "$OUT" "$CAND" "$W" ;;
+  confirm) source scripts/tuning_sets.sh; fly_confirm "$OUT" "$CAND" 4150 "$W" ;;
   *) echo "stage22: no phase '$PHASE'" >&2; exit 2 ;;
 esac
