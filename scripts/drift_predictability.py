@@ -223,14 +223,15 @@ def point_change(flow, rng, points: int = 200, lags=HORIZONS) -> dict:
     return out
 
 
-def family_episodes(seed: int, count: int, rng_seed: int):
-    """``count`` (start, goal, t0) on the random layout of ``family:SEED`` (seeded), as the env draws them."""
+def family_episodes(seed: int, count: int, rng_seed: int, variant: str = ""):
+    """``count`` (start, goal, t0) on the random layout of ``family:SEED[:variant]`` (seeded), as the env draws
+    them."""
     from khalasi_policy.layouts import make_layout
 
     from khalasi_flow_sim import make_flow
     from khalasi_flow_sim.field import phase_period
 
-    flow = make_flow(f"family:{seed}")
+    flow = make_flow(f"family:{seed}" + (f":{variant}" if variant else ""))
     layout = make_layout("random")
     rng = np.random.default_rng(rng_seed)
     eps = []
@@ -253,6 +254,8 @@ def main(argv=None) -> int:
     ap.add_argument("--family-first", type=int, default=None, help="also family worlds from this seed on")
     ap.add_argument("--family-count", type=int, default=10)
     ap.add_argument("--family-episodes", type=int, default=6)
+    ap.add_argument("--cells", action="store_true", help="the family's cells worlds (family:SEED:cells, every "
+                                                          "seed) instead of its moderate plain ones")
     ap.add_argument("--seed", type=int, default=0, help="the fixed points' draw (default 0)")
     ap.add_argument("--json", type=Path, default=None, help="write every window's record here")
     args = ap.parse_args(argv)
@@ -288,13 +291,15 @@ def main(argv=None) -> int:
         from khalasi_flow_sim.family import draw_params
         rows, seed, used, fam_changes = [], args.family_first, 0, []
         while used < args.family_count:
-            if 0.45 <= draw_params(seed).peak <= 0.80:
-                flow, eps = family_episodes(seed, args.family_episodes, rng_seed=seed)
+            if args.cells or 0.45 <= draw_params(seed).peak <= 0.80:
+                flow, eps = family_episodes(seed, args.family_episodes, rng_seed=seed,
+                                            variant="cells" if args.cells else "")
                 rows += [dict(r, world=seed) for r in score_case(flow, eps, args.lead, gpr)]
                 fam_changes.append(point_change(flow, np.random.default_rng(args.seed), points=40))
                 used += 1
             seed += 1
-        name = f"family:{args.family_first}+ (peak 0.45-0.80, {used} worlds)"
+        name = (f"family:{args.family_first}+:cells ({used} worlds)" if args.cells
+                else f"family:{args.family_first}+ (peak 0.45-0.80, {used} worlds)")
         records[name], summaries[name] = rows, summarise(rows)
         changes[name] = {k: float(np.median([c[k] for c in fam_changes])) for k in fam_changes[0]}
         print(f"{name}: {len(rows)} windows", file=sys.stderr)

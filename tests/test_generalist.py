@@ -1,12 +1,14 @@
 """The generalist's parts: the procedural flow family, the chart, the time left, worlds drawn per episode,
 and starting a wider policy from a narrower one exactly."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
 
 from flows_for_tests import UniformFlow
 from khalasi_flow_sim import FlowError, chart_raster, is_water, make_flow
-from khalasi_flow_sim.family import VALIDATION_SEED0, FamilyFlow, draw_params
+from khalasi_flow_sim.family import VALIDATION_SEED0, FamilyFlow, draw_cells, draw_params
 from khalasi_policy.env import EnvConfig, NavigationCore, NavigationEnv, VectorNavigationEnv
 from khalasi_policy.observation import ObservationConfig
 from khalasi_policy.reward import make_reward
@@ -37,7 +39,8 @@ def test_family_world_is_decided_by_its_seed():
     assert make_flow("family:18").bounds != a.bounds
 
 
-@pytest.mark.parametrize("spec", ["family:", "family:x", "family:-3", "family:3:windy", "family:3:calm:1"])
+@pytest.mark.parametrize("spec", ["family:", "family:x", "family:-3", "family:3:windy", "family:3:calm:1",
+                                  "family:3:cells:calm"])
 def test_family_spec_errors_are_one_line(spec):
     with pytest.raises(FlowError, match="family:SEED"):
         make_flow(spec)
@@ -61,6 +64,52 @@ def test_calm_worlds_are_the_same_worlds_at_a_calm_peak():
         peaks.append(calm.peak_speed)
     peaks = np.array(peaks)
     assert 4 <= (peaks == 0).sum() <= 20 and peaks.max() <= 0.3 and (peaks > 0.1).any()
+
+
+def test_cells_worlds_are_the_seeds_land_with_a_divergence_free_lattice_at_their_peak():
+    cells_peaks, angles = [], []
+    for s in range(12):
+        plain, cells = FamilyFlow(s), make_flow(f"family:{s}:cells")
+        assert cells.cells == draw_cells(s) and plain.cells is None and cells.bounds == plain.bounds
+        X, Y = np.meshgrid(np.linspace(*plain.bounds[:2], 60), np.linspace(*plain.bounds[2:], 40))
+        np.testing.assert_array_equal(cells.water(X, Y), plain.water(X, Y))          # the seed's land and chart
+        sp = []
+        for t in np.linspace(0.0, 1250.0, 6):
+            u, v = cells.velocity(X, Y, t)
+            np.testing.assert_array_equal(np.isfinite(u), cells.water(X, Y))
+            sp.append(np.nanmax(np.hypot(u, v)))
+        assert 0.85 * cells.peak_speed <= max(sp) <= 1.15 * cells.peak_speed
+        assert 0.3 <= cells.peak_speed <= 0.9 and 40.0 <= min(cells.cells.lx, cells.cells.ly)
+        cells_peaks.append(cells.peak_speed)
+        angles.append(cells.cells.angle)
+        assert cells.params["cells"]["lx"] == cells.cells.lx
+    assert np.ptp(angles) > 1.0 and np.ptp(cells_peaks) > 0.2                     # the lattices differ
+    f = make_flow("family:3:cells")
+    h = 0.01
+    x, y = np.array([40.0, 80.0, 120.0]), np.array([50.0, 60.0, 70.0])
+    far = f._shore_distance(x, y) > 4 * f.p.taper
+    du = (f.velocity(x + h, y, 5.0)[0] - f.velocity(x - h, y, 5.0)[0]) / (2 * h)
+    dv = (f.velocity(x, y + h, 5.0)[1] - f.velocity(x, y - h, 5.0)[1]) / (2 * h)
+    assert far.any() and np.all(np.abs((du + dv)[far]) < 1e-6)
+    with pytest.raises(ValueError, match="calm or cells"):
+        FamilyFlow(3, calm=True, cells=True)
+
+
+def test_a_cells_world_carries_a_drifter_round_a_closed_cell():
+    # with the lattice still (no wobble) and no mean current a drifter stays on its streamline: it comes back
+    f = make_flow("family:2:cells")
+    f.cells = replace(f.cells, wobble=0.0, mean_fraction=0.0)
+    c = f.cells
+    ca, sa = np.cos(c.angle), np.sin(c.angle)
+    # a point a quarter of the way into a cell, in the world frame
+    xr, yr = 0.25 * c.lx, 0.5 * c.ly
+    p = np.array([c.ox + ca * xr - sa * yr, c.oy + sa * xr + ca * yr])
+    start, dist = p.copy(), []
+    for _ in range(4000):
+        u, v = f.velocity(p[:1], p[1:], 0.0)
+        p = p + 0.25 * np.array([u[0], v[0]])
+        dist.append(np.hypot(*(p - start)))
+    assert max(dist) > 0.3 * min(c.lx, c.ly) and min(dist[len(dist) // 4:]) < 2.0
 
 
 def test_family_peak_speed_chart_and_land_agree():

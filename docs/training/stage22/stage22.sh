@@ -9,6 +9,7 @@
 #   bash docs/training/stage22/stage22.sh OUT table1 NAME   check (a): Table I's 100-episode vertical and L-shaped cells
 #   bash docs/training/stage22/stage22.sh OUT grid NAME     check (a): Table I's grid, 500 episodes per flow at seed 0
 #   bash docs/training/stage22/stage22.sh OUT confirm NAME  check (b): 30 fresh episodes per benchmark case, base 4150
+#   bash docs/training/stage22/stage22.sh OUT build         the candidates only
 set -euo pipefail
 OUT=${1:?usage: stage22.sh OUT screen|tune|table1|grid|confirm [NAME]}
 PHASE=${2:?usage: stage22.sh OUT screen|tune|table1|grid|confirm [NAME]}
@@ -27,6 +28,7 @@ for c in 0.45 0.6; do
 done
 C45=$D/khalasi_pace0.9_pcl8_route_pc0.45.pt
 C60=$D/khalasi_pace0.9_pcl8_route_pc0.6.pt
+[ "$PHASE" = build ] && exit 0           # the candidates only (stage 23 screens them too)
 if [ "$PHASE" != screen ]; then
   CAND=$D/$NAME.pt
   [ -n "$NAME" ] && [ -f "$CAND" ] || { echo "stage22: $PHASE needs a candidate NAME (a file $D/NAME.pt)" >&2; exit 2; }

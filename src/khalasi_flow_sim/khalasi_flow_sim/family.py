@@ -29,6 +29,18 @@ in [0.02, 0.3] m/s (drawn from the seed too).  A world's peak is drawn
 uniformly, so weak water is rare in the plain family; calm worlds let training
 see enough of it that a policy cannot learn a current it expects everywhere.
 
+``family:SEED:cells`` is the seed's domain and land with its flow replaced by a
+**cellular lattice**: psi = A sin(pi (x' - b sin(w t + phi)) / Lx) sin(pi y' / Ly)
+in a frame rotated by a drawn angle and offset, cells Lx, Ly of 40-130 m, a
+lateral oscillation b of up to 0.3 Lx with a period of 150-800 s, over the
+seed's mean current at 0-0.3 of the lattice's speed, rescaled to a peak of
+0.3-0.9 m/s (all drawn from the seed's own cells stream).  These are the
+circulations a boat can ride (closed cells that turn and return), which the
+plain worlds' advected vortices and travelling modes rarely hold still long
+enough to ride.  The evaluation gyres use another modulation (the double gyre's
+x^2 term), are axis-aligned and have no mean current, so no cells world is one
+of them.
+
 The family shares no instance with any evaluation flow (the gyres, the ocean
 samples, the cylinder wakes): it has no cylinder wakes, and its worlds are drawn
 from seeds.  Seeds below :data:`VALIDATION_SEED0` are training worlds, seeds from
@@ -47,9 +59,14 @@ VALIDATION_SEED0 = 1_000_000
 CALM_STILL_FRACTION = 0.3
 CALM_PEAK = (0.02, 0.3)
 CALM_STREAM = 1           # the calm peak's own random stream, so the world's geometry stays the seed's
+CELLS_STREAM = 2          # the cells lattice's own random stream (the geometry stays the seed's)
+#: Cells worlds (``family:SEED:cells``): cell sides (m), lattice peak range after rescaling (m/s).
+CELLS_SIZE = (40.0, 130.0)
+CELLS_PEAK = (0.3, 0.9)
 
-# Seed -> peak speed of the unscaled flow (a 48 x 48 sample at six times), shared by a seed's plain and calm world.
-_RAW_PEAKS: dict[int, float] = {}
+# (seed, cells) -> peak speed of the unscaled flow (a 48 x 48 sample at six times), shared by a seed's plain and
+# calm world (the same unscaled flow); a cells world has its own.
+_RAW_PEAKS: dict[tuple[int, bool], float] = {}
 
 # Shielded vortex: psi = A exp(-r^2 / rc^2) has |v| = 2 A r / rc^2 exp(-r^2 / rc^2), whose
 # peak at r = rc / sqrt(2) is A sqrt(2) / rc exp(-1/2).
@@ -74,6 +91,31 @@ class FamilyParams:
     islands: tuple                # (cx, cy, a, b, angle) per ellipse
     coast: tuple                  # () or (edge 0..3, depth m, ((amp, k, phase), ...))
     taper: float = 8.0            # m
+
+
+@dataclass(frozen=True)
+class CellsParams:
+    """A cells world's lattice (SI), drawn from the seed's cells stream by :func:`draw_cells`."""
+
+    lx: float                     # m, cell side along the lattice's x'
+    ly: float                     # m, along y'
+    angle: float                  # rad, the lattice's x' from east
+    ox: float                     # m, the lattice's origin
+    oy: float
+    wobble: float                 # m, lateral oscillation amplitude b
+    period: float                 # s, of the oscillation
+    phase: float
+    mean_fraction: float          # the seed's mean current, relative to the lattice's unscaled peak (1)
+    peak: float                   # m/s after rescaling
+
+
+def draw_cells(seed: int) -> CellsParams:
+    rng = np.random.default_rng([int(seed), CELLS_STREAM])
+    lx, ly = (float(rng.uniform(*CELLS_SIZE)) for _ in range(2))
+    return CellsParams(lx=lx, ly=ly, angle=float(rng.uniform(0.0, np.pi)), ox=float(rng.uniform(0.0, 2 * lx)),
+                       oy=float(rng.uniform(0.0, 2 * ly)), wobble=float(rng.uniform(0.0, 0.3) * lx),
+                       period=float(rng.uniform(150.0, 800.0)), phase=float(rng.uniform(0.0, 2 * np.pi)),
+                       mean_fraction=float(rng.uniform(0.0, 0.3)), peak=float(rng.uniform(*CELLS_PEAK)))
 
 
 def draw_params(seed: int) -> FamilyParams:
@@ -120,21 +162,29 @@ class FamilyFlow:
 
     phase_period = 500.0
 
-    def __init__(self, seed: int, calm: bool = False):
+    def __init__(self, seed: int, calm: bool = False, cells: bool = False):
+        if calm and cells:
+            raise ValueError("a family world is calm or cells, not both")
         p = draw_params(seed)
+        self.cells = draw_cells(seed) if cells else None
         if calm:
             rng = np.random.default_rng([int(seed), CALM_STREAM])
             p = replace(p, peak=0.0 if rng.uniform() < CALM_STILL_FRACTION else float(rng.uniform(*CALM_PEAK)))
+        if self.cells is not None:
+            p = replace(p, peak=self.cells.peak)
         self.p = p
         self.calm = bool(calm)
-        raw = _RAW_PEAKS.get(self.p.seed)
-        if raw is None:             # the unscaled flow depends on the seed alone, not on the peak (calm or not)
+        key = (self.p.seed, self.cells is not None)
+        raw = _RAW_PEAKS.get(key)
+        if raw is None:             # the unscaled flow depends on the seed (and cells) alone, not on the peak
             self._scale = 1.0
-            raw = _RAW_PEAKS[self.p.seed] = self._raw_peak()
+            raw = _RAW_PEAKS[key] = self._raw_peak()
         self._scale = self.p.peak / max(raw, 1e-9)
         self.peak_speed = self.p.peak
         self.params = {"family_seed": self.p.seed, "calm": self.calm,
                        **{k: v for k, v in asdict(self.p).items() if k != "seed"}}
+        if self.cells is not None:
+            self.params["cells"] = asdict(self.cells)
 
     @property
     def bounds(self) -> tuple[float, float, float, float]:
@@ -146,7 +196,27 @@ class FamilyFlow:
         s = p.mean_speed * (1.0 + p.mean_breath * np.sin(2 * np.pi * t / p.mean_period + p.mean_phase))
         return s * np.cos(p.mean_dir), s * np.sin(p.mean_dir)
 
+    def _cells_raw(self, x, y, t):
+        """The lattice (unscaled peak 1) over the seed's mean current at ``mean_fraction`` of it."""
+        c, p = self.cells, self.p
+        ca, sa = np.cos(c.angle), np.sin(c.angle)
+        xr = ca * (x - c.ox) + sa * (y - c.oy)                 # the lattice frame (x', y')
+        yr = -sa * (x - c.ox) + ca * (y - c.oy)
+        kx, ky = np.pi / c.lx, np.pi / c.ly
+        amp = 1.0 / max(kx, ky)                               # |grad psi| <= A max(kx, ky) = 1
+        ax = kx * (xr - c.wobble * np.sin(2 * np.pi * t / c.period + c.phase))
+        dpx = amp * kx * np.cos(ax) * np.sin(ky * yr)          # d psi / dx'
+        dpy = amp * ky * np.sin(ax) * np.cos(ky * yr)          # d psi / dy'
+        # u = d psi / dy, v = -d psi / dx in the world frame (x' = c x + s y, y' = -s x + c y)
+        u = dpx * sa + dpy * ca
+        v = -(dpx * ca - dpy * sa)
+        breath = 1.0 + p.mean_breath * np.sin(2 * np.pi * t / p.mean_period + p.mean_phase)
+        m = c.mean_fraction * breath
+        return u + m * np.cos(p.mean_dir), v + m * np.sin(p.mean_dir)
+
     def _raw(self, x, y, t):
+        if self.cells is not None:
+            return self._cells_raw(x, y, t)
         p = self.p
         mu, mv = self._mean(t)
         u = np.broadcast_to(np.asarray(mu, dtype=np.float64), x.shape).copy()
@@ -214,10 +284,12 @@ class FamilyFlow:
 
 
 def make_family_flow(spec: str) -> FamilyFlow:
-    """``"family:SEED"`` or ``"family:SEED:calm"`` -> that world."""
+    """``"family:SEED"``, ``"family:SEED:calm"`` or ``"family:SEED:cells"`` -> that world."""
     from .field import FlowError, parse_seed
     parts = str(spec).split(":")
-    bad = f"family flow must be 'family:SEED' or 'family:SEED:calm' with an integer SEED >= 0, got {spec!r}"
-    if len(parts) not in (2, 3) or (len(parts) == 3 and parts[2] != "calm"):
+    bad = (f"family flow must be 'family:SEED', 'family:SEED:calm' or 'family:SEED:cells' with an integer "
+           f"SEED >= 0, got {spec!r}")
+    if len(parts) not in (2, 3) or (len(parts) == 3 and parts[2] not in ("calm", "cells")):
         raise FlowError(bad)
-    return FamilyFlow(parse_seed(parts[1], bad), calm=len(parts) == 3)
+    variant = parts[2] if len(parts) == 3 else ""
+    return FamilyFlow(parse_seed(parts[1], bad), calm=variant == "calm", cells=variant == "cells")
