@@ -17,6 +17,9 @@ that drift, integrated by the same RK2 step:
 - ``persist``: the last measured current, held constant (what the pace of stages 20-22 assumes).
 - ``window``: the reconstruction's mean field (khalasi_gpr's kernel, its default length scales, signal and noise
   std, the window's mean as the prior mean) from the window's 55 samples, frozen at t0: what the policy sees.
+- ``fit``: a linear field (current and gradient) fitted to the window by least squares, the directions the window
+  does not resolve left out: what the window says of the rotation, nothing on a straight track (``--weave A L``
+  sails a sinusoid of amplitude A and wavelength L m about the line instead, to measure what weaving tells).
 - ``local``: the true current and its true spatial gradient at p0, at t0 (a linear field): what a boat that had
   measured the full local gradient (weaving across its track) could know. A straight track measures only the
   along-track derivatives; even with the flow divergence-free, the rotation is unobserved.
@@ -46,7 +49,7 @@ from energy_bound import stored_records
 DT = 0.5                                  # s, the control step and the sensor's sample interval
 WINDOW = 55                               # samples in the policy's reconstruction window
 HORIZONS = (30.0, 60.0, 120.0, 240.0)     # s of drift
-PREDICTORS = ("persist", "window", "local", "frozen")
+PREDICTORS = ("persist", "window", "fit", "local", "frozen")
 DECISIVE = 10.0                           # m made good (or lost) for a window to count in the decision score
 DEFAULT_CASES = ("double_gyre/random", "quad_gyre/random", "met_arctic20km_2017-02/random",
                  "noaa_rtofs_washington_2024-10/random", "single_cylinder/random")
@@ -62,10 +65,13 @@ def _current(flow, p, t) -> np.ndarray:
     return np.array([float(np.asarray(u).ravel()[0]), float(np.asarray(v).ravel()[0])])
 
 
-def sail(flow, start, goal, t0: float, seconds: float, speed: float = 1.0):
-    """The straight-line track's samples: (positions (n, 2), currents (n, 2), end time), or None where the boat
-    arrives, leaves the domain or meets land (a NaN current) before ``seconds``."""
-    p, t = np.asarray(start, dtype=float).copy(), float(t0)
+def sail(flow, start, goal, t0: float, seconds: float, speed: float = 1.0, weave: tuple = (0.0, 60.0)):
+    """The track's samples: (positions (n, 2), currents (n, 2), end time), or None where the boat arrives, leaves
+    the domain or meets land (a NaN current) before ``seconds``.  The boat heads for the goal; with ``weave`` =
+    (amplitude, wavelength) m its heading swings so that in still water it would trace a sinusoid of that
+    amplitude about the line (heading offset atan(2 pi A / L cos(2 pi s / L)) at s m sailed toward the goal)."""
+    amp, wavelength = float(weave[0]), float(weave[1])
+    p, t, s = np.asarray(start, dtype=float).copy(), float(t0), 0.0
     goal = np.asarray(goal, dtype=float)
     ps, cs = [], []
     for _ in range(int(round(seconds / DT))):
@@ -76,9 +82,33 @@ def sail(flow, start, goal, t0: float, seconds: float, speed: float = 1.0):
             return None
         ps.append(p.copy())
         cs.append(c)
-        p = p + DT * (speed * d / dist + c)
+        off = np.arctan(2 * np.pi * amp / wavelength * np.cos(2 * np.pi * s / wavelength)) if amp > 0 else 0.0
+        e = d / dist
+        heading = np.array([e[0] * np.cos(off) - e[1] * np.sin(off), e[0] * np.sin(off) + e[1] * np.cos(off)])
+        p = p + DT * (speed * heading + c)
+        s += DT * speed * np.cos(off)
         t += DT
     return np.array(ps), np.array(cs), t - DT
+
+
+def weave_path_factor(amp: float, wavelength: float, n: int = 4096) -> float:
+    """Water path sailed per metre made toward the goal under ``sail``'s weave (1 for a straight track)."""
+    if not amp > 0:
+        return 1.0
+    phase = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+    return float(np.mean(np.sqrt(1.0 + (2 * np.pi * amp / wavelength * np.cos(phase)) ** 2)))
+
+
+def fit_field(positions, currents, rcond: float = 0.05):
+    """A linear field c = a + G (p - m) fitted to the window by least squares (m the window's mean position), the
+    position directions the window spreads over less than ``rcond`` of its widest left out: on a straight track
+    the cross-track gradient, and so the rotation."""
+    X = np.asarray(positions, dtype=float)
+    C = np.asarray(currents, dtype=float)
+    m, cm = X.mean(axis=0), C.mean(axis=0)
+    coef, *_ = np.linalg.lstsq(X - m, C - cm, rcond=rcond)
+    G = coef.T                                     # G[i, j] = d current_i / d coordinate j
+    return lambda p, t: cm + G @ (np.asarray(p) - m)
 
 
 def drift(field, p0, t0: float, horizons=HORIZONS, bounds=None) -> np.ndarray:
@@ -132,25 +162,26 @@ def local_field(flow, p0, t0: float, h: float = 0.5):
     return lambda p, t: c0 + G @ (np.asarray(p) - p0)
 
 
-def windows_of(flow, episodes, leads):
+def windows_of(flow, episodes, leads, weave=(0.0, 60.0)):
     """(episode, lead, positions, currents, t end, goal) for each episode and lead whose track holds."""
     for ep, (start, goal, t0) in episodes:
         for lead in leads:
-            track = sail(flow, start, goal, t0, lead)
+            track = sail(flow, start, goal, t0, lead, weave=weave)
             if track is None or len(track[0]) < WINDOW:
                 continue
             ps, cs, t_end = track
             yield ep, lead, ps[-WINDOW:], cs[-WINDOW:], t_end, np.asarray(goal, dtype=float)
 
 
-def score_case(flow, episodes, leads, gpr) -> list[dict]:
+def score_case(flow, episodes, leads, gpr, weave=(0.0, 60.0)) -> list[dict]:
     """One record per window: the true drift's endpoints and each predictor's."""
     rows = []
     truth = lambda p, t: _current(flow, p, t)
-    for ep, lead, ps, cs, t_end, goal in windows_of(flow, episodes, leads):
+    for ep, lead, ps, cs, t_end, goal in windows_of(flow, episodes, leads, weave):
         p0 = ps[-1]
         fields = {"persist": (lambda c: (lambda p, t: c))(cs[-1].copy()),
                   "window": window_field(ps, cs, *gpr),
+                  "fit": fit_field(ps, cs),
                   "local": local_field(flow, p0, t_end),
                   "frozen": (lambda te: (lambda p, t: _current(flow, p, te)))(t_end)}
         true_end = drift(truth, p0, t_end, bounds=flow.bounds)
@@ -256,11 +287,17 @@ def main(argv=None) -> int:
     ap.add_argument("--family-episodes", type=int, default=6)
     ap.add_argument("--cells", action="store_true", help="the family's cells worlds (family:SEED:cells, every "
                                                           "seed) instead of its moderate plain ones")
+    ap.add_argument("--weave", type=float, nargs=2, default=[0.0, 60.0], metavar=("AMPLITUDE", "WAVELENGTH"),
+                    help="sail a sinusoid of this amplitude and wavelength (m) about the line (default 0 60: "
+                         "straight)")
     ap.add_argument("--seed", type=int, default=0, help="the fixed points' draw (default 0)")
     ap.add_argument("--json", type=Path, default=None, help="write every window's record here")
     args = ap.parse_args(argv)
     if args.episodes < 1 or any(not x >= WINDOW * DT for x in args.lead):
         ap.error(f"--episodes must be >= 1 and every --lead at least {WINDOW * DT:g} s (a full window)")
+    if not (args.weave[0] >= 0 and args.weave[1] > 0):
+        ap.error("--weave needs an amplitude >= 0 and a wavelength > 0 (m)")
+    weave = tuple(args.weave)
     from khalasi_gpr.reconstructor import DEFAULT_LENGTH_SCALE, DEFAULT_NOISE_STD, DEFAULT_SIGNAL_STD
     from khalasi_policy.generalisation import benchmark_cases, build_flow
 
@@ -283,7 +320,7 @@ def main(argv=None) -> int:
             print(f"skipped {case.name}: no {args.reference} records in {args.store}", file=sys.stderr)
             continue
         flow = build_flow(case)
-        rows = score_case(flow, eps, args.lead, gpr)
+        rows = score_case(flow, eps, args.lead, gpr, weave)
         records[case.name], summaries[case.name] = rows, summarise(rows)
         changes[case.name] = point_change(flow, np.random.default_rng(args.seed))
         print(f"{case.name}: {len(rows)} windows", file=sys.stderr)
@@ -294,7 +331,7 @@ def main(argv=None) -> int:
             if args.cells or 0.45 <= draw_params(seed).peak <= 0.80:
                 flow, eps = family_episodes(seed, args.family_episodes, rng_seed=seed,
                                             variant="cells" if args.cells else "")
-                rows += [dict(r, world=seed) for r in score_case(flow, eps, args.lead, gpr)]
+                rows += [dict(r, world=seed) for r in score_case(flow, eps, args.lead, gpr, weave)]
                 fam_changes.append(point_change(flow, np.random.default_rng(args.seed), points=40))
                 used += 1
             seed += 1
@@ -306,7 +343,10 @@ def main(argv=None) -> int:
     if not summaries:
         print("drift_predictability: no case had windows", file=sys.stderr)
         return 2
-    print(f"Drift prediction from a window on the straight start-goal line (leads {args.lead} s, {WINDOW} samples "
+    track = ("the straight start-goal line" if not weave[0] > 0 else
+             f"a {weave[0]:g} m / {weave[1]:g} m weave about the start-goal line "
+             f"({weave_path_factor(*weave):.3f} m sailed per m made good)")
+    print(f"Drift prediction from a window on {track} (leads {args.lead} s, {WINDOW} samples "
           f"at {DT:g} s): median endpoint error / true drift length, and the fraction of windows whose true drift "
           f"makes good or loses more than {DECISIVE:g} m where the predictor gets the sign right, and how many "
           f"windows it says a drift makes good more than {DECISIVE:g} m "

@@ -54,13 +54,42 @@ def test_the_scores_reward_a_predictor_that_knows_the_drift(script):
         truth = [(p0 + [sign * 0.125 * h, 0.0]).tolist() for h in script.HORIZONS]
         wrong = [(p0 - [sign * 0.125 * h, 0.0]).tolist() for h in script.HORIZONS]
         rows.append({"p0": p0.tolist(), "goal": goal.tolist(), "truth": truth, "persist": truth, "window": wrong,
-                     "local": truth, "frozen": truth})
+                     "fit": truth, "local": truth, "frozen": truth})
     s = script.summarise(rows)["240"]
     assert s["n"] == 2 and s["decisive"] == 2 and s["true_gain"] == 0.5 and s["drift_m"] == pytest.approx(30.0)
     assert s["persist"] == {"error": 0.0, "decision": 1.0, "says": 1, "precision": 1.0}
     assert s["window"]["error"] == pytest.approx(2.0) and s["window"]["decision"] == 0.0
     assert s["window"]["says"] == 1 and s["window"]["precision"] == 0.0
-    assert "| c | 240 | 2 | 30 | 0.50 | 0.00 / 1.00 / 1 (1.00) |" in script.markdown({"c": {"240": s}})
+    assert "| c | 240 | 2 | 30 | 0.50 | 0.00 / 1.00 / 1 (1.00) | 2.00 / 0.00 / 1 (0.00) | 0.00 / 1.00 / 1 (1.00) |" \
+        in script.markdown({"c": {"240": s}})
+
+
+class SolidRotation:
+    """A uniform current plus a solid-body rotation: c = c0 + G p with G = [[0, -w], [w, 0]] (divergence-free)."""
+
+    bounds = (0.0, 300.0, 0.0, 200.0)
+
+    def __init__(self, c0=(0.2, 0.05), w=0.004):
+        self.c0, self.w = np.asarray(c0), w
+
+    def velocity(self, x, y, t):
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        return self.c0[0] - self.w * (y - 100.0), self.c0[1] + self.w * (x - 150.0)
+
+
+def test_a_weave_resolves_the_rotation_a_straight_track_cannot(script):
+    flow = SolidRotation()
+    for weave, resolved in (((0.0, 60.0), False), ((5.0, 60.0), True)):
+        ps, cs, t_end = script.sail(flow, (40.0, 60.0), (260.0, 140.0), 0.0, 27.5, weave=weave)
+        field = script.fit_field(ps, cs)
+        p0 = ps[-1]
+        probe = p0 + np.array([-8.0, 14.0])            # off the track
+        want = np.asarray(flow.velocity(probe[0], probe[1], 0.0), dtype=float)
+        assert field(p0, 0.0) == pytest.approx(cs[-1], abs=1e-6 if resolved else 2e-3)
+        assert (np.allclose(field(probe, 0.0), want, atol=1e-6)) == resolved
+    assert script.weave_path_factor(0.0, 60.0) == 1.0
+    # a 5 m / 60 m sinusoid is about 6.5 % longer than its axis
+    assert script.weave_path_factor(5.0, 60.0) == pytest.approx(1.065, abs=0.002)
 
 
 def test_the_point_change_of_a_steady_flow_is_zero_and_of_a_moving_one_is_not(script):
@@ -75,6 +104,9 @@ def test_bad_arguments_are_one_line_errors(script, capsys):
         script.main(["--lead", "10"])
     err = capsys.readouterr().err
     assert "every --lead at least 27.5 s" in err and "Traceback" not in err
+    with pytest.raises(SystemExit):
+        script.main(["--weave", "5", "0"])
+    assert "--weave needs an amplitude >= 0 and a wavelength > 0" in capsys.readouterr().err
     assert script.main(["--store", "/nonexistent/chunks.jsonl", "--case", "double_gyre/random"]) == 2
     assert capsys.readouterr().err.strip() == "drift_predictability: no chunk store at /nonexistent/chunks.jsonl"
     assert script.main(["--case", "no_such/case"]) == 2
