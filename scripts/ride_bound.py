@@ -1,0 +1,222 @@
+"""How much would riding a predicted drift save? The shipped policy behind a diagnosis controller that cuts the
+thrust wherever a drift, as a predictor foresees it, would bring the boat nearer the goal.
+
+    python scripts/ride_bound.py [--cells-first 2990000 --cells-count 10 --episodes-per-world 6]
+        [--case double_gyre/random --first 5550 --episodes 20] [--predictor persist fit local frozen]
+        [--horizon 240] [--workers 2] [--json F]
+
+docs/energy_target.md section 5 measures how well a boat could predict a drift (a weave and a linear fit take it
+most of the way to the true local gradient on the double gyre and the family's cells worlds). This script asks
+what such a prediction would be worth: every ``--every`` steps (5 s) the controller predicts each boat's drift
+over ``--horizon`` s from where it is now, with
+
+- ``persist``: the current measured at the boat, held;
+- ``local``: the true current and its gradient at the boat (a linear field: what weaving and a linear fit
+  approach);
+- ``frozen``: the whole true field as it is now (a perfect map of the present current);
+
+and lets the current carry the boat (zero thrust) until the next decision where the predicted path comes more
+than ``--margin`` m nearer the goal than the boat is, stays on charted water, and leaves the time to cover the
+remaining distance at ``--cruise`` m/s after the horizon. Elsewhere the shipped policy flies as it does.
+The predictors read the simulator's true flow (local, frozen): this bounds a controller, it is not one, and is
+not a candidate for shipping. Reported per set: episodes reached, and over the episodes both the shipped policy
+and the variant reached the impulse ratio (mean of the variant's over the shipped policy's, and the median per
+episode), the steps ratio, and the fraction of steps spent riding. Deterministic (seeded episodes).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+PREDICTORS = ("persist", "local", "frozen")
+
+
+def predicted_paths(velocity, p0, horizon: float, dt: float, water=None) -> tuple[np.ndarray, np.ndarray]:
+    """Drift paths from ``p0`` (B, 2) under ``velocity(q (B, 2)) -> (B, 2)`` (midpoint RK2, ``horizon`` s in
+    steps of ``dt``): the positions (steps + 1, B, 2), and a mask (B,) of the rows whose path stayed finite and
+    (with ``water``, a function (x, y) -> bool) on water; a row that fails stays where it failed."""
+    q = np.asarray(p0, dtype=float).copy()
+    path = [q.copy()]
+    ok = np.ones(len(q), dtype=bool)
+    for _ in range(int(round(horizon / dt))):
+        k1 = velocity(q)
+        k2 = velocity(q + 0.5 * dt * k1)
+        nxt = q + dt * k2
+        good = np.all(np.isfinite(nxt), axis=1)
+        if water is not None:
+            good &= water(nxt[:, 0], nxt[:, 1]) if good.any() else good
+        ok &= good
+        q = np.where(ok[:, None], nxt, q)
+        path.append(q.copy())
+    return np.array(path), ok
+
+
+def ride_rows(path, ok, goal, time_left, horizon: float, margin: float, cruise: float) -> np.ndarray:
+    """Rows (B,) that should ride: the predicted path (steps + 1, B, 2) comes more than ``margin`` m nearer the
+    goal (B, 2) than its start, stays valid (``ok``), and the time left (s) covers the horizon plus the closest
+    point's distance at ``cruise`` m/s."""
+    d = np.hypot(*(path - goal[None]).transpose(2, 0, 1))          # (steps + 1, B)
+    best = d.min(axis=0)
+    return ok & (d[0] - best > margin) & (time_left - horizon >= best / cruise)
+
+
+class RideController:
+    """The shipped policy with the thrust cut wherever the predicted drift pays (module docstring)."""
+
+    def __init__(self, policy, predictor: str, horizon: float = 240.0, every: int = 10, margin: float = 10.0,
+                 cruise: float = 0.8):
+        if predictor not in PREDICTORS:
+            raise ValueError(f"predictor must be one of {PREDICTORS}, got {predictor!r}")
+        self.policy, self.predictor = policy, predictor
+        self.horizon, self.every, self.margin, self.cruise = float(horizon), int(every), float(margin), float(cruise)
+        self.deadline_s = policy.deadline_s
+        self.name = f"{policy.name}+ride_{predictor}"
+
+    def reset(self, core, idx) -> None:
+        self.core = core
+        self.riding = np.zeros(core.n, dtype=bool)
+        self.ride_steps = np.zeros(core.n, dtype=np.int64)
+        self.calls = 0
+
+    def _velocity(self, t):
+        core, n = self.core, self.core.n
+        idx = np.arange(n)
+        if self.predictor == "persist":
+            c0 = core.flow_measured.copy()
+            return lambda q: c0
+        if self.predictor == "frozen":
+            return lambda q: core.sample_flow(q[:, 0], q[:, 1], t, idx)
+        p0 = np.stack([core.state.x, core.state.y], axis=1)
+        h = 0.5
+        c0 = core.sample_flow(p0[:, 0], p0[:, 1], t, idx)
+        gx = (core.sample_flow(p0[:, 0] + h, p0[:, 1], t, idx) - core.sample_flow(p0[:, 0] - h, p0[:, 1], t, idx))
+        gy = (core.sample_flow(p0[:, 0], p0[:, 1] + h, t, idx) - core.sample_flow(p0[:, 0], p0[:, 1] - h, t, idx))
+        G = np.nan_to_num(np.stack([gx, gy], axis=2) / (2 * h))       # G[b, i, j] = d c_i / d x_j
+        return lambda q: c0 + np.einsum("bij,bj->bi", G, q - p0)
+
+    def _water(self):
+        core = self.core
+        charts = {int(f): core.flow_chart(int(f)) for f in np.unique(core.flow_index)}
+
+        def water(x, y):
+            out = np.zeros(len(x), dtype=bool)
+            for f, ch in charts.items():
+                sel = core.flow_index == f
+                out[sel] = ch.water_at(x[sel], y[sel])
+            return out
+        return water
+
+    def _decide(self, deadline_s: float) -> np.ndarray:
+        core = self.core
+        t = core.time()
+        p0 = np.stack([core.state.x, core.state.y], axis=1)
+        path, ok = predicted_paths(self._velocity(t), p0, self.horizon, core.cfg.dt, self._water())
+        return ride_rows(path, ok, core.goal, deadline_s - (t - core.t0), self.horizon, self.margin, self.cruise)
+
+    def act(self, obs, deterministic: bool = True, deadline_s: float | None = None):
+        deadline = self.deadline_s if deadline_s is None else float(deadline_s)
+        action = np.array(self.policy.act(obs, deterministic=deterministic, deadline_s=deadline), dtype=np.float32)
+        if self.calls % self.every == 0:
+            self.riding = self._decide(deadline)
+        self.calls += 1
+        self.ride_steps += self.riding
+        action[self.riding] = 0.0
+        return action
+
+
+def compare(base, variant) -> dict:
+    """Reached counts and, over the episodes both reached, the impulse and steps ratios (variant / base)."""
+    both = [i for i, (a, b) in enumerate(zip(base, variant)) if a["success"] and b["success"]]
+    out = {"episodes": len(base), "base_reached": sum(r["success"] for r in base),
+           "reached": sum(r["success"] for r in variant), "both": len(both)}
+    if both:
+        bi = np.array([base[i]["thrust_impulse"] for i in both])
+        vi = np.array([variant[i]["thrust_impulse"] for i in both])
+        out.update(mean_ratio=float(vi.sum() / bi.sum()), median_ratio=float(np.median(vi / bi)),
+                   steps_ratio=float(np.median([variant[i]["steps"] / base[i]["steps"] for i in both])))
+    return out
+
+
+def run_set(name, flows, episodes, seed, predictors, args) -> dict:
+    from khalasi_policy.evaluate import make_controller
+    from khalasi_policy.evaluation import evaluate_controller
+
+    base_ctrl, cfg = make_controller("khalasi")
+    base = evaluate_controller(base_ctrl, flows, layout="random", episodes=episodes, seed=seed, config=cfg)
+    out = {}
+    for pred in predictors:
+        ctrl = RideController(base_ctrl, pred, args.horizon, args.every, args.margin, args.cruise)
+        recs = evaluate_controller(ctrl, flows, layout="random", episodes=episodes, seed=seed, config=cfg)
+        row = compare(base, recs)
+        steps = np.array([r["steps"] for r in recs], dtype=float)
+        row["riding"] = float(ctrl.ride_steps.sum() / max(steps.sum(), 1.0))
+        out[pred] = row
+        print(f"{name} / {pred}: {row}", file=sys.stderr)
+    return out
+
+
+def markdown(results: dict) -> str:
+    lines = ["| set | predictor | reached (shipped) | both | impulse, mean ratio | median ratio | steps ratio | "
+             "riding |", "|---|---|---|---:|---:|---:|---:|---:|"]
+    for name, by in results.items():
+        for pred, r in by.items():
+            lines.append(f"| {name} | {pred} | {r['reached']} of {r['episodes']} ({r['base_reached']}) | {r['both']} "
+                         f"| {r.get('mean_ratio', float('nan')):.3f} | {r.get('median_ratio', float('nan')):.3f} | "
+                         f"{r.get('steps_ratio', float('nan')):.2f} | {r['riding']:.2f} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--cells-first", type=int, default=2990000)
+    ap.add_argument("--cells-count", type=int, default=10, help="cells worlds (0: none)")
+    ap.add_argument("--episodes-per-world", type=int, default=6)
+    ap.add_argument("--cells-seed", type=int, default=2990)
+    ap.add_argument("--case", action="append", default=[], help="a benchmark case's flow, random layout")
+    ap.add_argument("--first", type=int, default=5550, help="the case's episode seed (default 5550: diagnosis)")
+    ap.add_argument("--episodes", type=int, default=20)
+    ap.add_argument("--predictor", nargs="+", default=list(PREDICTORS), choices=PREDICTORS)
+    ap.add_argument("--horizon", type=float, default=240.0)
+    ap.add_argument("--every", type=int, default=10)
+    ap.add_argument("--margin", type=float, default=10.0)
+    ap.add_argument("--cruise", type=float, default=0.8)
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args(argv)
+    if args.horizon <= 0 or args.every < 1 or args.cruise <= 0 or args.episodes < 1:
+        ap.error("--horizon and --cruise must be > 0, --every and --episodes >= 1")
+    from khalasi_flow_sim import make_flow
+    from khalasi_policy.generalisation import benchmark_cases, build_flow
+
+    results = {}
+    if args.cells_count > 0:
+        worlds = [make_flow(f"family:{s}:cells") for s in range(args.cells_first, args.cells_first + args.cells_count)]
+        results[f"family:{args.cells_first}+:cells"] = run_set(
+            "cells", worlds, args.cells_count * args.episodes_per_world, args.cells_seed, args.predictor, args)
+    if args.case:
+        try:
+            cases, skipped = benchmark_cases(args.case)
+        except ValueError as e:
+            print(f"ride_bound: {e}", file=sys.stderr)
+            return 2
+        for name, why in skipped:
+            print(f"skipped {name}: {why}", file=sys.stderr)
+        for case in cases:
+            results[case.name] = run_set(case.name, build_flow(case), args.episodes, args.first, args.predictor, args)
+    if not results:
+        print("ride_bound: nothing to fly (--cells-count 0 and no --case)", file=sys.stderr)
+        return 2
+    print(f"The shipped policy with the thrust cut where a {args.horizon:g} s drift, as each predictor foresees it, "
+          f"comes more than {args.margin:g} m nearer the goal (decided every {args.every} steps); ratios are the "
+          "variant's over the shipped policy's on the episodes both reached\n")
+    print(markdown(results))
+    if args.json:
+        args.json.write_text(json.dumps(results, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

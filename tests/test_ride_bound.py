@@ -1,0 +1,55 @@
+"""scripts/ride_bound.py: the drift a predictor foresees, when it is worth riding, and the comparison."""
+import numpy as np
+import pytest
+from khalasi_fixtures import load_script
+
+
+@pytest.fixture(scope="module")
+def script():
+    return load_script("ride_bound")
+
+
+def test_a_predicted_drift_follows_the_field_and_stops_where_the_water_ends(script):
+    p0 = np.array([[10.0, 50.0], [100.0, 50.0]])
+    path, ok = script.predicted_paths(lambda q: np.tile([0.5, 0.0], (len(q), 1)), p0, 20.0, 0.5)
+    assert path.shape == (41, 2, 2) and ok.all()
+    assert path[-1] == pytest.approx(p0 + [10.0, 0.0])
+    # land east of x = 105: the second row stops at its last wet point and is marked
+    path, ok = script.predicted_paths(lambda q: np.tile([0.5, 0.0], (len(q), 1)), p0, 20.0, 0.5,
+                                      water=lambda x, y: x < 105.0)
+    assert ok.tolist() == [True, False] and path[-1, 1, 0] < 105.0 and path[-1, 0, 0] == pytest.approx(20.0)
+
+
+def test_a_boat_rides_only_a_drift_that_pays_on_water_with_time_to_spare(script):
+    goal = np.array([[60.0, 50.0]] * 4)
+    p0 = np.array([[10.0, 50.0]] * 4)
+    toward = np.linspace(p0[0], [40.0, 50.0], 11)                      # 30 m nearer the goal
+    away = np.linspace(p0[0], [0.0, 50.0], 11)
+    path = np.stack([toward, away, toward, toward], axis=1)
+    ok = np.array([True, True, False, True])
+    time_left = np.array([600.0, 600.0, 600.0, 250.0])                # the last: 10 s after a 240 s horizon
+    rows = script.ride_rows(path, ok, goal, time_left, horizon=240.0, margin=10.0, cruise=0.8)
+    assert rows.tolist() == [True, False, False, False]
+    assert not script.ride_rows(path, ok, goal, time_left, 240.0, margin=35.0, cruise=0.8).any()
+
+
+def test_the_comparison_pairs_episodes_both_reached(script):
+    base = [{"success": True, "thrust_impulse": 100.0, "steps": 100}, {"success": True, "thrust_impulse": 50.0,
+                                                                       "steps": 50},
+            {"success": False, "thrust_impulse": 10.0, "steps": 1500}]
+    var = [{"success": True, "thrust_impulse": 60.0, "steps": 150}, {"success": False, "thrust_impulse": 1.0,
+                                                                     "steps": 1500},
+           {"success": True, "thrust_impulse": 5.0, "steps": 200}]
+    c = script.compare(base, var)
+    assert c == {"episodes": 3, "base_reached": 2, "reached": 2, "both": 1, "mean_ratio": pytest.approx(0.6),
+                 "median_ratio": pytest.approx(0.6), "steps_ratio": pytest.approx(1.5)}
+    assert "| s | frozen | 2 of 3 (2) | 1 | 0.600 | 0.600 | 1.50 | 0.25 |" in \
+        script.markdown({"s": {"frozen": {**c, "riding": 0.25}}})
+
+
+def test_an_unknown_predictor_is_refused(script):
+    class P:
+        deadline_s, name = 750.0, "p"
+    with pytest.raises(ValueError, match="predictor must be one of"):
+        script.RideController(P(), "psychic")
+    assert script.RideController(P(), "local").name == "p+ride_local"
