@@ -147,7 +147,8 @@ def run_set(name, flows, episodes, seed, predictors, args) -> dict:
 
     base_ctrl, cfg = make_controller("khalasi")
     base = evaluate_controller(base_ctrl, flows, layout="random", episodes=episodes, seed=seed, config=cfg)
-    out = {}
+    keep = ("seed", "success", "status", "thrust_impulse", "steps")
+    out = {"records": {"shipped": [{k: r[k] for k in keep} for r in base]}}
     for pred in predictors:
         ctrl = RideController(base_ctrl, pred, args.horizon, args.every, args.margin, args.cruise)
         recs = evaluate_controller(ctrl, flows, layout="random", episodes=episodes, seed=seed, config=cfg)
@@ -155,6 +156,7 @@ def run_set(name, flows, episodes, seed, predictors, args) -> dict:
         steps = np.array([r["steps"] for r in recs], dtype=float)
         row["riding"] = float(ctrl.ride_steps.sum() / max(steps.sum(), 1.0))
         out[pred] = row
+        out["records"][pred] = [{k: r[k] for k in keep} for r in recs]
         print(f"{name} / {pred}: {row}", file=sys.stderr)
     return out
 
@@ -164,6 +166,8 @@ def markdown(results: dict) -> str:
              "riding |", "|---|---|---|---:|---:|---:|---:|---:|"]
     for name, by in results.items():
         for pred, r in by.items():
+            if pred == "records":
+                continue
             lines.append(f"| {name} | {pred} | {r['reached']} of {r['episodes']} ({r['base_reached']}) | {r['both']} "
                          f"| {r.get('mean_ratio', float('nan')):.3f} | {r.get('median_ratio', float('nan')):.3f} | "
                          f"{r.get('steps_ratio', float('nan')):.2f} | {r['riding']:.2f} |")
@@ -214,7 +218,7 @@ def main(argv=None) -> int:
           "variant's over the shipped policy's on the episodes both reached\n")
     print(markdown(results))
     if args.json:
-        args.json.write_text(json.dumps(results, indent=1))
+        args.json.write_text(json.dumps(results, indent=1))    # with every episode's record per controller
     return 0
 
 

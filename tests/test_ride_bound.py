@@ -44,7 +44,7 @@ def test_the_comparison_pairs_episodes_both_reached(script):
     assert c == {"episodes": 3, "base_reached": 2, "reached": 2, "both": 1, "mean_ratio": pytest.approx(0.6),
                  "median_ratio": pytest.approx(0.6), "steps_ratio": pytest.approx(1.5)}
     assert "| s | frozen | 2 of 3 (2) | 1 | 0.600 | 0.600 | 1.50 | 0.25 |" in \
-        script.markdown({"s": {"frozen": {**c, "riding": 0.25}}})
+        script.markdown({"s": {"records": {"shipped": base}, "frozen": {**c, "riding": 0.25}}})
 
 
 def test_an_unknown_predictor_is_refused(script):
