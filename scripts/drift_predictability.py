@@ -44,7 +44,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from energy_bound import stored_records
+from coast_worlds import peak_worlds
+from energy_bound import cli_cases, stored_records
 
 DT = 0.5                                  # s, the control step and the sensor's sample interval
 WINDOW = 55                               # samples in the policy's reconstruction window
@@ -299,16 +300,12 @@ def main(argv=None) -> int:
         ap.error("--weave needs an amplitude >= 0 and a wavelength > 0 (m)")
     weave = tuple(args.weave)
     from khalasi_gpr.reconstructor import DEFAULT_LENGTH_SCALE, DEFAULT_NOISE_STD, DEFAULT_SIGNAL_STD
-    from khalasi_policy.generalisation import benchmark_cases, build_flow
+    from khalasi_policy.generalisation import build_flow
 
     gpr = (DEFAULT_LENGTH_SCALE, DEFAULT_SIGNAL_STD, DEFAULT_NOISE_STD)
-    try:
-        cases, skipped = benchmark_cases(args.case or list(DEFAULT_CASES))
-    except ValueError as e:
-        print(f"drift_predictability: {e}", file=sys.stderr)
+    cases = cli_cases(args.case or list(DEFAULT_CASES), "drift_predictability")
+    if cases is None:
         return 2
-    for name, why in skipped:
-        print(f"skipped {name}: {why}", file=sys.stderr)
     if not args.store.exists():
         print(f"drift_predictability: no chunk store at {args.store}", file=sys.stderr)
         return 2
@@ -325,16 +322,15 @@ def main(argv=None) -> int:
         changes[case.name] = point_change(flow, np.random.default_rng(args.seed))
         print(f"{case.name}: {len(rows)} windows", file=sys.stderr)
     if args.family_first is not None:
-        from khalasi_flow_sim.family import draw_params
-        rows, seed, used, fam_changes = [], args.family_first, 0, []
-        while used < args.family_count:
-            if args.cells or 0.45 <= draw_params(seed).peak <= 0.80:
-                flow, eps = family_episodes(seed, args.family_episodes, rng_seed=seed,
-                                            variant="cells" if args.cells else "")
-                rows += [dict(r, world=seed) for r in score_case(flow, eps, args.lead, gpr, weave)]
-                fam_changes.append(point_change(flow, np.random.default_rng(args.seed), points=40))
-                used += 1
-            seed += 1
+        seeds = (range(args.family_first, args.family_first + args.family_count) if args.cells else
+                 [int(w.split(":")[1]) for w in peak_worlds(args.family_count, args.family_first, 0.45, 0.80)])
+        rows, fam_changes = [], []
+        for seed in seeds:
+            flow, eps = family_episodes(seed, args.family_episodes, rng_seed=seed,
+                                        variant="cells" if args.cells else "")
+            rows += [dict(r, world=seed) for r in score_case(flow, eps, args.lead, gpr, weave)]
+            fam_changes.append(point_change(flow, np.random.default_rng(args.seed), points=40))
+        used = len(seeds)
         name = (f"family:{args.family_first}+:cells ({used} worlds)" if args.cells
                 else f"family:{args.family_first}+ (peak 0.45-0.80, {used} worlds)")
         records[name], summaries[name] = rows, summarise(rows)

@@ -26,6 +26,21 @@ import numpy as np
 TARGET = 0.85
 
 
+def cli_cases(names, prog: str):
+    """The benchmark cases ``names`` (None: all) for a script's command line, with a line on stderr for each case
+    skipped (an ocean sample not found); None after a one-line error naming ``prog`` for an unknown case."""
+    from khalasi_policy.generalisation import benchmark_cases
+
+    try:
+        cases, skipped = benchmark_cases(names)
+    except ValueError as e:
+        print(f"{prog}: {e}", file=sys.stderr)
+        return None
+    for name, why in skipped:
+        print(f"skipped {name}: {why}", file=sys.stderr)
+    return cases
+
+
 def stored_records(store: Path, case: str) -> dict[str, dict[int, dict]]:
     """controller name -> episode index -> record, for ``case``, from a benchmark chunk store."""
     from khalasi_policy.chunk_store import ChunkStore

@@ -27,7 +27,7 @@ import numpy as np
 
 # the sibling script energy_bound: the chunk store's records by controller, the oracle runs' values, the target
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from energy_bound import TARGET, finest_values, stored_records
+from energy_bound import TARGET, cli_cases, finest_values, stored_records
 
 CLASSES = ("following", "cross", "opposing")
 
@@ -117,18 +117,14 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if not args.threshold >= 0 or args.samples < 2:
         ap.error("--threshold must be >= 0 and --samples at least 2")
-    from khalasi_policy.generalisation import benchmark_cases, build_flow
+    from khalasi_policy.generalisation import build_flow
 
     if not args.store.exists():
         print(f"impulse_by_current: no chunk store at {args.store}", file=sys.stderr)
         return 2
-    try:
-        cases, skipped = benchmark_cases(args.case)
-    except ValueError as e:
-        print(f"impulse_by_current: {e}", file=sys.stderr)
+    cases = cli_cases(args.case, "impulse_by_current")
+    if cases is None:
         return 2
-    for name, why in skipped:
-        print(f"skipped {name}: {why}", file=sys.stderr)
     try:
         oracle = oracle_values(args.oracle)
     except (OSError, ValueError, KeyError) as e:

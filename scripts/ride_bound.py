@@ -32,6 +32,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from energy_bound import cli_cases   # the sibling script
+
 PREDICTORS = ("persist", "local", "frozen")
 
 
@@ -193,7 +196,7 @@ def main(argv=None) -> int:
     if args.horizon <= 0 or args.every < 1 or args.cruise <= 0 or args.episodes < 1:
         ap.error("--horizon and --cruise must be > 0, --every and --episodes >= 1")
     from khalasi_flow_sim import make_flow
-    from khalasi_policy.generalisation import benchmark_cases, build_flow
+    from khalasi_policy.generalisation import build_flow
 
     results = {}
     if args.cells_count > 0:
@@ -201,13 +204,9 @@ def main(argv=None) -> int:
         results[f"family:{args.cells_first}+:cells"] = run_set(
             "cells", worlds, args.cells_count * args.episodes_per_world, args.cells_seed, args.predictor, args)
     if args.case:
-        try:
-            cases, skipped = benchmark_cases(args.case)
-        except ValueError as e:
-            print(f"ride_bound: {e}", file=sys.stderr)
+        cases = cli_cases(args.case, "ride_bound")
+        if cases is None:
             return 2
-        for name, why in skipped:
-            print(f"skipped {name}: {why}", file=sys.stderr)
         for case in cases:
             results[case.name] = run_set(case.name, build_flow(case), args.episodes, args.first, args.predictor, args)
     if not results:

@@ -53,3 +53,13 @@ def test_an_unknown_predictor_is_refused(script):
     with pytest.raises(ValueError, match="predictor must be one of"):
         script.RideController(P(), "psychic")
     assert script.RideController(P(), "local").name == "p+ride_local"
+
+
+def test_bad_arguments_are_one_line_errors(script, capsys):
+    assert script.main(["--cells-count", "0", "--case", "no_such/case"]) == 2
+    assert capsys.readouterr().err.startswith("ride_bound: unknown case")
+    assert script.main(["--cells-count", "0"]) == 2
+    assert capsys.readouterr().err.strip() == "ride_bound: nothing to fly (--cells-count 0 and no --case)"
+    with pytest.raises(SystemExit):
+        script.main(["--horizon", "0"])
+    assert "--horizon and --cruise must be > 0" in capsys.readouterr().err

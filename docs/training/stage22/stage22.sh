@@ -37,14 +37,7 @@ mkdir -p "$OUT"
 case $PHASE in
   screen)
     # chosen by the drawn peak alone (family.draw_params, no flow built, no episode flown)
-    MODERATE=$($PY -c "
-from khalasi_flow_sim.family import draw_params
-out, s = [], 2_700_000
-while len(out) < 30:
-    if 0.45 <= draw_params(s).peak <= 0.80:
-        out.append(f'family:{s}')
-    s += 1
-print(' '.join(out))")
+    MODERATE=$($PY scripts/coast_worlds.py --count 30 --first 2700000 --peak 0.45 0.80)
     # shellcheck disable=SC2086  # word lists
     [ -e "$OUT/screen_moderate/records.json" ] || $PY -m khalasi_policy.evaluate --controllers khalasi "$C45" \
       "$C60" --flows $MODERATE --layouts random --episodes 4 --seed 2600 --workers "$W" --out "$OUT/screen_moderate"

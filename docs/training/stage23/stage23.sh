@@ -23,14 +23,7 @@ C60=$D/khalasi_pace0.9_pcl8_route_pc0.6.pt
 mkdir -p "$OUT"
 CELLS=$(for s in $(seq 2950000 2950029); do printf 'family:%s:cells ' "$s"; done)
 # chosen by the drawn peak alone (family.draw_params, no flow built, no episode flown)
-MODERATE=$($PY -c "
-from khalasi_flow_sim.family import draw_params
-out, s = [], 2_960_000
-while len(out) < 30:
-    if 0.45 <= draw_params(s).peak <= 0.80:
-        out.append(f'family:{s}')
-    s += 1
-print(' '.join(out))")
+MODERATE=$($PY scripts/coast_worlds.py --count 30 --first 2960000 --peak 0.45 0.80)
 # shellcheck disable=SC2086  # word lists
 [ -e "$OUT/screen_cells/records.json" ] || $PY -m khalasi_policy.evaluate --controllers khalasi "$C45" "$C60" \
   --flows $CELLS --layouts random --episodes 4 --seed 2950 --workers "$W" --out "$OUT/screen_cells"
