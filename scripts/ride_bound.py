@@ -41,7 +41,8 @@ PREDICTORS = ("persist", "local", "frozen")
 def predicted_paths(velocity, p0, horizon: float, dt: float, water=None) -> tuple[np.ndarray, np.ndarray]:
     """Drift paths from ``p0`` (B, 2) under ``velocity(q (B, 2)) -> (B, 2)`` (midpoint RK2, ``horizon`` s in
     steps of ``dt``): the positions (steps + 1, B, 2), and a mask (B,) of the rows whose path stayed finite and
-    (with ``water``, a function (x, y) -> bool) on water; a row that fails stays where it failed."""
+    (with ``water``, a function (x, y, rows) -> bool of the finite rows' positions and indices) on water; a row
+    that fails stays where it failed."""
     q = np.asarray(p0, dtype=float).copy()
     path = [q.copy()]
     ok = np.ones(len(q), dtype=bool)
@@ -50,8 +51,10 @@ def predicted_paths(velocity, p0, horizon: float, dt: float, water=None) -> tupl
         k2 = velocity(q + 0.5 * dt * k1)
         nxt = q + dt * k2
         good = np.all(np.isfinite(nxt), axis=1)
-        if water is not None:
-            good &= water(nxt[:, 0], nxt[:, 1]) if good.any() else good
+        if water is not None and good.any():
+            wet = np.zeros(len(q), dtype=bool)
+            wet[good] = water(nxt[good, 0], nxt[good, 1], np.flatnonzero(good))
+            good &= wet
         ok &= good
         q = np.where(ok[:, None], nxt, q)
         path.append(q.copy())
@@ -105,10 +108,11 @@ class RideController:
         core = self.core
         charts = {int(f): core.flow_chart(int(f)) for f in np.unique(core.flow_index)}
 
-        def water(x, y):
+        def water(x, y, rows):
             out = np.zeros(len(x), dtype=bool)
+            fi = core.flow_index[rows]
             for f, ch in charts.items():
-                sel = core.flow_index == f
+                sel = fi == f
                 out[sel] = ch.water_at(x[sel], y[sel])
             return out
         return water
@@ -144,6 +148,24 @@ def compare(base, variant) -> dict:
     return out
 
 
+def against_reference(records, reference: dict) -> dict:
+    """Over the episodes this controller and the reference (seed -> record) both reached: n, the median impulse
+    ratio to the reference's and how many are at or below the issue's 0.85x."""
+    rat = [r["thrust_impulse"] / reference[r["seed"]]["thrust_impulse"] for r in records
+           if r["success"] and r["seed"] in reference and reference[r["seed"]]["success"]]
+    return {"n": len(rat), "median": float(np.median(rat)) if rat else float("nan"),
+            "at_target": int(sum(x <= 0.85 for x in rat))}
+
+
+def add_reference(results: dict, reference) -> None:
+    """Each set's ``vs_reference``: its controllers' ratios to the reference records' astar_los episodes of the
+    same case and seeds (sets with none are left as they are)."""
+    for name, res in results.items():
+        ref = {r["seed"]: r for r in reference if r.get("case") == name and r.get("controller") == "astar_los"}
+        if ref and "records" in res:
+            res["vs_reference"] = {k: against_reference(v, ref) for k, v in res["records"].items()}
+
+
 def run_set(name, flows, episodes, seed, predictors, args) -> dict:
     from khalasi_policy.evaluate import make_controller
     from khalasi_policy.evaluation import evaluate_controller
@@ -166,14 +188,19 @@ def run_set(name, flows, episodes, seed, predictors, args) -> dict:
 
 def markdown(results: dict) -> str:
     lines = ["| set | predictor | reached (shipped) | both | impulse, mean ratio | median ratio | steps ratio | "
-             "riding |", "|---|---|---|---:|---:|---:|---:|---:|"]
+             "riding | vs A*: median (shipped's), at most 0.85x |", "|---|---|---|---:|---:|---:|---:|---:|---|"]
     for name, by in results.items():
+        ref = by.get("vs_reference", {})
         for pred, r in by.items():
-            if pred == "records":
+            if pred in ("records", "vs_reference"):
                 continue
+            vs = ""
+            if pred in ref:
+                vs = (f"{ref[pred]['median']:.3f} ({ref['shipped']['median']:.3f}), {ref[pred]['at_target']} "
+                      f"({ref['shipped']['at_target']}) of {ref[pred]['n']}")
             lines.append(f"| {name} | {pred} | {r['reached']} of {r['episodes']} ({r['base_reached']}) | {r['both']} "
                          f"| {r.get('mean_ratio', float('nan')):.3f} | {r.get('median_ratio', float('nan')):.3f} | "
-                         f"{r.get('steps_ratio', float('nan')):.2f} | {r['riding']:.2f} |")
+                         f"{r.get('steps_ratio', float('nan')):.2f} | {r['riding']:.2f} | {vs} |")
     return "\n".join(lines)
 
 
@@ -191,10 +218,33 @@ def main(argv=None) -> int:
     ap.add_argument("--every", type=int, default=10)
     ap.add_argument("--margin", type=float, default=10.0)
     ap.add_argument("--cruise", type=float, default=0.8)
+    ap.add_argument("--reference-records", type=Path, default=None,
+                    help="a benchmark run's records (generalisation_records.json, or a {'records': [...]} file) "
+                         "flown at the same seeds: each case's ratios to its astar_los episodes are added")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--render", type=Path, nargs="+", default=None,
+                    help="print the table of earlier --json files (with --reference-records), flying nothing")
     args = ap.parse_args(argv)
     if args.horizon <= 0 or args.every < 1 or args.cruise <= 0 or args.episodes < 1:
         ap.error("--horizon and --cruise must be > 0, --every and --episodes >= 1")
+    reference = []
+    if args.reference_records is not None:
+        try:
+            reference = json.loads(args.reference_records.read_text())["records"]
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            print(f"ride_bound: cannot read the reference records {args.reference_records}: {e}", file=sys.stderr)
+            return 2
+    if args.render:
+        results = {}
+        try:
+            for f in args.render:
+                results.update(json.loads(f.read_text()))
+        except (OSError, ValueError) as e:
+            print(f"ride_bound: cannot render: {e}", file=sys.stderr)
+            return 2
+        add_reference(results, reference)
+        print(markdown(results))
+        return 0
     from khalasi_flow_sim import make_flow
     from khalasi_policy.generalisation import build_flow
 
@@ -208,7 +258,9 @@ def main(argv=None) -> int:
         if cases is None:
             return 2
         for case in cases:
-            results[case.name] = run_set(case.name, build_flow(case), args.episodes, args.first, args.predictor, args)
+            results[case.name] = run_set(case.name, build_flow(case), args.episodes, args.first, args.predictor,
+                                         args)
+    add_reference(results, reference)
     if not results:
         print("ride_bound: nothing to fly (--cells-count 0 and no --case)", file=sys.stderr)
         return 2

@@ -16,7 +16,7 @@ def test_a_predicted_drift_follows_the_field_and_stops_where_the_water_ends(scri
     assert path[-1] == pytest.approx(p0 + [10.0, 0.0])
     # land east of x = 105: the second row stops at its last wet point and is marked
     path, ok = script.predicted_paths(lambda q: np.tile([0.5, 0.0], (len(q), 1)), p0, 20.0, 0.5,
-                                      water=lambda x, y: x < 105.0)
+                                      water=lambda x, y, rows: x < 105.0)
     assert ok.tolist() == [True, False] and path[-1, 1, 0] < 105.0 and path[-1, 0, 0] == pytest.approx(20.0)
 
 
@@ -63,3 +63,21 @@ def test_bad_arguments_are_one_line_errors(script, capsys):
     with pytest.raises(SystemExit):
         script.main(["--horizon", "0"])
     assert "--horizon and --cruise must be > 0" in capsys.readouterr().err
+
+
+def test_a_render_pairs_each_controller_with_the_reference_episodes(script, tmp_path, capsys):
+    recs = {"shipped": [{"seed": 1, "success": True, "thrust_impulse": 90.0},
+                        {"seed": 2, "success": True, "thrust_impulse": 100.0}],
+            "local": [{"seed": 1, "success": True, "thrust_impulse": 60.0},
+                      {"seed": 2, "success": False, "thrust_impulse": 10.0}]}
+    row = {"episodes": 2, "base_reached": 2, "reached": 1, "both": 1, "mean_ratio": 0.667, "median_ratio": 0.667,
+           "steps_ratio": 1.2, "riding": 0.3}
+    (tmp_path / "r.json").write_text(__import__("json").dumps({"c/random": {"records": recs, "local": row}}))
+    ref = {"records": [{"case": "c/random", "controller": "astar_los", "seed": s, "success": True,
+                        "thrust_impulse": 100.0} for s in (1, 2)]}
+    (tmp_path / "ref.json").write_text(__import__("json").dumps(ref))
+    assert script.main(["--render", str(tmp_path / "r.json"), "--reference-records", str(tmp_path / "ref.json")]) == 0
+    out = capsys.readouterr().out
+    assert "| c/random | local | 1 of 2 (2) | 1 | 0.667 | 0.667 | 1.20 | 0.30 | 0.600 (0.950), 1 (0) of 1 |" in out
+    assert script.main(["--render", str(tmp_path / "missing.json")]) == 2
+    assert capsys.readouterr().err.startswith("ride_bound: cannot render")
