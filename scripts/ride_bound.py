@@ -11,9 +11,14 @@ what such a prediction would be worth: every ``--every`` steps (5 s) the control
 over ``--horizon`` s from where it is now, with
 
 - ``persist``: the current measured at the boat, held;
+- ``fit``: the linear field fitted to the boat's own measurement window (``drift_predictability.fit_field``: the
+  current and the gradient it resolves, from the samples the reconstruction holds; the policy's track, no weave);
 - ``local``: the true current and its gradient at the boat (a linear field: what weaving and a linear fit
   approach);
 - ``frozen``: the whole true field as it is now (a perfect map of the present current);
+
+(``--weave-duty D`` adds a differential thrust of duty D swung with ``--weave-period`` while the boat is not riding,
+so that its window spreads across the track and the fit resolves the rotation: section 5's weave, flown);
 
 and lets the current carry the boat (zero thrust) until the next decision where the predicted path comes more
 than ``--margin`` m nearer the goal than the boat is, stays on charted water, and leaves the time to cover the
@@ -33,9 +38,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from energy_bound import cli_cases   # the sibling script
+from drift_predictability import fit_field   # the sibling scripts
+from energy_bound import cli_cases
 
-PREDICTORS = ("persist", "local", "frozen")
+PREDICTORS = ("persist", "fit", "local", "frozen")
 
 
 def predicted_paths(velocity, p0, horizon: float, dt: float, water=None) -> tuple[np.ndarray, np.ndarray]:
@@ -74,13 +80,14 @@ class RideController:
     """The shipped policy with the thrust cut wherever the predicted drift pays (module docstring)."""
 
     def __init__(self, policy, predictor: str, horizon: float = 240.0, every: int = 10, margin: float = 10.0,
-                 cruise: float = 0.8):
+                 cruise: float = 0.8, weave: tuple = (0.0, 24.0)):
         if predictor not in PREDICTORS:
             raise ValueError(f"predictor must be one of {PREDICTORS}, got {predictor!r}")
         self.policy, self.predictor = policy, predictor
         self.horizon, self.every, self.margin, self.cruise = float(horizon), int(every), float(margin), float(cruise)
+        self.weave_duty, self.weave_period = float(weave[0]), float(weave[1])
         self.deadline_s = policy.deadline_s
-        self.name = f"{policy.name}+ride_{predictor}"
+        self.name = f"{policy.name}+ride_{predictor}" + (f"+weave{self.weave_duty:g}" if self.weave_duty > 0 else "")
 
     def reset(self, core, idx) -> None:
         self.core = core
@@ -97,6 +104,17 @@ class RideController:
         if self.predictor == "frozen":
             return lambda q: core.sample_flow(q[:, 0], q[:, 1], t, idx)
         p0 = np.stack([core.state.x, core.state.y], axis=1)
+        if self.predictor == "fit":
+            c0, G = np.zeros((n, 2)), np.zeros((n, 2, 2))
+            for b in range(n):
+                pos, val, _ = core.gpr.window(b)
+                if len(pos) >= 3:
+                    probe = fit_field(pos, val)
+                    c0[b] = probe(p0[b], t[b])
+                    G[b] = np.stack([probe(p0[b] + e, t[b]) - c0[b] for e in np.eye(2)], axis=1)
+                elif len(pos):
+                    c0[b] = val[-1]
+            return lambda q: c0 + np.einsum("bij,bj->bi", G, q - p0)
         h = 0.5
         c0 = core.sample_flow(p0[:, 0], p0[:, 1], t, idx)
         gx = (core.sample_flow(p0[:, 0] + h, p0[:, 1], t, idx) - core.sample_flow(p0[:, 0] - h, p0[:, 1], t, idx))
@@ -131,6 +149,11 @@ class RideController:
             self.riding = self._decide(deadline)
         self.calls += 1
         self.ride_steps += self.riding
+        if self.weave_duty > 0:
+            # a differential thrust swinging the heading to and fro, so the window spreads across the track
+            swing = self.weave_duty * np.sin(2 * np.pi * self.core.time() / self.weave_period)
+            action[:, 0] = np.clip(action[:, 0] + swing, -1.0, 1.0)
+            action[:, 1] = np.clip(action[:, 1] - swing, -1.0, 1.0)
         action[self.riding] = 0.0
         return action
 
@@ -175,7 +198,8 @@ def run_set(name, flows, episodes, seed, predictors, args) -> dict:
     keep = ("seed", "success", "status", "thrust_impulse", "steps")
     out = {"records": {"shipped": [{k: r[k] for k in keep} for r in base]}}
     for pred in predictors:
-        ctrl = RideController(base_ctrl, pred, args.horizon, args.every, args.margin, args.cruise)
+        ctrl = RideController(base_ctrl, pred, args.horizon, args.every, args.margin, args.cruise,
+                              (args.weave_duty, args.weave_period))
         recs = evaluate_controller(ctrl, flows, layout="random", episodes=episodes, seed=seed, config=cfg)
         row = compare(base, recs)
         steps = np.array([r["steps"] for r in recs], dtype=float)
@@ -213,11 +237,14 @@ def main(argv=None) -> int:
     ap.add_argument("--case", action="append", default=[], help="a benchmark case's flow, random layout")
     ap.add_argument("--first", type=int, default=5550, help="the case's episode seed (default 5550: diagnosis)")
     ap.add_argument("--episodes", type=int, default=20)
-    ap.add_argument("--predictor", nargs="+", default=list(PREDICTORS), choices=PREDICTORS)
+    ap.add_argument("--predictor", nargs="+", default=["persist", "local", "frozen"], choices=PREDICTORS)
     ap.add_argument("--horizon", type=float, default=240.0)
     ap.add_argument("--every", type=int, default=10)
     ap.add_argument("--margin", type=float, default=10.0)
     ap.add_argument("--cruise", type=float, default=0.8)
+    ap.add_argument("--weave-duty", type=float, default=0.0,
+                    help="a differential thrust of this duty swung sinusoidally while not riding (0: none)")
+    ap.add_argument("--weave-period", type=float, default=24.0, help="s, of the swing (default 24)")
     ap.add_argument("--reference-records", type=Path, default=None,
                     help="a benchmark run's records (generalisation_records.json, or a {'records': [...]} file) "
                          "flown at the same seeds: each case's ratios to its astar_los episodes are added")

@@ -81,3 +81,26 @@ def test_a_render_pairs_each_controller_with_the_reference_episodes(script, tmp_
     assert "| c/random | local | 1 of 2 (2) | 1 | 0.667 | 0.667 | 1.20 | 0.30 | 0.600 (0.950), 1 (0) of 1 |" in out
     assert script.main(["--render", str(tmp_path / "missing.json")]) == 2
     assert capsys.readouterr().err.startswith("ride_bound: cannot render")
+
+
+def test_the_weave_swings_a_differential_thrust_and_a_ride_cuts_everything(script):
+    class P:
+        deadline_s, name = 750.0, "p"
+
+        def act(self, obs, deterministic=True, deadline_s=None):
+            return np.full((2, 2), 0.5, dtype=np.float32)
+
+    class Core:
+        n = 2
+
+        def time(self):
+            return np.array([6.0, 18.0])                    # a quarter and three quarters of a 24 s swing
+
+    ctrl = script.RideController(P(), "persist", weave=(0.15, 24.0))
+    ctrl.reset(Core(), np.arange(2))
+    ctrl._decide = lambda deadline: np.array([False, False])
+    assert ctrl.act({}) == pytest.approx(np.array([[0.65, 0.35], [0.35, 0.65]]))
+    ctrl._decide = lambda deadline: np.array([False, True])
+    ctrl.calls = 0
+    assert ctrl.act({}) == pytest.approx(np.array([[0.65, 0.35], [0.0, 0.0]]))
+    assert ctrl.ride_steps.tolist() == [0, 1] and ctrl.name == "p+ride_persist+weave0.15"
