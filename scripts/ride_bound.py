@@ -184,7 +184,8 @@ def add_reference(results: dict, reference) -> None:
     """Each set's ``vs_reference``: its controllers' ratios to the reference records' astar_los episodes of the
     same case and seeds (sets with none are left as they are)."""
     for name, res in results.items():
-        ref = {r["seed"]: r for r in reference if r.get("case") == name and r.get("controller") == "astar_los"}
+        case = name.split(" [")[0]          # a set renamed "CASE [tag]" to list beside another run of its case
+        ref = {r["seed"]: r for r in reference if r.get("case") == case and r.get("controller") == "astar_los"}
         if ref and "records" in res:
             res["vs_reference"] = {k: against_reference(v, ref) for k, v in res["records"].items()}
 
