@@ -18,7 +18,9 @@ over ``--horizon`` s from where it is now, with
 - ``frozen``: the whole true field as it is now (a perfect map of the present current);
 
 (``--weave-duty D`` adds a differential thrust of duty D swung with ``--weave-period`` while the boat is not riding,
-so that its window spreads across the track and the fit resolves the rotation: section 5's weave, flown);
+so that its window spreads across the track and the fit resolves the rotation; ``--heading-weave DEG`` instead
+turns the goal offset the policy sees by up to DEG with ``--heading-period``, a heading law: section 5's weave,
+flown);
 
 and lets the current carry the boat (zero thrust) until the next decision where the predicted path comes more
 than ``--margin`` m nearer the goal than the boat is, stays on charted water, and leaves the time to cover the
@@ -80,12 +82,13 @@ class RideController:
     """The shipped policy with the thrust cut wherever the predicted drift pays (module docstring)."""
 
     def __init__(self, policy, predictor: str, horizon: float = 240.0, every: int = 10, margin: float = 10.0,
-                 cruise: float = 0.8, weave: tuple = (0.0, 24.0)):
+                 cruise: float = 0.8, weave: tuple = (0.0, 24.0), heading_weave: tuple = (0.0, 60.0)):
         if predictor not in PREDICTORS:
             raise ValueError(f"predictor must be one of {PREDICTORS}, got {predictor!r}")
         self.policy, self.predictor = policy, predictor
         self.horizon, self.every, self.margin, self.cruise = float(horizon), int(every), float(margin), float(cruise)
         self.weave_duty, self.weave_period = float(weave[0]), float(weave[1])
+        self.heading_amp, self.heading_period = np.radians(float(heading_weave[0])), float(heading_weave[1])
         self.deadline_s = policy.deadline_s
         self.name = f"{policy.name}+ride_{predictor}" + (f"+weave{self.weave_duty:g}" if self.weave_duty > 0 else "")
 
@@ -144,6 +147,15 @@ class RideController:
 
     def act(self, obs, deterministic: bool = True, deadline_s: float | None = None):
         deadline = self.deadline_s if deadline_s is None else float(deadline_s)
+        if self.heading_amp > 0:
+            # a heading-law weave: the policy is shown its goal offset (state 0-1, body frame) turned by an angle
+            # that swings +-amp with the period, so it steers a sinusoid about the line
+            phi = self.heading_amp * np.cos(2 * np.pi * self.core.time() / self.heading_period)
+            state = np.array(obs["state"], dtype=np.float32)
+            c, s_ = np.cos(phi).astype(np.float32), np.sin(phi).astype(np.float32)
+            gx, gy = state[:, 0].copy(), state[:, 1].copy()
+            state[:, 0], state[:, 1] = c * gx - s_ * gy, s_ * gx + c * gy
+            obs = {**obs, "state": state}
         action = np.array(self.policy.act(obs, deterministic=deterministic, deadline_s=deadline), dtype=np.float32)
         if self.calls % self.every == 0:
             self.riding = self._decide(deadline)
@@ -200,7 +212,7 @@ def run_set(name, flows, episodes, seed, predictors, args) -> dict:
     out = {"records": {"shipped": [{k: r[k] for k in keep} for r in base]}}
     for pred in predictors:
         ctrl = RideController(base_ctrl, pred, args.horizon, args.every, args.margin, args.cruise,
-                              (args.weave_duty, args.weave_period))
+                              (args.weave_duty, args.weave_period), (args.heading_weave, args.heading_period))
         recs = evaluate_controller(ctrl, flows, layout="random", episodes=episodes, seed=seed, config=cfg)
         row = compare(base, recs)
         steps = np.array([r["steps"] for r in recs], dtype=float)
@@ -246,6 +258,9 @@ def main(argv=None) -> int:
     ap.add_argument("--weave-duty", type=float, default=0.0,
                     help="a differential thrust of this duty swung sinusoidally while not riding (0: none)")
     ap.add_argument("--weave-period", type=float, default=24.0, help="s, of the swing (default 24)")
+    ap.add_argument("--heading-weave", type=float, default=0.0,
+                    help="deg: the goal offset the policy sees swung by up to this angle (0: none)")
+    ap.add_argument("--heading-period", type=float, default=60.0, help="s, of the heading swing (default 60)")
     ap.add_argument("--reference-records", type=Path, default=None,
                     help="a benchmark run's records (generalisation_records.json, or a {'records': [...]} file) "
                          "flown at the same seeds: each case's ratios to its astar_los episodes are added")

@@ -104,3 +104,30 @@ def test_the_weave_swings_a_differential_thrust_and_a_ride_cuts_everything(scrip
     ctrl.calls = 0
     assert ctrl.act({}) == pytest.approx(np.array([[0.65, 0.35], [0.0, 0.0]]))
     assert ctrl.ride_steps.tolist() == [0, 1] and ctrl.name == "p+ride_persist+weave0.15"
+
+
+def test_the_heading_weave_turns_the_goal_offset_the_policy_sees(script):
+    seen = []
+
+    class P:
+        deadline_s, name = 750.0, "p"
+
+        def act(self, obs, deterministic=True, deadline_s=None):
+            seen.append(np.array(obs["state"]))
+            return np.zeros((2, 2), dtype=np.float32)
+
+    class Core:
+        n = 2
+
+        def time(self):
+            return np.array([0.0, 15.0])                    # cos = 1 and 0 over a 60 s period
+
+    ctrl = script.RideController(P(), "persist", heading_weave=(30.0, 60.0))
+    ctrl.reset(Core(), np.arange(2))
+    ctrl._decide = lambda deadline: np.array([False, False])
+    state = np.zeros((2, 11), dtype=np.float32)
+    state[:, 0] = 1.0                                       # the goal dead ahead
+    ctrl.act({"state": state})
+    turned = seen[-1]
+    assert turned[0, :2] == pytest.approx([np.cos(np.radians(30)), np.sin(np.radians(30))], abs=1e-6)
+    assert turned[1, :2] == pytest.approx([1.0, 0.0], abs=1e-6) and state[0, 1] == 0.0    # the caller's is kept
