@@ -3,7 +3,8 @@ thrust wherever a drift, as a predictor foresees it, would bring the boat nearer
 
     python scripts/ride_bound.py [--cells-first 2990000 --cells-count 10 --episodes-per-world 6]
         [--case double_gyre/random --first 5550 --episodes 20] [--predictor persist fit local frozen]
-        [--horizon 240] [--workers 2] [--json F]
+        [--horizon 240] [--weave-duty D | --heading-weave DEG] [--reference-records R] [--json F]
+    python scripts/ride_bound.py --render F.json ... [--reference-records R]
 
 docs/energy_target.md section 5 measures how well a boat could predict a drift (a weave and a linear fit take it
 most of the way to the true local gradient on the double gyre and the family's cells worlds). This script asks
@@ -13,8 +14,8 @@ over ``--horizon`` s from where it is now, with
 - ``persist``: the current measured at the boat, held;
 - ``fit``: the linear field fitted to the boat's own measurement window (``drift_predictability.fit_field``: the
   current and the gradient it resolves, from the samples the reconstruction holds; the policy's track, no weave);
-- ``local``: the true current and its gradient at the boat (a linear field: what weaving and a linear fit
-  approach);
+- ``local``: the true current and its gradient at the boat (a linear field: what a weave and a linear fit would
+  have to approach; section 6 of energy_target.md finds the weaves tried do not);
 - ``frozen``: the whole true field as it is now (a perfect map of the present current);
 
 (``--weave-duty D`` adds a differential thrust of duty D swung with ``--weave-period`` while the boat is not riding,
