@@ -275,6 +275,23 @@ def test_calm_slots_draw_calm_worlds_and_calm_evaluation_worlds_are_held_out():
     assert all(w.calm for w in evals["calm"]) and CALM_EVAL_SEED0 >= VALIDATION_SEED0
 
 
+def test_cells_slots_draw_cells_worlds_and_their_evaluation_worlds_are_held_out():
+    from khalasi_policy.train import CALM_EVAL_SEED0, CELLS_EVAL_SEED0, training_worlds
+    cfg = {"flows": ["double_gyre"], "family": {"train_seeds": [0, 3], "slots": 4, "calm_slots": 1,
+                                                "cells_slots": 2, "eval_cells": 2}}
+    names, flows, layouts, pools, evals = training_worlds(cfg, 5)
+    assert len(flows) == 1 + 3 + 3 + 3 and layouts[1:] == ["random"] * 9
+    assert pools[0] == [0] and pools[1] == [1, 2, 3] and pools[2] == [4, 5, 6] and pools[3] == pools[4] == [7, 8, 9]
+    assert [flows[i].cells is not None for i in pools[3]] == [True] * 3 and flows[4].calm
+    assert [w.p.seed for w in evals["cells"]] == [CELLS_EVAL_SEED0, CELLS_EVAL_SEED0 + 1]
+    assert all(w.cells is not None for w in evals["cells"]) and CELLS_EVAL_SEED0 >= CALM_EVAL_SEED0 + 100_000
+    with pytest.raises(ValueError, match="cells_slots"):
+        training_worlds({**cfg, "family": {**cfg["family"], "cells_slots": 4}}, 5)
+    # a config without cells_slots keeps its pools as before
+    plain = training_worlds({"flows": ["double_gyre"], "family": {"train_seeds": [0, 3], "slots": 2}}, 4)
+    assert plain[3] == [[0], [0], [1, 2, 3], [1, 2, 3]] and len(plain[1]) == 4
+
+
 def test_the_brisk_reward_pays_best_for_a_cruise_that_beats_the_deadline_in_still_water():
     """Reward per step (progress + thrust charge) of go-to-goal at fixed cruises in still water: its best
     cruise under khalasi_general is too slow for 250 m in an episode, under khalasi_brisk it is not."""

@@ -33,10 +33,12 @@ per episode from ``family:SEED`` for SEED in ``train_seeds: [first, end)``, on
 (``family:SEED:calm``: a peak of 0-0.3 m/s, some exactly still) instead, and
 ``wake_slots`` of them draw lattice-Boltzmann wakes behind random islands
 (``wake:SEED`` for SEED in ``wake_seeds: [first, end)``; build them ahead with
-``python -m khalasi_flow_sim.wake_family``).
+``python -m khalasi_flow_sim.wake_family``), and ``cells_slots`` of them the same
+seeds' cells worlds (``family:SEED:cells``: closed circulation cells a boat can ride).
 The evaluation then also flies one episode in each of ``eval_worlds`` held-out
 worlds (seeds from ``family.VALIDATION_SEED0``), of ``eval_calm`` held-out
-calm worlds (from ``CALM_EVAL_SEED0``) and of ``eval_wakes`` held-out wakes (from
+calm worlds (from ``CALM_EVAL_SEED0``), of ``eval_cells`` held-out cells worlds
+(from ``CELLS_EVAL_SEED0``) and of ``eval_wakes`` held-out wakes (from
 ``wake_family.VALIDATION_SEED0``), and the snapshot key is the success over all
 evaluation episodes together.
 
@@ -97,10 +99,12 @@ def sac_config_from(cfg: dict, env_cfg: EnvConfig) -> SACConfig:
 
 
 FAMILY_KEYS = {"train_seeds", "slots", "layout", "eval_worlds", "calm_slots", "eval_calm", "wake_slots",
-               "wake_seeds", "eval_wakes"}
+               "wake_seeds", "eval_wakes", "cells_slots", "eval_cells"}
 
 #: Held-out calm worlds start here (their geometry differs from the plain held-out worlds').
 CALM_EVAL_SEED0 = VALIDATION_SEED0 + 500_000
+#: Held-out cells worlds start here (past the calm ones; stages 23's screens and diagnoses use 2,950,000 on).
+CELLS_EVAL_SEED0 = VALIDATION_SEED0 + 600_000
 
 
 def training_worlds(cfg: dict, num_envs: int):
@@ -124,32 +128,39 @@ def training_worlds(cfg: dict, num_envs: int):
         raise ValueError(f"family.slots must be in 1..{num_envs - 1} (num_envs {num_envs}), got {slots}")
     calm_slots = int(fam.get("calm_slots", 0))
     wake_slots = int(fam.get("wake_slots", 0))
+    cells_slots = int(fam.get("cells_slots", 0))
     if not 0 <= calm_slots <= slots:
         raise ValueError(f"family.calm_slots must be in 0..slots ({slots}), got {calm_slots}")
     if not 0 <= wake_slots <= slots - calm_slots:
         raise ValueError(f"family.wake_slots must be in 0..slots - calm_slots ({slots - calm_slots}), got {wake_slots}")
+    if not 0 <= cells_slots <= slots - calm_slots - wake_slots:
+        raise ValueError(f"family.cells_slots must be in 0..slots - calm_slots - wake_slots "
+                         f"({slots - calm_slots - wake_slots}), got {cells_slots}")
     wake_first, wake_end = (int(v) for v in fam.get("wake_seeds", (0, 0)))
     if wake_slots and not 0 <= wake_first < wake_end <= WAKE_VALIDATION_SEED0:
         raise ValueError(f"family.wake_seeds must satisfy 0 <= first < end <= {WAKE_VALIDATION_SEED0} when "
                          f"wake_slots > 0, got {[wake_first, wake_end]}")
     seeds = range(first, end)
-    worlds = [FamilyFlow(s) for s in seeds] if slots > calm_slots + wake_slots else []
+    worlds = [FamilyFlow(s) for s in seeds] if slots > calm_slots + wake_slots + cells_slots else []
     calm = [FamilyFlow(s, calm=True) for s in seeds] if calm_slots else []
     wakes = [make_flow(f"wake:{s}") for s in range(wake_first, wake_end)] if wake_slots else []
+    cells = [FamilyFlow(s, cells=True) for s in seeds] if cells_slots else []
     layout = fam.get("layout", "random")
-    layouts = [None] * len(flows) + [layout] * (len(worlds) + len(calm) + len(wakes))
+    layouts = [None] * len(flows) + [layout] * (len(worlds) + len(calm) + len(wakes) + len(cells))
     n_named = num_envs - slots
     start = len(flows)
-    plain_idx, calm_idx, wake_idx = [], [], []
-    for idx, group in ((plain_idx, worlds), (calm_idx, calm), (wake_idx, wakes)):
+    plain_idx, calm_idx, wake_idx, cells_idx = [], [], [], []
+    for idx, group in ((plain_idx, worlds), (calm_idx, calm), (wake_idx, wakes), (cells_idx, cells)):
         idx.extend(range(start, start + len(group)))
         start += len(group)
-    pools = ([[i % len(flows)] for i in range(n_named)] + [plain_idx] * (slots - calm_slots - wake_slots)
-             + [calm_idx] * calm_slots + [wake_idx] * wake_slots)
+    pools = ([[i % len(flows)] for i in range(n_named)]
+             + [plain_idx] * (slots - calm_slots - wake_slots - cells_slots)
+             + [calm_idx] * calm_slots + [wake_idx] * wake_slots + [cells_idx] * cells_slots)
     evals = {"family": [FamilyFlow(VALIDATION_SEED0 + i) for i in range(int(fam.get("eval_worlds", 0)))],
              "calm": [FamilyFlow(CALM_EVAL_SEED0 + i, calm=True) for i in range(int(fam.get("eval_calm", 0)))],
-             "wake": [make_flow(f"wake:{WAKE_VALIDATION_SEED0 + i}") for i in range(int(fam.get("eval_wakes", 0)))]}
-    return names, flows + worlds + calm + wakes, layouts, pools, {k: v for k, v in evals.items() if v}
+             "wake": [make_flow(f"wake:{WAKE_VALIDATION_SEED0 + i}") for i in range(int(fam.get("eval_wakes", 0)))],
+             "cells": [FamilyFlow(CELLS_EVAL_SEED0 + i, cells=True) for i in range(int(fam.get("eval_cells", 0)))]}
+    return names, flows + worlds + calm + wakes + cells, layouts, pools, {k: v for k, v in evals.items() if v}
 
 
 def run_eval(agent_policy, flows, env_cfg, episodes, seed=10_000, worlds=None, worlds_layout="random"):
