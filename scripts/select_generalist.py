@@ -25,7 +25,7 @@ import numpy as np
 import yaml
 
 #: Evaluation rows that are held-out world groups (one episode per world) and the config key of their count.
-GROUPS = {"family": "eval_worlds", "calm": "eval_calm", "wake": "eval_wakes"}
+GROUPS = {"family": "eval_worlds", "calm": "eval_calm", "wake": "eval_wakes", "cells": "eval_cells"}
 
 
 def episodes_per_row(run: Path) -> dict:

@@ -110,7 +110,7 @@ CELLS_EVAL_SEED0 = VALIDATION_SEED0 + 600_000
 def training_worlds(cfg: dict, num_envs: int):
     """(names, flows, layouts, pools, eval_worlds) of a config: the named flows plus its ``family:`` worlds.
 
-    ``eval_worlds`` maps an evaluation group ("family", "calm", "wake") to its held-out worlds.
+    ``eval_worlds`` maps an evaluation group ("family", "calm", "wake", "cells") to its held-out worlds.
     """
     names = list(cfg["flows"])
     flows = [make_flow(n) for n in names]
