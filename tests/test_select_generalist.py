@@ -79,3 +79,11 @@ def test_the_screen_excludes_evaluations_already_flown_but_keeps_them_in_the_bes
     sel.main([str(run), "--screen", "1", "--slack", "1", "--exclude", "150000", "--exclude", "210000"])
     out = capsys.readouterr().out
     assert "screened: r at 120000 env steps" in out and "150000 env steps (" not in out
+
+
+def test_a_cells_row_weighs_by_its_eval_cells_worlds(tmp_path):
+    sel = _load()
+    # 10 vertical at 1.0 and 40 cells worlds at 0.5: (10 + 20) / 50 = 0.6 (weighed as a named flow: 0.75)
+    run = _run(tmp_path, "c", [(40000, "single_cylinder", 1.0, 100), (40000, "cells", 0.5, 100)],
+               {"eval_cells": 40})
+    assert abs(sel.keys(run)[0][0] - 0.6) < 1e-6
