@@ -14,6 +14,8 @@ over ``--horizon`` s from where it is now, with
 - ``persist``: the current measured at the boat, held;
 - ``fit``: the linear field fitted to the boat's own measurement window (``drift_predictability.fit_field``: the
   current and the gradient it resolves, from the samples the reconstruction holds; the policy's track, no weave);
+- ``memory``: the same fit over a longer memory of the boat's track (``--memory`` s of its measurements, kept by
+  this controller: the reconstruction's window holds 27.5 s);
 - ``local``: the true current and its gradient at the boat (a linear field: what a weave and a linear fit would
   have to approach; section 6 of energy_target.md finds the weaves tried do not);
 - ``frozen``: the whole true field as it is now (a perfect map of the present current);
@@ -44,7 +46,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from drift_predictability import fit_field   # the sibling scripts
 from energy_bound import cli_cases
 
-PREDICTORS = ("persist", "fit", "local", "frozen")
+PREDICTORS = ("persist", "fit", "memory", "local", "frozen")
 
 
 def predicted_paths(velocity, p0, horizon: float, dt: float, water=None) -> tuple[np.ndarray, np.ndarray]:
@@ -83,13 +85,15 @@ class RideController:
     """The shipped policy with the thrust cut wherever the predicted drift pays (module docstring)."""
 
     def __init__(self, policy, predictor: str, horizon: float = 240.0, every: int = 10, margin: float = 10.0,
-                 cruise: float = 0.8, weave: tuple = (0.0, 24.0), heading_weave: tuple = (0.0, 60.0)):
+                 cruise: float = 0.8, weave: tuple = (0.0, 24.0), heading_weave: tuple = (0.0, 60.0),
+                 memory: float = 120.0):
         if predictor not in PREDICTORS:
             raise ValueError(f"predictor must be one of {PREDICTORS}, got {predictor!r}")
         self.policy, self.predictor = policy, predictor
         self.horizon, self.every, self.margin, self.cruise = float(horizon), int(every), float(margin), float(cruise)
         self.weave_duty, self.weave_period = float(weave[0]), float(weave[1])
         self.heading_amp, self.heading_period = np.radians(float(heading_weave[0])), float(heading_weave[1])
+        self.memory = float(memory)
         self.deadline_s = policy.deadline_s
         self.name = f"{policy.name}+ride_{predictor}" + (f"+weave{self.weave_duty:g}" if self.weave_duty > 0 else "")
 
@@ -98,6 +102,7 @@ class RideController:
         self.riding = np.zeros(core.n, dtype=bool)
         self.ride_steps = np.zeros(core.n, dtype=np.int64)
         self.calls = 0
+        self.track = []            # (positions (n, 2), measured currents (n, 2)) per step, for ``memory``
 
     def _velocity(self, t):
         core, n = self.core, self.core.n
@@ -108,10 +113,19 @@ class RideController:
         if self.predictor == "frozen":
             return lambda q: core.sample_flow(q[:, 0], q[:, 1], t, idx)
         p0 = np.stack([core.state.x, core.state.y], axis=1)
-        if self.predictor == "fit":
+        if self.predictor in ("fit", "memory"):
             c0, G = np.zeros((n, 2)), np.zeros((n, 2, 2))
+            keep = max(int(round(self.memory / core.cfg.dt)), 3)
             for b in range(n):
-                pos, val, _ = core.gpr.window(b)
+                if self.predictor == "fit":
+                    pos, val, _ = core.gpr.window(b)
+                else:
+                    # this episode's samples only: a slot's record restarts where its steps do
+                    k = min(keep, int(core.steps[b]) + 1, len(self.track))
+                    pos = np.array([step[0][b] for step in self.track[-k:]]) if k else np.zeros((0, 2))
+                    val = np.array([step[1][b] for step in self.track[-k:]]) if k else np.zeros((0, 2))
+                    good = np.all(np.isfinite(val), axis=1)
+                    pos, val = pos[good], val[good]
                 if len(pos) >= 3:
                     probe = fit_field(pos, val)
                     c0[b] = probe(p0[b], t[b])
@@ -158,6 +172,10 @@ class RideController:
             state[:, 0], state[:, 1] = c * gx - s_ * gy, s_ * gx + c * gy
             obs = {**obs, "state": state}
         action = np.array(self.policy.act(obs, deterministic=deterministic, deadline_s=deadline), dtype=np.float32)
+        if self.predictor == "memory":
+            self.track.append((np.stack([self.core.state.x, self.core.state.y], axis=1).copy(),
+                               self.core.flow_measured.copy()))
+            self.track = self.track[-int(round(self.memory / self.core.cfg.dt)) - 1:]
         if self.calls % self.every == 0:
             self.riding = self._decide(deadline)
         self.calls += 1
@@ -213,7 +231,8 @@ def run_set(name, flows, episodes, seed, predictors, args) -> dict:
     out = {"records": {"shipped": [{k: r[k] for k in keep} for r in base]}}
     for pred in predictors:
         ctrl = RideController(base_ctrl, pred, args.horizon, args.every, args.margin, args.cruise,
-                              (args.weave_duty, args.weave_period), (args.heading_weave, args.heading_period))
+                              (args.weave_duty, args.weave_period), (args.heading_weave, args.heading_period),
+                              args.memory)
         recs = evaluate_controller(ctrl, flows, layout="random", episodes=episodes, seed=seed, config=cfg)
         row = compare(base, recs)
         steps = np.array([r["steps"] for r in recs], dtype=float)
@@ -262,6 +281,7 @@ def main(argv=None) -> int:
     ap.add_argument("--heading-weave", type=float, default=0.0,
                     help="deg: the goal offset the policy sees swung by up to this angle (0: none)")
     ap.add_argument("--heading-period", type=float, default=60.0, help="s, of the heading swing (default 60)")
+    ap.add_argument("--memory", type=float, default=120.0, help="s of track the memory predictor fits (default 120)")
     ap.add_argument("--reference-records", type=Path, default=None,
                     help="a benchmark run's records (generalisation_records.json, or a {'records': [...]} file) "
                          "flown at the same seeds: each case's ratios to its astar_los episodes are added")

@@ -131,3 +131,29 @@ def test_the_heading_weave_turns_the_goal_offset_the_policy_sees(script):
     turned = seen[-1]
     assert turned[0, :2] == pytest.approx([np.cos(np.radians(30)), np.sin(np.radians(30))], abs=1e-6)
     assert turned[1, :2] == pytest.approx([1.0, 0.0], abs=1e-6) and state[0, 1] == 0.0    # the caller's is kept
+
+
+def test_the_memory_predictor_keeps_its_own_track_for_as_long_as_asked(script):
+    from types import SimpleNamespace
+
+    class P:
+        deadline_s, name = 750.0, "p"
+
+        def act(self, obs, deterministic=True, deadline_s=None):
+            return np.zeros((1, 2), dtype=np.float32)
+
+    core = SimpleNamespace(n=1, cfg=SimpleNamespace(dt=0.5), state=SimpleNamespace(x=np.zeros(1), y=np.zeros(1)),
+                           flow_measured=np.zeros((1, 2)), steps=np.zeros(1, dtype=int), time=lambda: np.zeros(1))
+    ctrl = script.RideController(P(), "memory", memory=2.0)           # 4 steps of 0.5 s
+    ctrl.reset(core, np.arange(1))
+    ctrl._decide = lambda deadline: np.array([False])
+    for k in range(7):
+        core.state.x = np.array([float(k)])
+        ctrl.act({})
+    assert len(ctrl.track) == 5 and [t[0][0, 0] for t in ctrl.track] == [2.0, 3.0, 4.0, 5.0, 6.0]
+    # a linear current along x: the fit over the remembered track recovers it
+    core.steps = np.array([6])
+    core.state.x = np.array([6.0])
+    ctrl.track = [(np.array([[x, 0.5 * (x % 2)]]), np.array([[0.1 + 0.01 * x, 0.0]])) for x in range(2, 7)]
+    field = ctrl._velocity(np.zeros(1))
+    assert field(np.array([[8.0, 0.0]])) == pytest.approx(np.array([[0.18, 0.0]]), abs=1e-9)
