@@ -16,6 +16,9 @@ over ``--horizon`` s from where it is now, with
   current and the gradient it resolves, from the samples the reconstruction holds; the policy's track, no weave);
 - ``memory``: the same fit over a longer memory of the boat's track (``--memory`` s of its measurements, kept by
   this controller: the reconstruction's window holds 27.5 s);
+- ``turn``: the window's along-track derivative of the current completed by assumption into a full gradient:
+  divergence-free and without shear strain (a locally solid-body turn plus normal strain), so the rotation is
+  twice the rate at which the cross-track current turns along the track (:func:`turn_gradient`);
 - ``local``: the true current and its gradient at the boat (a linear field: what a weave and a linear fit would
   have to approach; section 6 of energy_target.md finds the weaves tried do not);
 - ``frozen``: the whole true field as it is now (a perfect map of the present current);
@@ -46,7 +49,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from drift_predictability import fit_field   # the sibling scripts
 from energy_bound import cli_cases
 
-PREDICTORS = ("persist", "fit", "memory", "local", "frozen")
+PREDICTORS = ("persist", "fit", "memory", "turn", "local", "frozen")
 
 
 def predicted_paths(velocity, p0, horizon: float, dt: float, water=None) -> tuple[np.ndarray, np.ndarray]:
@@ -70,6 +73,26 @@ def predicted_paths(velocity, p0, horizon: float, dt: float, water=None) -> tupl
         q = np.where(ok[:, None], nxt, q)
         path.append(q.copy())
     return np.array(path), ok
+
+
+def turn_gradient(positions, currents) -> tuple[np.ndarray, np.ndarray]:
+    """(current at the window's last position, gradient G (2, 2), G[i, j] = d c_i / d x_j) from a window that
+    resolves only its along-track derivative: with s along the window's principal direction and n across it,
+    dc_s/ds and dc_n/ds are fitted; the flow is taken divergence-free (dc_n/dn = -dc_s/ds) and free of shear strain
+    (dc_s/dn = -dc_n/ds), which fixes the rest."""
+    X = np.asarray(positions, dtype=float)
+    C = np.asarray(currents, dtype=float)
+    m, cm = X.mean(axis=0), C.mean(axis=0)
+    _, _, vt = np.linalg.svd(X - m, full_matrices=False)
+    e_s = vt[0]
+    e_n = np.array([-e_s[1], e_s[0]])
+    s_ = (X - m) @ e_s
+    var = float(s_ @ s_)
+    dcds = ((C - cm).T @ s_) / var if var > 0 else np.zeros(2)      # d c / d s, world components
+    a, b = float(e_s @ dcds), float(e_n @ dcds)                       # dc_s/ds, dc_n/ds
+    R = np.stack([e_s, e_n], axis=1)                                   # track frame -> world
+    G = R @ np.array([[a, -b], [b, -a]]) @ R.T
+    return cm + G @ (X[-1] - m), G
 
 
 def ride_rows(path, ok, goal, time_left, horizon: float, margin: float, cruise: float) -> np.ndarray:
@@ -113,6 +136,16 @@ class RideController:
         if self.predictor == "frozen":
             return lambda q: core.sample_flow(q[:, 0], q[:, 1], t, idx)
         p0 = np.stack([core.state.x, core.state.y], axis=1)
+        if self.predictor == "turn":
+            c0, G = np.zeros((n, 2)), np.zeros((n, 2, 2))
+            for b in range(n):
+                pos, val, _ = core.gpr.window(b)
+                if len(pos) >= 3:
+                    c_last, G[b] = turn_gradient(pos, val)
+                    c0[b] = c_last + G[b] @ (p0[b] - pos[-1])
+                elif len(pos):
+                    c0[b] = val[-1]
+            return lambda q: c0 + np.einsum("bij,bj->bi", G, q - p0)
         if self.predictor in ("fit", "memory"):
             c0, G = np.zeros((n, 2)), np.zeros((n, 2, 2))
             keep = max(int(round(self.memory / core.cfg.dt)), 3)

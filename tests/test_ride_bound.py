@@ -157,3 +157,20 @@ def test_the_memory_predictor_keeps_its_own_track_for_as_long_as_asked(script):
     ctrl.track = [(np.array([[x, 0.5 * (x % 2)]]), np.array([[0.1 + 0.01 * x, 0.0]])) for x in range(2, 7)]
     field = ctrl._velocity(np.zeros(1))
     assert field(np.array([[8.0, 0.0]])) == pytest.approx(np.array([[0.18, 0.0]]), abs=1e-9)
+
+
+def test_the_turn_gradient_completes_a_solid_body_rotation_from_a_straight_window(script):
+    w = 0.01
+    X = np.stack([np.linspace(10.0, 40.0, 55), np.full(55, 5.0)], axis=1)
+    for angle in (0.0, 0.7):                                   # the same field and track, rotated
+        c_, s_ = np.cos(angle), np.sin(angle)
+        R = np.array([[c_, -s_], [s_, c_]])
+        P = X @ R.T
+        C = np.stack([-w * P[:, 1], w * P[:, 0]], axis=1) + [0.2, -0.1]
+        c_last, G = script.turn_gradient(P, C)
+        assert G == pytest.approx(np.array([[0.0, -w], [w, 0.0]]), abs=1e-12)
+        assert c_last == pytest.approx(C[-1], abs=1e-12)
+    # a pure shear along the track is what the assumption gets wrong: it reads as a turn
+    C = np.stack([np.zeros(55), 0.01 * X[:, 0]], axis=1)     # dv/dx = 0.01, du/dy = 0
+    _, G = script.turn_gradient(X, C)
+    assert G[0, 1] == pytest.approx(-0.01)                    # assumed, not measured
