@@ -191,9 +191,14 @@ class FamilyFlow:
         return (0.0, self.p.width, 0.0, self.p.height)
 
     # ---- parts ----------------------------------------------------------------------
+    def _breath(self, t):
+        """The mean current's slow oscillation: its strength relative to the drawn one at time t."""
+        p = self.p
+        return 1.0 + p.mean_breath * np.sin(2 * np.pi * t / p.mean_period + p.mean_phase)
+
     def _mean(self, t):
         p = self.p
-        s = p.mean_speed * (1.0 + p.mean_breath * np.sin(2 * np.pi * t / p.mean_period + p.mean_phase))
+        s = p.mean_speed * self._breath(t)
         return s * np.cos(p.mean_dir), s * np.sin(p.mean_dir)
 
     def _cells_raw(self, x, y, t):
@@ -210,8 +215,7 @@ class FamilyFlow:
         # u = d psi / dy, v = -d psi / dx in the world frame (x' = c x + s y, y' = -s x + c y)
         u = dpx * sa + dpy * ca
         v = -(dpx * ca - dpy * sa)
-        breath = 1.0 + p.mean_breath * np.sin(2 * np.pi * t / p.mean_period + p.mean_phase)
-        m = c.mean_fraction * breath
+        m = c.mean_fraction * self._breath(t)
         return u + m * np.cos(p.mean_dir), v + m * np.sin(p.mean_dir)
 
     def _raw(self, x, y, t):
