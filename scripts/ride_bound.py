@@ -75,6 +75,11 @@ def predicted_paths(velocity, p0, horizon: float, dt: float, water=None) -> tupl
     return np.array(path), ok
 
 
+def _linear(c0, G, p0):
+    """The linear fields c0 + G (q - p0), one per row (c0 (B, 2), G (B, 2, 2), p0 (B, 2)), as a velocity(q)."""
+    return lambda q: c0 + np.einsum("bij,bj->bi", G, q - p0)
+
+
 def turn_gradient(positions, currents) -> tuple[np.ndarray, np.ndarray]:
     """(current at the window's last position, gradient G (2, 2), G[i, j] = d c_i / d x_j) from a window that
     resolves only its along-track derivative: with s along the window's principal direction and n across it,
@@ -136,42 +141,44 @@ class RideController:
         if self.predictor == "frozen":
             return lambda q: core.sample_flow(q[:, 0], q[:, 1], t, idx)
         p0 = np.stack([core.state.x, core.state.y], axis=1)
-        if self.predictor == "turn":
+        if self.predictor in ("turn", "fit", "memory"):
             c0, G = np.zeros((n, 2)), np.zeros((n, 2, 2))
             for b in range(n):
-                pos, val, _ = core.gpr.window(b)
+                pos, val = self._samples(b)
                 if len(pos) >= 3:
-                    c_last, G[b] = turn_gradient(pos, val)
-                    c0[b] = c_last + G[b] @ (p0[b] - pos[-1])
+                    c0[b], G[b] = self._estimate(pos, val, p0[b], t[b])
                 elif len(pos):
                     c0[b] = val[-1]
-            return lambda q: c0 + np.einsum("bij,bj->bi", G, q - p0)
-        if self.predictor in ("fit", "memory"):
-            c0, G = np.zeros((n, 2)), np.zeros((n, 2, 2))
-            keep = max(int(round(self.memory / core.cfg.dt)), 3)
-            for b in range(n):
-                if self.predictor == "fit":
-                    pos, val, _ = core.gpr.window(b)
-                else:
-                    # this episode's samples only: a slot's record restarts where its steps do
-                    k = min(keep, int(core.steps[b]) + 1, len(self.track))
-                    pos = np.array([step[0][b] for step in self.track[-k:]]) if k else np.zeros((0, 2))
-                    val = np.array([step[1][b] for step in self.track[-k:]]) if k else np.zeros((0, 2))
-                    good = np.all(np.isfinite(val), axis=1)
-                    pos, val = pos[good], val[good]
-                if len(pos) >= 3:
-                    probe = fit_field(pos, val)
-                    c0[b] = probe(p0[b], t[b])
-                    G[b] = np.stack([probe(p0[b] + e, t[b]) - c0[b] for e in np.eye(2)], axis=1)
-                elif len(pos):
-                    c0[b] = val[-1]
-            return lambda q: c0 + np.einsum("bij,bj->bi", G, q - p0)
+            return _linear(c0, G, p0)
         h = 0.5
         c0 = core.sample_flow(p0[:, 0], p0[:, 1], t, idx)
         gx = (core.sample_flow(p0[:, 0] + h, p0[:, 1], t, idx) - core.sample_flow(p0[:, 0] - h, p0[:, 1], t, idx))
         gy = (core.sample_flow(p0[:, 0], p0[:, 1] + h, t, idx) - core.sample_flow(p0[:, 0], p0[:, 1] - h, t, idx))
         G = np.nan_to_num(np.stack([gx, gy], axis=2) / (2 * h))       # G[b, i, j] = d c_i / d x_j
-        return lambda q: c0 + np.einsum("bij,bj->bi", G, q - p0)
+        return _linear(c0, G, p0)
+
+    def _samples(self, b: int):
+        """Slot b's measurements for the estimating predictors: the reconstruction's window (turn, fit) or this
+        controller's longer record of the episode's track (memory)."""
+        if self.predictor != "memory":
+            pos, val, _ = self.core.gpr.window(b)
+            return pos, val
+        # this episode's samples only: a slot's record restarts where its steps do
+        keep = max(int(round(self.memory / self.core.cfg.dt)), 3)
+        k = min(keep, int(self.core.steps[b]) + 1, len(self.track))
+        pos = np.array([step[0][b] for step in self.track[-k:]]) if k else np.zeros((0, 2))
+        val = np.array([step[1][b] for step in self.track[-k:]]) if k else np.zeros((0, 2))
+        good = np.all(np.isfinite(val), axis=1)
+        return pos[good], val[good]
+
+    def _estimate(self, pos, val, p, t):
+        """(current at p, gradient (2, 2)) from measurements: the turn assumption or the linear fit."""
+        if self.predictor == "turn":
+            c_last, G = turn_gradient(pos, val)
+            return c_last + G @ (p - pos[-1]), G
+        probe = fit_field(pos, val)
+        c = probe(p, t)
+        return c, np.stack([probe(p + e, t) - c for e in np.eye(2)], axis=1)
 
     def _water(self):
         core = self.core
